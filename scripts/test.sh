@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Install everything the test suite needs on a fresh machine, then run the whole suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if ! command -v chromium >/dev/null 2>&1; then
+  # Debian's Chromium drives the browser tests (Playwright's own download cannot reach the net here)
+  (apt-get install -y -q chromium || (apt-get update -q && apt-get install -y -q chromium)) >/dev/null
+fi
+pip install -q torch==2.13.0
+pip install -q -e '.[dev]'
+python -m pytest -q "$@"

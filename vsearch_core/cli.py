@@ -1,0 +1,107 @@
+"""The `vsearch` command. Core subcommands live here; other packages add theirs via entry points.
+
+Entry points in the group `vsearch.commands` name a `register(subparsers)` function, so
+the core never imports the server or the UI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from importlib.metadata import entry_points
+
+from .envs.specs import ENV_NAMES, SpecError, make_spec
+
+
+class CliError(Exception):
+    """A user mistake: printed as one line, exit status 2, no traceback."""
+
+
+def _fmt(stat: dict, digits: int) -> str:
+    if stat["mean"] is None:
+        return "n/a"
+    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .evaluation import evaluate
+    from .policies import make_policy
+
+    if args.episodes < 1 or args.runs < 1:
+        raise CliError("--episodes and --runs must be at least 1")
+    spec = make_spec(args.env, args.grid)
+    policy = make_policy(args.agent, spec, deterministic=args.deterministic, device=args.device)
+    total = args.episodes * args.runs
+    with tqdm(total=total, desc=f"{spec.name}/{args.agent}", unit="ep", file=sys.stderr, disable=args.quiet) as bar:
+        result = evaluate(spec, policy, episodes=args.episodes, runs=args.runs, seed=args.seed, on_episode_done=bar.update)
+    summary = result.summary()
+    summary["agent"] = args.agent
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"env {spec.name} {spec.grid[0]}x{spec.grid[1]} · agent {args.agent} · {args.episodes} test levels × {args.runs} runs")
+    print(f"{'metric':<10}{'mean ± std over runs':>26}")
+    print(f"{'SPL':<10}{_fmt(summary['spl'], 3):>26}")
+    print(f"{'success':<10}{_fmt(summary['success'], 3):>26}")
+    print(f"{'length':<10}{_fmt(summary['length'], 2):>26}")
+    return 0
+
+
+def _grid(value: str) -> int | tuple[int, int]:
+    try:
+        if "x" in value:
+            h, w = value.lower().split("x")
+            return int(h), int(w)
+        return int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"grid must be N or HxW, got {value!r}") from None
+
+
+def add_env_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--env", required=True, choices=ENV_NAMES, help="which search environment")
+    p.add_argument("--grid", type=_grid, default=None, help="grid size N (N×N) or HxW; gaussian/terrain only")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vsearch", description="Visual search with RL agents and with people.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("evaluate", help="score an agent on the fixed held-out test levels (Table 4.1 protocol)")
+    add_env_args(p)
+    p.add_argument("--agent", required=True, help="baseline (random, greedy, exhaustive, handcrafted), temporal, spatial, or a checkpoint .pt")
+    p.add_argument("--episodes", type=int, default=100, help="number of test levels (the first N of the held-out range)")
+    p.add_argument("--runs", type=int, default=3, help="runs that differ only in the policy's random seed")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first run; run r uses seed+r")
+    p.add_argument("--deterministic", action="store_true", help="trained agents take the most likely action instead of sampling")
+    p.add_argument("--device", default="cpu", help="torch device for trained agents")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
+
+    for ep in entry_points(group="vsearch.commands"):
+        try:
+            ep.load()(sub)
+        except ImportError as err:  # an optional part that is not installed should not break the rest
+            print(f"vsearch: skipping '{ep.name}' commands ({err})", file=sys.stderr)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (CliError, SpecError) as err:
+        print(f"vsearch {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""What distinguishes one search environment from another: a name, a grid and a scene builder."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Callable
+
+from ..scenes.base import Scene
+
+MAX_STEPS = 1000
+NUM_TARGETS = 3
+TEST_LEVEL_START = 1_000_000_000  # the held-out range; training levels live in [0, N) with N <= this
+NUM_TEST_LEVELS = 100
+
+
+class SpecError(ValueError):
+    """A bad env name, grid or level; the message says what to pass instead."""
+
+
+def test_levels(n: int = NUM_TEST_LEVELS) -> list[int]:
+    """The fixed held-out test set: the first n levels of the test range."""
+    return [TEST_LEVEL_START + i for i in range(n)]
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """One environment: scene family, grid and the move rules."""
+
+    name: str
+    grid: tuple[int, int]
+    wrap_cols: bool  # the camera's yaw axis wraps around
+    max_steps: int = MAX_STEPS
+    num_targets: int = NUM_TARGETS
+
+    @property
+    def gym_id(self) -> str:
+        return _gym_id(self.name, self.grid)
+
+    def generate(self, level: int) -> Scene:
+        check_level(level)
+        return _GENERATORS[self.name]()(level, self.grid)
+
+
+def _load_gaussian() -> Callable[[int, tuple[int, int]], Scene]:
+    from ..scenes.gaussian import generate_gaussian
+
+    return generate_gaussian
+
+
+def _load_terrain() -> Callable[[int, tuple[int, int]], Scene]:
+    from ..scenes.terrain import generate_terrain
+
+    return generate_terrain
+
+
+def _load_camera() -> Callable[[int, tuple[int, int]], Scene]:
+    from ..scenes.camera import generate_camera
+
+    return generate_camera
+
+
+_GENERATORS = {"gaussian": _load_gaussian, "terrain": _load_terrain, "camera": _load_camera}
+DEFAULT_GRIDS = {"gaussian": (10, 10), "terrain": (10, 10), "camera": (10, 20)}
+ENV_NAMES = tuple(DEFAULT_GRIDS)
+
+
+def check_level(level: int) -> int:
+    if isinstance(level, bool) or not isinstance(level, (int,)) and not hasattr(level, "__index__"):
+        raise SpecError(f"level must be an integer, got {level!r}")
+    level = int(level)
+    if level < 0:
+        raise SpecError(f"level must be >= 0, got {level}; training levels are [0, N), test levels start at {TEST_LEVEL_START}")
+    if level >= 2**63:
+        raise SpecError(f"level {level} is too large; use a value below 2**63")
+    return level
+
+
+@functools.lru_cache(maxsize=None)
+def make_spec(name: str, grid: int | tuple[int, int] | None = None) -> EnvSpec:
+    """Resolve an env name and optional grid (N or (H, W)) into a validated spec."""
+    name = str(name).lower()
+    if name not in DEFAULT_GRIDS:
+        raise SpecError(f"unknown env {name!r}; choose one of: {', '.join(ENV_NAMES)}")
+    if grid is None:
+        grid = DEFAULT_GRIDS[name]
+    elif isinstance(grid, int):
+        grid = (grid, grid)
+    grid = (int(grid[0]), int(grid[1]))
+    if name == "camera" and grid != DEFAULT_GRIDS["camera"]:
+        raise SpecError("the camera env has a fixed 10 pitch × 20 yaw grid; leave --grid out")
+    if not (2 <= grid[0] <= 32 and 2 <= grid[1] <= 32):
+        raise SpecError(f"grid {grid[0]}x{grid[1]} is out of range; each side must be between 2 and 32")
+    return EnvSpec(name=name, grid=grid, wrap_cols=(name == "camera"))
+
+
+def _gym_id(name: str, grid: tuple[int, int]) -> str:
+    base = name.capitalize()
+    if grid != DEFAULT_GRIDS[name]:
+        base += f"{grid[0]}x{grid[1]}"
+    return f"vsearch/{base}-v0"

@@ -1,0 +1,58 @@
+"""Success, length and SPL (thesis 2.2.4, eq. 2.9) with the exact shortest search path."""
+
+from __future__ import annotations
+
+import itertools
+from typing import Iterable, NamedTuple
+
+import numpy as np
+
+from .engine import move_distance
+
+
+def shortest_search_length(start, target_cells, grid: tuple[int, int], wrap_cols: bool) -> int:
+    """Fewest actions that find every target from `start`: moves plus one INDICATE per distinct cell.
+
+    Brute force over visiting orders, which is exact and cheap for three targets.
+    """
+    cells = np.unique(np.asarray(target_cells, dtype=np.int64).reshape(-1, 2), axis=0)
+    start = np.asarray(start, dtype=np.int64)
+    best = None
+    for order in itertools.permutations(range(len(cells))):
+        path = np.vstack([start[None], cells[list(order)]])
+        moves = int(move_distance(path[:-1], path[1:], grid[1], wrap_cols).sum())
+        best = moves if best is None else min(best, moves)
+    return (best or 0) + len(cells)
+
+
+def spl_term(success: bool, steps: int, shortest: int) -> float:
+    """One episode's S·l/max(p, l)."""
+    return float(success) * shortest / max(steps, shortest) if success else 0.0
+
+
+class RunMetrics(NamedTuple):
+    spl: float
+    success: float
+    length: float  # mean steps over successful episodes only (nan if none succeeded)
+
+
+def run_metrics(successes: Iterable[bool], steps: Iterable[int], shortest: Iterable[int]) -> RunMetrics:
+    s = np.asarray(list(successes), dtype=bool)
+    p = np.asarray(list(steps), dtype=np.int64)
+    l = np.asarray(list(shortest), dtype=np.int64)
+    spl = np.where(s, l / np.maximum(p, l), 0.0)
+    length = float(p[s].mean()) if s.any() else float("nan")
+    return RunMetrics(float(spl.mean()), float(s.mean()), length)
+
+
+def summarise(runs: list[RunMetrics]) -> dict[str, dict[str, float]]:
+    """mean ± std across runs for each metric (population std, as numpy's default)."""
+    out = {}
+    for field in RunMetrics._fields:
+        values = np.array([getattr(r, field) for r in runs], dtype=np.float64)
+        finite = values[np.isfinite(values)]
+        out[field] = {
+            "mean": float(finite.mean()) if finite.size else None,
+            "std": float(finite.std()) if finite.size else None,
+        }
+    return out

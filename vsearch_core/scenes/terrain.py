@@ -1,0 +1,83 @@
+"""The terrain scene (thesis 3.2.3): an island map seen from above, targets along the shores."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from vsearch_core.scenes import palette
+from vsearch_core.scenes.base import VIEW, Scene, cut_views, draw_targets_2d, level_rng
+from vsearch_core.scenes.noise import normalised_noise
+
+GAMMA_RANGE = (0.5, 5.0)
+TREE_LINE = (0.5, 0.75)  # the band [lo, hi) where trees and targets stand
+N_TREES = 50
+N_TARGETS = 3
+TREE_RADIUS = 4
+TREE_RGB = (0, 63, 0)
+# A level whose tree line holds fewer pixels than this is redrawn (see generate_terrain).
+MIN_TREE_LINE_PX = 256
+MAX_ATTEMPTS = 100
+
+
+def tree_line_mask(height: np.ndarray, band: tuple[float, float] = TREE_LINE) -> np.ndarray:
+    """The pixels where trees and targets may stand: `band[0] <= height < band[1]`."""
+    return (height >= band[0]) & (height < band[1])
+
+
+def terrain_height(
+    rng: np.random.Generator,
+    shape: tuple[int, int],
+    gamma_range: tuple[float, float],
+    band: tuple[float, float] = TREE_LINE,
+    min_band_px: int = MIN_TREE_LINE_PX,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Draw a height map in [0, 1] whose tree-line band is usable; returns (height, γ, band pixels).
+
+    The height is normalised fractal noise raised to `γ ~ U(gamma_range)`. A very large
+    or small γ can squeeze the band to a few pixels; such a draw is thrown away and the
+    noise and γ are drawn again from the same `rng`, so the result is still fixed by
+    the generator. Shared by the terrain and camera scenes.
+    """
+    for _ in range(MAX_ATTEMPTS):
+        noise = normalised_noise(rng, shape)
+        gamma = float(rng.uniform(*gamma_range))
+        height = np.power(noise, np.float32(gamma))
+        band_px = np.flatnonzero(tree_line_mask(height, band))
+        if band_px.size >= min_band_px:
+            return height, gamma, band_px
+    raise RuntimeError(f"no usable tree line in {MAX_ATTEMPTS} draws")
+
+
+def generate_terrain(level: int, grid: tuple[int, int] = (10, 10)) -> Scene:
+    """Generate the terrain scene of `level`: the same bytes in every process.
+
+    The image is (64H)×(64W): a coloured height map, 50 dark-green trees and 3 red
+    targets, both drawn uniformly from the tree line `0.5 <= height < 0.75`; targets
+    are distinct pixels and are drawn last. `extras` holds `height` (float32 [64H,
+    64W] in [0, 1]), `target_px` (int64 [3, 2], y x), `tree_px` (int64 [50, 2]) and
+    `gamma`.
+    """
+    grid = (int(grid[0]), int(grid[1]))
+    rng = level_rng("terrain", level, grid)
+    shape = (grid[0] * VIEW, grid[1] * VIEW)
+    height, gamma, band_px = terrain_height(rng, shape, GAMMA_RANGE)
+    image = palette.colour(height)
+
+    tree_px = np.stack(np.unravel_index(band_px[rng.integers(0, band_px.size, N_TREES)], shape), axis=1)
+    for y, x in tree_px:
+        cv2.circle(image, (int(x), int(y)), TREE_RADIUS, TREE_RGB, thickness=-1)
+
+    target_flat = band_px[rng.choice(band_px.size, N_TARGETS, replace=False)]
+    target_px = np.stack(np.unravel_index(target_flat, shape), axis=1).astype(np.int64)
+    target_cells = draw_targets_2d(image, target_px)
+
+    start = np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
+    return Scene(
+        level=int(level),
+        views=cut_views(image, grid),
+        target_cells=target_cells,
+        start=start,
+        image=image,
+        extras={"height": height, "target_px": target_px, "tree_px": tree_px.astype(np.int64), "gamma": gamma},
+    )
