@@ -161,6 +161,7 @@ class SearchEngine:
         seed: int | None = None,
         pool_capacity: int | None = None,
         scene_reuse: float = 0.0,
+        pool: ScenePool | None = None,
     ):
         if num_envs < 1:
             raise SpecError(f"num_envs must be >= 1, got {num_envs}")
@@ -168,8 +169,9 @@ class SearchEngine:
         self.num_envs = b = int(num_envs)
         self.height, self.width = h, w = spec.grid
         self.rng = np.random.default_rng(seed)
-        self.pool = ScenePool(spec, pool_capacity or max(2 * b, 8))
-        if self.pool.capacity < b:
+        # a shared pool lets many engines (e.g. single envs in one process) build each level once
+        self.pool = pool if pool is not None else ScenePool(spec, pool_capacity or max(2 * b, 8))
+        if pool is None and self.pool.capacity < b:
             raise SpecError(f"pool_capacity {self.pool.capacity} must be at least num_envs {b}")
         self.sampler = LevelSampler(train_levels, self.rng, scene_reuse)
         self.slot = np.full(b, -1, dtype=np.int64)

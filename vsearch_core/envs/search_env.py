@@ -62,7 +62,8 @@ class SearchEnv(gym.Env[ObsType, np.int64]):
     ## Arguments
     `env` ("gaussian", "terrain", "camera"), `grid` (N or (H, W)), `train_levels` (N:
     plain seeds draw levels from [0, N)), `render_mode` ("rgb_array").
-    `reset(options={"level": k})` plays level k exactly.
+    `pool` (a `ScenePool` shared between envs of one process). `reset(options={"level": k})`
+    plays level k exactly.
 
     ## Version History
     v0: the thesis environments as restated by SPEC.md.
@@ -76,12 +77,13 @@ class SearchEnv(gym.Env[ObsType, np.int64]):
         grid: int | tuple[int, int] | None = None,
         train_levels: int | None = None,
         render_mode: str | None = None,
+        pool=None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise SpecError(f"render_mode must be one of {self.metadata['render_modes']} or None")
         self.spec_ = make_spec(env, grid)
         self.render_mode = render_mode
-        self.engine = SearchEngine(self.spec_, 1, train_levels=train_levels, pool_capacity=4)
+        self.engine = SearchEngine(self.spec_, 1, train_levels=train_levels, pool_capacity=4, pool=pool)
         self.observation_space = observation_space(self.spec_)
         self.action_space = spaces.Discrete(NUM_ACTIONS)
         self._last_obs: ObsType | None = None

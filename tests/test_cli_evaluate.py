@@ -1,0 +1,49 @@
+"""`vsearch evaluate` through a real subprocess, as a user runs it."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+KEYS = {"env", "agent", "episodes", "runs", "spl", "success", "length"}
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "vsearch_core.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_evaluate_json_is_one_object():
+    out = run_cli("evaluate", "--env", "gaussian", "--agent", "greedy", "--episodes", "3", "--runs", "2", "--json")
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)  # exactly one JSON object on stdout
+    assert set(data) == KEYS
+    assert data["env"] == "gaussian" and data["episodes"] == 3 and data["runs"] == 2
+    for k in ("spl", "success", "length"):
+        assert set(data[k]) == {"mean", "std"}
+    assert 0 <= data["spl"]["mean"] <= 1 and data["success"]["mean"] == 1.0
+
+
+def test_evaluate_prints_a_table():
+    out = run_cli("evaluate", "--env", "gaussian", "--grid", "5", "--agent", "exhaustive", "--episodes", "2", "--runs", "1")
+    assert out.returncode == 0, out.stderr
+    assert "SPL" in out.stdout and "length" in out.stdout and "5x5" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--env", "mars", "--agent", "random"], "invalid choice"),
+        (["--env", "gaussian", "--grid", "1", "--agent", "random"], "out of range"),
+        (["--env", "gaussian", "--grid", "abc", "--agent", "random"], "grid must be"),
+        (["--env", "camera", "--grid", "12", "--agent", "random"], "fixed"),
+        (["--env", "terrain", "--agent", "handcrafted"], "only works on"),
+        (["--env", "gaussian", "--agent", "nobody"], "unknown agent"),
+        (["--env", "gaussian", "--agent", "random", "--episodes", "0"], "at least 1"),
+    ],
+)
+def test_bad_input_gets_a_clear_error_not_a_traceback(args, message):
+    out = run_cli("evaluate", *args)
+    assert out.returncode == 2
+    assert message in out.stderr
+    assert "Traceback" not in out.stderr
