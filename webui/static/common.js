@@ -1,0 +1,91 @@
+// Helpers shared by every page: JSON calls with clear errors, element building, number formats.
+
+export class ApiError extends Error {
+  constructor(status, detail) {
+    super(detail || `HTTP ${status}`);
+    this.status = status;
+    this.detail = detail;
+  }
+}
+
+function detailText(detail) {
+  if (typeof detail === "string") return detail;
+  if (Array.isArray(detail)) return detail.map((d) => d.msg || JSON.stringify(d)).join("; ");
+  return detail ? JSON.stringify(detail) : "";
+}
+
+/** Fetch JSON from the API; a non-2xx answer throws ApiError with the server's `detail`. */
+export async function api(path, { method = "GET", body, headers = {}, keepalive = false } = {}) {
+  const init = { method, headers: { Accept: "application/json", ...headers }, keepalive };
+  if (body !== undefined) {
+    init.headers["Content-Type"] = "application/json";
+    init.body = JSON.stringify(body);
+  }
+  const response = await fetch(path, init);
+  const text = await response.text();
+  let data = null;
+  if (text) {
+    try {
+      data = JSON.parse(text);
+    } catch {
+      data = text;
+    }
+  }
+  if (!response.ok) {
+    throw new ApiError(response.status, detailText(data && data.detail !== undefined ? data.detail : data));
+  }
+  return data;
+}
+
+/** Build an element: h("div", {class: "x", dataset: {testid: "y"}, onclick: f}, child, ...). */
+export function h(tag, attrs = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs || {})) {
+    if (value === undefined || value === null || value === false) continue;
+    if (key === "dataset") Object.assign(node.dataset, value);
+    else if (key === "testid") node.dataset.testid = value;
+    else if (key.startsWith("on")) node.addEventListener(key.slice(2), value);
+    else if (key === "html") node.innerHTML = value;
+    else if (key in node && key !== "list" && key !== "type") node[key] = value;
+    else node.setAttribute(key, value === true ? "" : value);
+  }
+  for (const child of children.flat()) {
+    if (child === null || child === undefined || child === false) continue;
+    node.append(child instanceof Node ? child : document.createTextNode(String(child)));
+  }
+  return node;
+}
+
+export function clear(node) {
+  while (node.firstChild) node.removeChild(node.firstChild);
+  return node;
+}
+
+/** A metric as the thesis prints it: a number, `mean±std` from {mean, std}, or a dash. */
+export function formatMetric(value, digits = 2) {
+  if (value === null || value === undefined) return "–";
+  if (typeof value === "number") return Number.isFinite(value) ? value.toFixed(digits) : "–";
+  if (typeof value === "string") return value;
+  if (typeof value === "object" && "mean" in value) {
+    if (value.mean === null || value.mean === undefined) return "–";
+    const mean = Number(value.mean).toFixed(digits);
+    if (value.std === null || value.std === undefined) return mean;
+    return `${mean}±${Number(value.std).toFixed(digits)}`;
+  }
+  return String(value);
+}
+
+/** The mean of a metric value in any of the shapes formatMetric accepts, or null. */
+export function metricMean(value) {
+  if (typeof value === "number") return Number.isFinite(value) ? value : null;
+  if (value && typeof value === "object" && typeof value.mean === "number") return value.mean;
+  return null;
+}
+
+export function showError(container, message) {
+  container.append(h("p", { class: "error", role: "alert" }, message));
+}
+
+export function sleep(ms) {
+  return new Promise((resolve) => setTimeout(resolve, ms));
+}

@@ -1,0 +1,20 @@
+// Home page: a fresh guest id for the demo link, and a random agent replay behind the replay tile.
+
+import { api } from "/static/common.js";
+
+const guest = `guest-${Math.random().toString(36).slice(2, 10)}`;
+document.getElementById("demo-link").href = `/play/demo?pid=${guest}`;
+
+async function pickReplay() {
+  const tile = document.getElementById("replay-link");
+  try {
+    const answer = await api("/api/replays/random?player=agent");
+    if (answer && answer.id) tile.href = `/replays/${encodeURIComponent(answer.id)}`;
+  } catch {
+    tile.removeAttribute("href");
+    document.getElementById("replay-note").textContent =
+      "No agent replays recorded yet: evaluate an agent (vsearch evaluate, or POST /api/evaluations) to make some.";
+  }
+}
+
+pickReplay();

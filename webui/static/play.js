@@ -1,0 +1,299 @@
+// The participant's page: consent, instructions, practice, trials, questionnaire, completion.
+//
+// The server keeps the session state; this page only draws the current phase. The
+// participant token lives in localStorage under the study and pid, so a reload, or
+// coming back later, resumes at the same trial and step.
+
+import { api, ApiError, h, clear, sleep } from "/static/common.js";
+import { EpisodeScreen } from "/static/play_episode.js";
+
+const root = document.getElementById("app");
+const slug = decodeURIComponent(location.pathname.split("/").filter(Boolean)[1] || "");
+const params = new URLSearchParams(location.search);
+
+/** The participant's side of the API: every call carries the token. */
+class ParticipantClient {
+  constructor(token) {
+    this.token = token;
+  }
+
+  call(path, options = {}) {
+    return api(path, { ...options, headers: { "X-Participant-Token": this.token, ...(options.headers || {}) } });
+  }
+
+  async blob(path) {
+    const response = await fetch(path, { headers: { "X-Participant-Token": this.token } });
+    if (!response.ok) throw new ApiError(response.status, `HTTP ${response.status}`);
+    return response.blob();
+  }
+}
+
+/** Browser events (focus, blur, visibility, discarded keys) batched to /api/session/events. */
+class EventLog {
+  constructor(client) {
+    this.client = client;
+    this.buffer = [];
+    this.timer = null;
+  }
+
+  push(type, detail) {
+    this.buffer.push({ type, client_ts: Date.now(), detail: detail ?? null });
+    if (!this.timer) this.timer = setTimeout(() => this.flush(), 1000);
+  }
+
+  async flush({ keepalive = false } = {}) {
+    clearTimeout(this.timer);
+    this.timer = null;
+    if (!this.buffer.length) return;
+    const events = this.buffer.splice(0);
+    try {
+      await this.client.call("/api/session/events", { method: "POST", body: { events }, keepalive });
+    } catch (err) {
+      if (!(err instanceof ApiError) || err.status >= 500) {
+        this.buffer.unshift(...events); // offline: keep them for the next flush
+        if (!this.timer) this.timer = setTimeout(() => this.flush(), 3000);
+      }
+    }
+  }
+
+  watchWindow() {
+    window.addEventListener("focus", () => this.push("focus"));
+    window.addEventListener("blur", () => this.push("blur"));
+    document.addEventListener("visibilitychange", () => {
+      this.push("visibility", { state: document.visibilityState });
+      if (document.visibilityState === "hidden") this.flush({ keepalive: true });
+    });
+    window.addEventListener("pagehide", () => this.flush({ keepalive: true }));
+  }
+}
+
+function tokenKey(pid) {
+  return `vsearch:participant:${slug}:${pid}`;
+}
+
+/** Ask for a participant ID when the link came without one (recruitment panels pass ?pid=). */
+function askForPid() {
+  const input = h("input", { id: "pid-input", name: "pid", required: true, autocomplete: "off", size: 28 });
+  const guest = `guest-${Math.random().toString(36).slice(2, 10)}`;
+  const go = (pid) => {
+    params.set("pid", pid);
+    location.search = params.toString();
+  };
+  clear(root).append(h("div", { class: "card" },
+    h("h1", {}, "Who is taking part?"),
+    h("p", {}, "This link has no participant ID. Enter the one you were given, or continue as a guest."),
+    h("form", { onsubmit: (e) => { e.preventDefault(); if (input.value.trim()) go(input.value.trim()); } },
+      h("label", { for: "pid-input" }, "Participant ID "), input, " ",
+      h("button", { type: "submit" }, "Continue")),
+    h("p", {}, h("button", { class: "secondary", onclick: () => go(guest) }, "Continue as a guest"))));
+}
+
+async function withRetry(fn, what) {
+  for (let attempt = 0; ; attempt++) {
+    try {
+      return await fn();
+    } catch (err) {
+      if (err instanceof ApiError && err.status < 500) throw err;
+      if (attempt >= 5) throw err;
+      showBanner(`Cannot reach the server (${what}); retrying…`);
+      await sleep(500 * (attempt + 1));
+    }
+  }
+}
+
+function showBanner(text) {
+  let banner = document.getElementById("banner");
+  if (!banner) {
+    banner = h("p", { id: "banner", class: "error", role: "alert" });
+    root.before(banner);
+  }
+  banner.textContent = text;
+  banner.hidden = !text;
+}
+
+/** Resume with the stored token, or join the study (the server resumes a known pid too). */
+async function connect(pid) {
+  const stored = localStorage.getItem(tokenKey(pid));
+  if (stored) {
+    const client = new ParticipantClient(stored);
+    try {
+      const session = await withRetry(() => client.call("/api/session"), "session");
+      return { client, session };
+    } catch (err) {
+      if (!(err instanceof ApiError) || err.status >= 500) throw err;
+      localStorage.removeItem(tokenKey(pid)); // a token from an older database: join again
+    }
+  }
+  const joined = await withRetry(
+    () => api(`/api/studies/${encodeURIComponent(slug)}/participants`, { method: "POST", body: { pid } }), "join");
+  localStorage.setItem(tokenKey(pid), joined.token);
+  const client = new ParticipantClient(joined.token);
+  const session = await withRetry(() => client.call("/api/session"), "session");
+  return { client, session };
+}
+
+class PlayPage {
+  constructor(study, client, log) {
+    this.study = study;
+    this.client = client;
+    this.log = log;
+    this.screen = null;
+  }
+
+  async post(path, body) {
+    return withRetry(() => this.client.call(path, { method: "POST", body }), path);
+  }
+
+  async show(session) {
+    showBanner("");
+    if (this.screen) this.screen.unmount();
+    this.screen = null;
+    this.session = session;
+    document.body.dataset.phase = session.phase;
+    window.scrollTo(0, 0);
+    switch (session.phase) {
+      case "consent": return this.consent();
+      case "instructions": return this.instructions();
+      case "practice":
+      case "trials": return this.episode(session);
+      case "questionnaire": return this.questionnaire();
+      case "complete": return this.complete(session);
+      default: throw new Error(`unknown phase ${session.phase}`);
+    }
+  }
+
+  consent() {
+    const accept = h("button", { testid: "consent-accept", onclick: async () => {
+      accept.disabled = true;
+      this.show(await this.post("/api/session/consent"));
+    } }, "I agree to take part");
+    clear(root).append(h("div", { class: "card" },
+      h("h1", {}, this.study.title),
+      h("div", { class: "consent", html: this.study.consent_html || "" }),
+      h("p", {}, accept)));
+  }
+
+  instructions() {
+    const s = this.study;
+    const examples = [];
+    for (let k = 0; k < (s.n_examples || 0); k++) {
+      examples.push(h("figure", {},
+        h("img", { src: `/api/studies/${encodeURIComponent(slug)}/examples/${k}.png`, alt: `example scene ${k + 1}`, testid: "example-scene" }),
+        h("figcaption", {}, `Example ${k + 1}`)));
+    }
+    const go = h("button", { testid: "instructions-continue", onclick: async () => {
+      go.disabled = true;
+      this.show(await this.post("/api/session/instructions"));
+    } }, s.n_practice ? "Start the practice" : "Start the first search");
+    clear(root).append(h("div", { class: "card" },
+      h("h1", {}, "How to search"),
+      h("div", { class: "instructions", html: s.instructions_html || "" }),
+      h("p", {}, "You see one small part of the scene at a time. Move with the arrow keys or ",
+        h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
+        ", and press ", h("kbd", {}, "Space"), " when a target is in your view. Find every target in as few steps as you can."),
+      examples.length ? h("h2", {}, "Example scenes (targets marked)") : null,
+      examples.length ? h("div", { class: "examples" }, examples) : null,
+      h("p", { class: "muted" },
+        `${s.n_practice || 0} practice search${s.n_practice === 1 ? "" : "es"} with feedback, then ${s.n_trials} search${s.n_trials === 1 ? "" : "es"}.`),
+      h("p", {}, go)));
+  }
+
+  async episode(session) {
+    clear(root).append(h("p", { class: "muted" }, "Loading the scene…"));
+    const episode = session.episode && session.episode.episode_id
+      ? session.episode
+      : await this.post("/api/session/episode");
+    this.log.push("episode_shown", { episode_id: episode.episode_id, step: episode.step });
+    this.screen = new EpisodeScreen({
+      root, study: this.study, session, episode, client: this.client, log: this.log,
+      onNext: async () => this.show(await this.post("/api/session/next")),
+    });
+    this.screen.mount();
+  }
+
+  questionnaire() {
+    const items = this.study.questionnaire || [];
+    const fields = items.map((item) => this.questionField(item));
+    const submit = h("button", { type: "submit", testid: "questionnaire-submit" }, "Submit");
+    const form = h("form", { class: "questionnaire", onsubmit: async (e) => {
+      e.preventDefault();
+      submit.disabled = true;
+      const data = new FormData(form);
+      const answers = {};
+      for (const item of items) {
+        const value = data.get(item.id);
+        if (value === null || value === "") continue;
+        answers[item.id] = item.kind === "likert" ? Number(value) : value;
+      }
+      try {
+        this.show(await this.post("/api/session/questionnaire", { answers }));
+      } catch (err) {
+        submit.disabled = false;
+        showBanner(err.message);
+      }
+    } }, fields, h("p", {}, submit));
+    clear(root).append(h("div", { class: "card" },
+      h("h1", {}, "A few questions"),
+      h("p", { class: "muted" }, "Thank you for searching. Answer what you like; you may leave any question blank."),
+      form));
+  }
+
+  questionField(item) {
+    const name = item.id;
+    if (item.kind === "text") {
+      return h("fieldset", {}, h("legend", {}, item.text), h("textarea", { name, "aria-label": item.text }));
+    }
+    const options = item.options && item.options.length
+      ? item.options
+      : item.kind === "likert" ? [1, 2, 3, 4, 5] : [];
+    const choices = options.map((option, i) => {
+      const value = item.kind === "likert" && typeof option !== "number" ? i + 1 : option;
+      return h("label", {}, h("input", { type: "radio", name, value: String(value) }), String(option));
+    });
+    return h("fieldset", {}, h("legend", {}, item.text), h("div", { class: item.kind === "likert" ? "likert" : "choices" }, choices));
+  }
+
+  complete(session) {
+    const card = h("div", { class: "card" }, h("h1", {}, "Thank you!"), h("p", {}, "You have finished the study."));
+    if (session.completion_code) {
+      card.append(h("p", {}, "Your completion code:"),
+        h("p", {}, h("span", { class: "code", testid: "completion-code" }, session.completion_code)));
+    }
+    if (session.redirect_url) {
+      card.append(h("p", {}, "Taking you back in a few seconds… ",
+        h("a", { href: session.redirect_url, testid: "completion-redirect" }, "continue now")));
+      setTimeout(() => location.assign(session.redirect_url), 4000);
+    }
+    card.append(h("p", { class: "muted" }, h("a", { href: "/results" }, "See how people and agents compare")));
+    clear(root).append(card);
+    this.log.flush();
+  }
+}
+
+async function main() {
+  const pid = (params.get("pid") || "").trim();
+  if (!slug) {
+    clear(root).append(h("p", { class: "error" }, "No study in the address; expected /play/<study>?pid=<your id>."));
+    return;
+  }
+  if (!pid) return askForPid();
+  let study;
+  try {
+    study = await withRetry(() => api(`/api/studies/${encodeURIComponent(slug)}`), "study");
+  } catch (err) {
+    clear(root).append(h("p", { class: "error" },
+      err instanceof ApiError && err.status === 404 ? `There is no study called “${slug}”.` : `Cannot load the study: ${err.message}`));
+    return;
+  }
+  document.title = `${study.title} · vsearch`;
+  const { client, session } = await connect(pid);
+  const log = new EventLog(client);
+  log.watchWindow();
+  log.push("load", { phase: session.phase, focused: document.hasFocus() });
+  const page = new PlayPage(study, client, log);
+  await page.show(session);
+}
+
+main().catch((err) => {
+  clear(root).append(h("p", { class: "error", role: "alert" }, `Something went wrong: ${err.message}. Reload the page to continue where you stopped.`));
+});

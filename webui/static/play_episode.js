@@ -1,0 +1,224 @@
+// One practice or trial episode played with the keyboard: the view, the grid, the counts.
+
+import { h, clear } from "/static/common.js";
+import { StepQueue } from "/static/step_queue.js";
+import { makeGridCanvas, drawGrid } from "/static/grid_map.js";
+
+const KEY_ACTIONS = {
+  ArrowUp: "UP", w: "UP", W: "UP",
+  ArrowDown: "DOWN", s: "DOWN", S: "DOWN",
+  ArrowLeft: "LEFT", a: "LEFT", A: "LEFT",
+  ArrowRight: "RIGHT", d: "RIGHT", D: "RIGHT",
+  " ": "INDICATE", Spacebar: "INDICATE",
+};
+
+/** The seq of the next step of an episode that has taken `step` steps (the server counts from 1). */
+export function nextSeq(episode) {
+  return episode.step + 1;
+}
+
+export class EpisodeScreen {
+  /**
+   * root: where to draw; session: the session state (for the counts); episode: a
+   * SessionEpisode; client: the participant API client; log: the event log;
+   * onNext(): the participant asks for the next part once the episode is over.
+   */
+  constructor({ root, study, session, episode, client, log, onNext }) {
+    this.root = root;
+    this.study = study;
+    this.session = session;
+    this.episode = episode;
+    this.client = client;
+    this.log = log;
+    this.onNext = onNext;
+    this.grid = episode.grid || study.grid;
+    this.position = episode.position;
+    this.step = episode.step;
+    this.found = episode.found;
+    this.visited = new Map();
+    for (const cell of episode.visited || [episode.position]) this.visited.set(`${cell[0]},${cell[1]}`, cell);
+    this.foundCells = [];
+    this.path = [episode.position];
+    this.viewBusy = false;
+    this.viewDirty = false;
+    this.viewUrl = null;
+    this.onKey = this.onKey.bind(this);
+  }
+
+  mount() {
+    const ep = this.episode;
+    const isPractice = ep.kind === "practice";
+    const total = isPractice ? this.session.n_practice : this.session.n_trials;
+    this.el = {
+      index: h("span", { testid: "trial-index", dataset: { kind: ep.kind, index: String(ep.index) } },
+        `${isPractice ? "Practice" : "Trial"} ${ep.index + 1} of ${total}`),
+      view: h("img", { class: "view", testid: "view", alt: "what you see at your current position", width: 64, height: 64 }),
+      steps: h("span", { testid: "step-count" }, String(this.step)),
+      found: h("span", { testid: "found-count" }, String(this.found)),
+      targets: h("span", { testid: "target-count" }, String(ep.targets)),
+      position: h("span", { testid: "position" }),
+      status: h("div", { class: "status-line", role: "status", "aria-live": "polite" }),
+      gridCanvas: makeGridCanvas(this.grid),
+      feedback: h("div", { class: "feedback" }),
+    };
+    this.el.frame = h("div", { class: "view-frame" }, this.el.view);
+    clear(this.root).append(
+      h("h1", {}, this.el.index),
+      h("div", { class: "play-layout" },
+        this.el.frame,
+        h("div", { class: "side" },
+          h("dl", { class: "stats" },
+            h("dt", {}, "Steps"), h("dd", {}, this.el.steps),
+            h("dt", {}, "Targets found"), h("dd", {}, this.el.found, " / ", this.el.targets),
+            h("dt", {}, "Position"), h("dd", {}, this.el.position)),
+          this.el.gridCanvas,
+          h("p", { class: "keys" },
+            "Move: ", h("kbd", {}, "←"), h("kbd", {}, "↑"), h("kbd", {}, "→"), h("kbd", {}, "↓"),
+            " or ", h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
+            h("br"), "Target in view: ", h("kbd", {}, "Space")),
+          this.el.status,
+          this.el.feedback)));
+    this.updateStats();
+    this.refreshView();
+    if (ep.done) {
+      this.finish(ep);
+      return;
+    }
+    this.queue = new StepQueue({
+      firstSeq: nextSeq(ep),
+      send: (item) => this.client.call("/api/session/steps", { method: "POST", body: item }),
+      resync: () => this.resync(),
+      onAnswer: (answer, item) => this.onAnswer(answer, item),
+      onStatus: (text, offline) => this.setStatus(text, offline),
+      onDiscard: (item) => this.log.push("keydown", { key: item.action, discarded: true, episode_id: ep.episode_id }),
+      onFatal: (err) => this.setStatus(`The server refused a step: ${err.message}. Reload the page to continue.`, true),
+    });
+    window.addEventListener("keydown", this.onKey);
+  }
+
+  unmount() {
+    window.removeEventListener("keydown", this.onKey);
+    if (this.queue) this.queue.stop();
+    if (this.viewUrl) URL.revokeObjectURL(this.viewUrl);
+  }
+
+  onKey(event) {
+    if (event.ctrlKey || event.metaKey || event.altKey) return;
+    const action = KEY_ACTIONS[event.key] || (event.code === "Space" ? "INDICATE" : undefined);
+    if (!action) return;
+    event.preventDefault(); // arrows and Space must not scroll the page
+    if (event.repeat) return; // holding a key is one press, not a stream of steps
+    this.queue.push(action);
+  }
+
+  onAnswer(answer) {
+    const foundBefore = this.found;
+    this.step = answer.step;
+    this.found = answer.found;
+    this.position = answer.position;
+    this.path.push(answer.position);
+    this.visited.set(`${answer.position[0]},${answer.position[1]}`, answer.position);
+    if (this.found > foundBefore) {
+      this.foundCells.push(answer.position);
+      this.flash("flash-hit");
+    }
+    this.updateStats();
+    this.refreshView();
+    if (answer.done || answer.terminated || answer.truncated) this.finish(answer);
+  }
+
+  async resync() {
+    const episode = await this.client.call("/api/session/episode", { method: "POST" });
+    if (episode.episode_id !== this.episode.episode_id) return null;
+    this.step = episode.step;
+    this.found = episode.found;
+    this.position = episode.position;
+    this.updateStats();
+    this.refreshView();
+    if (episode.done) {
+      this.finish(episode);
+      return null;
+    }
+    return nextSeq(episode);
+  }
+
+  updateStats() {
+    this.el.steps.textContent = String(this.step);
+    this.el.found.textContent = String(this.found);
+    this.el.position.textContent = `row ${this.position[0] + 1}, col ${this.position[1] + 1}`;
+    this.el.frame.dataset.step = String(this.step);
+    drawGrid(this.el.gridCanvas, this.grid, this.position, {
+      visited: this.study.visited_aid ? [...this.visited.values()] : [],
+      found: this.foundCells,
+      targets: this.targets || [],
+      path: this.targets ? this.path : [],
+    });
+  }
+
+  flash(cls) {
+    this.el.frame.classList.add(cls);
+    setTimeout(() => this.el.frame.classList.remove(cls), 350);
+  }
+
+  setStatus(text, offline) {
+    this.el.status.textContent = text;
+    this.el.status.classList.toggle("offline", Boolean(offline));
+  }
+
+  /** Fetch the current view; requests that arrive while one is in flight fold into one more. */
+  async refreshView() {
+    if (this.viewBusy) {
+      this.viewDirty = true;
+      return;
+    }
+    this.viewBusy = true;
+    do {
+      this.viewDirty = false;
+      try {
+        const blob = await this.client.blob(`/api/session/episode/view.png?seq=${this.step}`);
+        const url = URL.createObjectURL(blob);
+        const old = this.viewUrl;
+        this.viewUrl = url;
+        this.el.view.src = url;
+        this.el.view.dataset.step = String(this.step);
+        if (old) URL.revokeObjectURL(old);
+      } catch {
+        this.viewDirty = !this.finished; // try again with the next answer, or now if idle
+        if (!this.queue || !this.queue.pending) await new Promise((r) => setTimeout(r, 500));
+      }
+    } while (this.viewDirty);
+    this.viewBusy = false;
+  }
+
+  /** The episode is over: reveal the targets, give feedback, offer the next part. */
+  finish(state) {
+    if (this.finished) return;
+    this.finished = true;
+    if (this.queue) this.queue.stop();
+    window.removeEventListener("keydown", this.onKey);
+    this.targets = state.target_cells || [];
+    this.updateStats();
+    const total = this.episode.targets;
+    const success = this.found >= total;
+    const isPractice = this.episode.kind === "practice";
+    const summary = success
+      ? `You found all ${total} targets in ${this.step} steps.`
+      : `You found ${this.found} of ${total} targets in ${this.step} steps.`;
+    const next = h("button", { testid: "episode-continue", onclick: () => { next.disabled = true; this.onNext(); } }, "Continue");
+    const parts = [h("p", { testid: "episode-summary" }, h("strong", {}, isPractice ? "Practice over. " : "Search over. "), summary)];
+    if (isPractice) {
+      parts.push(h("p", { class: "muted" }, "The grid shows where the targets were: green squares you found, red ones you missed."));
+      // the whole scene takes the view's place, so the participant sees what they searched
+      const scene = h("img", { class: "view", testid: "practice-scene", alt: "the full scene with the targets", hidden: true });
+      scene.addEventListener("load", () => {
+        this.el.view.hidden = true;
+        scene.hidden = false;
+      });
+      this.el.frame.append(scene);
+      this.client.blob("/api/session/episode/scene.png").then((blob) => { scene.src = URL.createObjectURL(blob); }, () => {});
+    }
+    parts.push(h("p", {}, next));
+    clear(this.el.feedback).append(...parts);
+    this.el.status.textContent = "";
+  }
+}

@@ -1,0 +1,238 @@
+// The replay viewer: the scene with the path drawn step by step, a scrubber, play/pause,
+// found events, metrics and (for the spatial agent) the PCA memory map at the same step.
+// `/replays/compare?a=ID&b=ID` shows two replays of one level side by side on one timeline.
+
+import { api, h, clear, formatMetric } from "/static/common.js";
+
+const root = document.getElementById("app");
+const START_RGB = "rgb(0, 200, 0)";
+const FOUND_RGB = "rgb(255, 215, 0)";
+const TARGET_RGB = "rgb(255, 0, 0)";
+
+/** Early steps dark purple, late steps yellow, so time reads off the colour. */
+function pathColour(fraction) {
+  const r = Math.round(68 + fraction * (253 - 68));
+  const g = Math.round(1 + fraction * (231 - 1));
+  const b = Math.round(84 + fraction * (37 - 84));
+  return `rgb(${r}, ${g}, ${b})`;
+}
+
+function loadImage(src) {
+  return new Promise((resolve, reject) => {
+    const img = new Image();
+    img.onload = () => resolve(img);
+    img.onerror = () => reject(new Error(`cannot load ${src}`));
+    img.src = src;
+  });
+}
+
+/** One replay: its data, its scene canvas, its memory map and metrics. */
+class ReplayPanel {
+  constructor(id, replay, scene) {
+    this.id = id;
+    this.replay = replay;
+    this.scene = scene;
+    this.steps = replay.actions.length;
+    this.canvas = h("canvas", { class: "scene", testid: "replay-canvas", width: scene.naturalWidth, height: scene.naturalHeight });
+    this.canvas.dataset.replayId = id;
+    this.memory = replay.has_memory
+      ? h("img", { alt: "PCA map of the spatial memory", testid: "memory-map" })
+      : null;
+    this.caption = h("figcaption", {});
+  }
+
+  element(compare) {
+    const r = this.replay;
+    const m = r.metrics || {};
+    const who = r.player === "human" ? `human (${r.agent})` : r.agent;
+    const visuals = h("div", { class: "replay-visuals" }, this.canvas,
+      this.memory ? h("div", { class: "memory" }, h("figure", {}, this.memory, this.caption,
+        h("figcaption", {}, "spatial memory, PCA colours"))) : null);
+    return h("section", { class: "replay-panel card" },
+      h("h2", {}, who, h("span", { class: "kind" }, r.player)),
+      visuals,
+      h("table", { class: "metrics", testid: "replay-metrics" }, h("tbody", {},
+        row("env", `${r.env} ${r.grid[0]}×${r.grid[1]}`),
+        row("level", String(r.level)),
+        row("steps", String(m.steps ?? this.steps)),
+        row("found", `${m.found ?? r.found_steps.length} / ${r.target_cells.length}`),
+        row("success", m.success === undefined ? "–" : m.success ? "yes" : "no"),
+        row("shortest", m.shortest === undefined ? "–" : String(m.shortest)),
+        row("SPL", formatMetric(m.spl, 3)))),
+      h("p", { class: "muted" }, "3D viewer: ", h("code", { testid: "viewer-command" }, `vsearch view --replay ${this.id}`),
+        compare ? h("span", {}, " · ", h("a", { href: `/replays/${encodeURIComponent(this.id)}` }, "open alone")) : null));
+  }
+
+  draw(t) {
+    const r = this.replay;
+    const upto = Math.min(t, this.steps);
+    const ctx = this.canvas.getContext("2d");
+    const [rows, cols] = r.grid;
+    const cw = this.canvas.width / cols;
+    const ch = this.canvas.height / rows;
+    const centre = (p) => [(p[1] + 0.5) * cw, (p[0] + 0.5) * ch];
+    ctx.drawImage(this.scene, 0, 0);
+
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = TARGET_RGB;
+    for (const [tr, tc] of r.target_cells) ctx.strokeRect(tc * cw + 2, tr * ch + 2, cw - 4, ch - 4);
+
+    ctx.lineWidth = Math.max(3, cw / 12);
+    ctx.lineCap = "round";
+    const n = Math.max(this.steps, 1);
+    for (let i = 1; i <= upto; i++) {
+      const a = r.positions[i - 1];
+      const b = r.positions[i];
+      if (a[0] === b[0] && a[1] === b[1]) continue; // INDICATE, or a bump into the edge
+      if (Math.abs(a[1] - b[1]) > 1) continue; // a wrap-around move would cross the whole image
+      ctx.strokeStyle = pathColour(i / n);
+      ctx.beginPath();
+      ctx.moveTo(...centre(a));
+      ctx.lineTo(...centre(b));
+      ctx.stroke();
+    }
+
+    ctx.fillStyle = START_RGB;
+    ctx.beginPath();
+    ctx.arc(...centre(r.positions[0]), Math.max(4, cw / 8), 0, 2 * Math.PI);
+    ctx.fill();
+
+    for (const s of r.found_steps) {
+      if (s <= upto) star(ctx, ...centre(r.positions[s]), Math.max(6, cw / 4));
+    }
+
+    const here = centre(r.positions[upto]);
+    ctx.lineWidth = 3;
+    ctx.strokeStyle = "#ffffff";
+    ctx.strokeRect(here[0] - cw / 2 + 3, here[1] - ch / 2 + 3, cw - 6, ch - 6);
+    ctx.strokeStyle = "#000000";
+    ctx.lineWidth = 1;
+    ctx.strokeRect(here[0] - cw / 2 + 1, here[1] - ch / 2 + 1, cw - 2, ch - 2);
+    this.canvas.dataset.step = String(upto);
+
+    if (this.memory && this.memoryStep !== upto) {
+      this.memoryStep = upto;
+      this.memory.src = `/api/replays/${encodeURIComponent(this.id)}/memory/${upto}.png`;
+      this.caption.textContent = `step ${upto}`;
+    }
+  }
+}
+
+function row(name, value) {
+  return h("tr", {}, h("th", {}, name), h("td", {}, value));
+}
+
+function star(ctx, x, y, radius) {
+  ctx.fillStyle = FOUND_RGB;
+  ctx.strokeStyle = "#000000";
+  ctx.lineWidth = 1;
+  ctx.beginPath();
+  for (let i = 0; i < 10; i++) {
+    const r = i % 2 ? radius * 0.45 : radius;
+    const angle = -Math.PI / 2 + (i * Math.PI) / 5;
+    ctx.lineTo(x + r * Math.cos(angle), y + r * Math.sin(angle));
+  }
+  ctx.closePath();
+  ctx.fill();
+  ctx.stroke();
+}
+
+/** One timeline for every panel: scrubber, play/pause, speed, found marks. */
+class Timeline {
+  constructor(panels) {
+    this.panels = panels;
+    this.max = Math.max(...panels.map((p) => p.steps));
+    this.t = 0;
+    this.timer = null;
+    this.slider = h("input", { type: "range", min: 0, max: this.max, value: 0, step: 1, testid: "replay-scrubber",
+      "aria-label": "step", oninput: () => this.seek(Number(this.slider.value)) });
+    this.label = h("output", { testid: "replay-step" });
+    this.button = h("button", { testid: "replay-play", onclick: () => this.toggle() }, "Play");
+    this.speed = h("select", { "aria-label": "speed" },
+      [["2", "slow"], ["8", "normal"], ["30", "fast"]].map(([v, text]) => h("option", { value: v, selected: v === "8" }, text)));
+    this.speed.addEventListener("change", () => { if (this.timer) { this.pause(); this.play(); } });
+  }
+
+  element() {
+    const marks = h("div", { class: "legend" }, "Found: ");
+    this.panels.forEach((panel, k) => {
+      for (const s of panel.replay.found_steps) {
+        marks.append(h("button", { class: "secondary", title: `jump to step ${s}`, onclick: () => this.seek(s) },
+          `${this.panels.length > 1 ? `${"AB"[k]} ` : ""}step ${s}`), " ");
+      }
+    });
+    if (!this.panels.some((p) => p.replay.found_steps.length)) marks.append("none");
+    const legend = h("p", { class: "legend" },
+      h("span", { class: "swatch", style: `background:${START_RGB}` }), "start  ",
+      h("span", { class: "swatch", style: `background:${pathColour(0)}` }), "early → ",
+      h("span", { class: "swatch", style: `background:${pathColour(1)}` }), "late  ",
+      h("span", { class: "swatch", style: `background:${FOUND_RGB}` }), "target found  ",
+      h("span", { class: "swatch", style: `border:2px solid ${TARGET_RGB}` }), "target cell");
+    return h("div", {}, h("div", { class: "controls" }, this.button, this.slider, this.label, this.speed), marks, legend);
+  }
+
+  seek(t) {
+    this.t = Math.max(0, Math.min(this.max, t));
+    this.slider.value = String(this.t);
+    this.label.textContent = `step ${this.t} / ${this.max}`;
+    for (const panel of this.panels) panel.draw(this.t);
+  }
+
+  toggle() {
+    if (this.timer) this.pause();
+    else this.play();
+  }
+
+  play() {
+    if (this.t >= this.max) this.seek(0);
+    this.button.textContent = "Pause";
+    this.timer = setInterval(() => {
+      if (this.t >= this.max) return this.pause();
+      this.seek(this.t + 1);
+    }, 1000 / Number(this.speed.value));
+  }
+
+  pause() {
+    clearInterval(this.timer);
+    this.timer = null;
+    this.button.textContent = "Play";
+  }
+}
+
+async function loadPanel(id) {
+  const path = `/api/replays/${encodeURIComponent(id)}`;
+  const [replay, scene] = await Promise.all([api(path), loadImage(`${path}/scene.png?upto=0`)]);
+  return new ReplayPanel(id, replay, scene);
+}
+
+async function main() {
+  const parts = location.pathname.split("/").filter(Boolean);
+  const query = new URLSearchParams(location.search);
+  const compare = parts[1] === "compare";
+  const ids = compare ? [query.get("a"), query.get("b")].filter(Boolean) : [decodeURIComponent(parts[1] || "")];
+  if (!ids.length || ids.some((id) => !id) || (compare && ids.length !== 2)) {
+    clear(root).append(h("p", { class: "error" }, "Expected /replays/<id> or /replays/compare?a=<id>&b=<id>."));
+    return;
+  }
+  const panels = await Promise.all(ids.map(loadPanel));
+  const first = panels[0].replay;
+  const timeline = new Timeline(panels);
+  const title = compare ? `Compare: ${first.env}, level ${first.level}` : `Replay: ${first.env}, level ${first.level}`;
+  document.title = `${title} · vsearch`;
+  const warn = compare && panels.some((p) => p.replay.env !== first.env || p.replay.level !== first.level)
+    ? h("p", { class: "notice" }, "These replays are of different levels; their paths are not comparable cell by cell.")
+    : null;
+  clear(root).append(h("h1", {}, title), warn, timeline.element(),
+    h("div", { class: "replay-panels" }, panels.map((p) => p.element(compare))));
+  timeline.seek(compare ? 0 : timeline.max);
+  window.addEventListener("keydown", (e) => {
+    if (e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement) return;
+    if (e.key === " ") { e.preventDefault(); timeline.toggle(); }
+    else if (e.key === "ArrowRight") { e.preventDefault(); timeline.seek(timeline.t + 1); }
+    else if (e.key === "ArrowLeft") { e.preventDefault(); timeline.seek(timeline.t - 1); }
+  });
+}
+
+main().catch((err) => {
+  clear(root).append(h("p", { class: "error", role: "alert" }, `Cannot show this replay: ${err.message}`));
+});

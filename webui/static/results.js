@@ -1,0 +1,107 @@
+// The results page: Table 4.1 of the thesis rebuilt from our rows, the thesis's numbers beside them.
+
+import { api, h, clear, formatMetric } from "/static/common.js";
+
+const ENV_ORDER = ["gaussian", "terrain", "camera"];
+const AGENT_ORDER = ["random", "greedy", "exhaustive", "handcrafted", "human", "temporal", "spatial"];
+const METRICS = [["spl", "SPL", 2], ["success", "success", 2], ["length", "length", 2]];
+
+/** Which thesis row a row of ours answers: the human row, or the agent named in its name. */
+function thesisAgent(row) {
+  if (row.kind === "human") return "human";
+  const name = String(row.agent || "").toLowerCase();
+  if (AGENT_ORDER.includes(name)) return name;
+  const words = name.split(/[^a-z]+/);
+  return AGENT_ORDER.find((agent) => words.includes(agent)) || null;
+}
+
+function sameGrid(a, b) {
+  if (!a.grid || !b.grid) return true;
+  return String(a.grid) === String(b.grid);
+}
+
+function rank(list, value) {
+  const i = list.indexOf(value);
+  return i < 0 ? list.length : i;
+}
+
+function sortRows(rows) {
+  return rows.slice().sort((a, b) =>
+    rank(ENV_ORDER, a.env) - rank(ENV_ORDER, b.env) || String(a.env).localeCompare(String(b.env)) ||
+    rank(AGENT_ORDER, thesisAgent(a)) - rank(AGENT_ORDER, thesisAgent(b)) ||
+    String(a.agent).localeCompare(String(b.agent)));
+}
+
+function runsText(row) {
+  if (row.runs === undefined && row.episodes === undefined) return "–";
+  const unit = row.kind === "human" ? "participant" : "run";
+  const runs = row.runs ?? "?";
+  return `${runs} ${unit}${runs === 1 ? "" : "s"} × ${row.episodes ?? "?"}`;
+}
+
+function sourceCell(source) {
+  if (!source) return "";
+  if (typeof source === "string" && (source.startsWith("/") || source.startsWith("http"))) return h("a", { href: source }, source);
+  return String(source);
+}
+
+function buildTable(rows, thesis) {
+  const thesisFor = (row) => {
+    const agent = thesisAgent(row);
+    return thesis.find((t) => t.env === row.env && String(t.agent).toLowerCase() === agent && sameGrid(t, row)) || null;
+  };
+  // every thesis row appears: ours beside it when we have one, dashes when we do not yet
+  const ours = sortRows(rows);
+  const covered = new Set(ours.map(thesisFor).filter(Boolean));
+  const missing = thesis.filter((t) => !covered.has(t)).map((t) => ({ ...t, missing: true }));
+  const all = sortRows([...ours, ...missing]);
+
+  const head = h("thead", {},
+    h("tr", {}, h("th", { rowspan: 2 }, "env"), h("th", { rowspan: 2 }, "agent"),
+      METRICS.map(([, label]) => h("th", { colspan: 2 }, label)),
+      h("th", { rowspan: 2 }, "runs × episodes"), h("th", { rowspan: 2, style: "text-align:left" }, "source")),
+    h("tr", {}, METRICS.map(() => [h("th", {}, "ours"), h("th", {}, "thesis")])));
+  const body = h("tbody", {});
+  let previousEnv = null;
+  for (const row of all) {
+    const t = row.missing ? row : thesisFor(row);
+    const tr = h("tr", { class: row.env !== previousEnv ? "env-start" : "", dataset: { env: row.env, agent: row.agent, kind: row.kind || "" } },
+      h("td", {}, row.env),
+      h("td", {}, row.agent, row.kind ? h("span", { class: "kind" }, row.kind) : null),
+      METRICS.map(([key, , digits]) => [
+        h("td", { class: "ours" }, row.missing ? "–" : formatMetric(row[key], digits)),
+        h("td", { class: "thesis" }, t ? formatMetric(t[key], digits) : ""),
+      ]),
+      h("td", {}, row.missing ? "" : runsText(row)),
+      h("td", { class: "source" }, row.missing ? "not run yet" : sourceCell(row.source)));
+    previousEnv = row.env;
+    body.append(tr);
+  }
+  return h("table", { class: "results", testid: "results-table" }, head, body);
+}
+
+async function main() {
+  const results = document.getElementById("results");
+  const curves = document.getElementById("curves");
+  let data;
+  try {
+    data = await api("/api/results");
+  } catch (err) {
+    clear(results).append(h("p", { class: "error" }, `Cannot load the results: ${err.message}`));
+    clear(curves);
+    return;
+  }
+  clear(results).append(buildTable(data.rows || [], data.thesis || []),
+    h("p", { class: "muted" }, "Run more with ", h("code", {}, "vsearch evaluate --env ENV --agent AGENT"),
+      " or POST /api/evaluations; finished evaluations appear here."));
+  clear(curves);
+  if (!data.curves || !data.curves.length) {
+    curves.append(h("p", { class: "muted" }, "No learning curves yet: they appear once training logs exist."));
+  }
+  for (const src of data.curves || []) {
+    const name = decodeURIComponent(src.split("/").pop().replace(/\.png$/, ""));
+    curves.append(h("figure", {}, h("img", { src, alt: `learning curve ${name}`, loading: "lazy" }), h("figcaption", { class: "muted" }, name)));
+  }
+}
+
+main();
