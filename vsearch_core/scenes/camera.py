@@ -23,7 +23,7 @@ import numpy as np
 
 from vsearch_core.scenes import palette
 from vsearch_core.scenes.base import TARGET_RGB, VIEW, Scene, level_rng
-from vsearch_core.scenes.terrain import TREE_LINE, terrain_height
+from vsearch_core.scenes.terrain import terrain_height
 
 FIELD = 1024  # height-field side in pixels (= world units)
 GAMMA_RANGE = (0.5, 3.0)
@@ -35,6 +35,7 @@ PITCH_SPAN = math.pi / 2 - 0.1  # pitch index i looks down by (i / H) * PITCH_SP
 N_TARGETS = 3
 CUBE_SIDE = 12.0
 CUBE_LIFT = 12.0  # cube centre above the ground
+CUBE_HALF_DIAGONAL = CUBE_SIDE * math.sqrt(3) / 2
 MIN_VISIBLE_PX = 4  # a target must show this many of its own pixels in its cell's view
 MAX_REDRAWS = 200  # target redraws per terrain before the terrain itself is redrawn
 MAX_TERRAINS = 20
@@ -50,6 +51,9 @@ SKY_DEPTH = 1e6
 HAZE_DISTANCE = 2500.0  # terrain colour fades towards the sky with exp(-t / HAZE_DISTANCE)
 SUN = np.array([-0.45, -0.55, 0.70])  # light direction (towards the sun), normalised below
 SUN = SUN / np.linalg.norm(SUN)
+SHADE_RELIEF = 6.0  # slope exaggeration for the shading only (see _texture)
+SHADE_LEVELS = 64
+SHADE_RANGE = (0.3, 1.2)
 OUTLINE_RGB = (255, 255, 0)
 
 _CAMERA = np.array([(FIELD - 1) / 2, (FIELD - 1) / 2, CAMERA_HEIGHT])
@@ -113,31 +117,63 @@ def _pano_coords(rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=1)
-def _march() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Column-march constants: sample distances [S], their field coords (x, y) [PANO_W, S], inside mask."""
+def _march() -> tuple[np.ndarray, ...]:
+    """Column-march constants: sample distances [S] and their field coords (x, y)
+    [PANO_W, S]; each row's pitch and -tan(pitch) [PANO_H]; each column's yaw [PANO_W]."""
     distances, d = [], 0.5
     while d < FIELD * 0.75:  # past the field corner
         distances.append(d)
-        d += max(0.5, 0.005 * d)
+        d += max(0.5, 0.0075 * d)
     distances = np.array(distances)
     yaw = (np.arange(PANO_W) + 0.5) * PANO_STEP
     xs = _CAMERA[0] + np.cos(yaw)[:, None] * distances[None, :]
     ys = _CAMERA[1] + np.sin(yaw)[:, None] * distances[None, :]
-    inside = (xs >= 0) & (xs <= FIELD - 1) & (ys >= 0) & (ys <= FIELD - 1)
-    return distances, xs.astype(np.float32), ys.astype(np.float32), inside
+    pitch = PANO_TOP - (np.arange(PANO_H) + 0.5) * PANO_STEP
+    as_f32 = functools.partial(np.ascontiguousarray, dtype=np.float32)
+    return as_f32(distances), as_f32(xs), as_f32(ys), pitch, as_f32(-np.tan(pitch)), yaw
+
+
+def _shaded_lut() -> np.ndarray:
+    """Packed RGB words [256 * SHADE_LEVELS]: palette entry i under shade level s at i * SHADE_LEVELS + s."""
+    shade = np.linspace(SHADE_RANGE[0], SHADE_RANGE[1], SHADE_LEVELS)
+    rgb = palette.LUT[:, None, :] * shade[None, :, None]
+    water = np.arange(palette.LUT_SIZE) / (palette.LUT_SIZE - 1) < palette.WATER_LINE
+    rgb[water] = palette.LUT[water][:, None, :]  # water stays flat
+    return palette.pack_rgb(np.clip(np.round(rgb), 0, 255).astype(np.uint8)).ravel()
+
+
+SHADED_LUT = _shaded_lut()
 
 
 def _texture(height: np.ndarray) -> np.ndarray:
-    """Palette colours of the field with Lambert shading from its normals; water is left flat."""
-    world = height * VERTICAL_SCALE
+    """Packed RGB words [1024, 1024] of the palette with Lambert shading from the field's normals.
+
+    Slopes are exaggerated `SHADE_RELIEF` times for the shading only: at 32 units over
+    a 1024-unit field the true relief would shade almost flat. Flat ground gets shade 1.
+    """
+    world = height * np.float32(VERTICAL_SCALE * SHADE_RELIEF / 2)
     dz_dx = np.zeros_like(world)
     dz_dy = np.zeros_like(world)
-    dz_dx[:, 1:-1] = (world[:, 2:] - world[:, :-2]) * 0.5
-    dz_dy[1:-1, :] = (world[2:, :] - world[:-2, :]) * 0.5
-    lambert = (SUN[2] - SUN[0] * dz_dx - SUN[1] * dz_dy) / np.sqrt(1.0 + dz_dx**2 + dz_dy**2)
-    shade = np.clip(0.35 + 0.65 * lambert / SUN[2], 0.35, 1.25)
-    shade[height < palette.WATER_LINE] = 1.0
-    return np.clip(palette.colour(height) * shade[..., None], 0, 255).astype(np.uint8)
+    dz_dx[:, 1:-1] = world[:, 2:] - world[:, :-2]
+    dz_dy[1:-1, :] = world[2:, :] - world[:-2, :]
+    norm = dz_dx * dz_dx
+    norm += dz_dy * dz_dy
+    norm += 1.0
+    np.sqrt(norm, out=norm)
+    lambert = dz_dx
+    lambert *= np.float32(-SUN[0])
+    lambert -= np.float32(SUN[1]) * dz_dy
+    lambert += np.float32(SUN[2])
+    lambert /= norm
+    lo, hi = SHADE_RANGE
+    # shade = 0.3 + 0.7 * lambert / lambert(flat), as a level in 0..SHADE_LEVELS-1
+    lambert *= np.float32(0.7 / SUN[2] * (SHADE_LEVELS - 1) / (hi - lo))
+    lambert += np.float32((0.3 - lo) * (SHADE_LEVELS - 1) / (hi - lo) + 0.5)
+    np.clip(lambert, 0, SHADE_LEVELS - 1, out=lambert)
+    index = palette.lut_index(height)
+    index *= SHADE_LEVELS
+    index += lambert.astype(np.intp)
+    return np.take(SHADED_LUT, index)
 
 
 def _render_panorama(height: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -148,64 +184,84 @@ def _render_panorama(height: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     pitch φ hits the first sample whose running max reaches tan φ; the crossing is
     refined linearly between that sample and the one before. Beyond the field is sky.
     """
-    distances, xs, ys, inside = _march()
+    distances, xs, ys, pitch, neg_tan, yaw = _march()
+    n_samples = distances.size
     world = height * np.float32(VERTICAL_SCALE)
-    ground = cv2.remap(world, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-    slope = np.where(inside, (ground - CAMERA_HEIGHT) / distances, -1000.0)
+    # Off the field the ground is "infinitely" deep, so it never raises the horizon.
+    ground = cv2.remap(world, xs, ys, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1e7)
+    slope = (ground - np.float32(CAMERA_HEIGHT)) / distances
     horizon = np.maximum.accumulate(slope, axis=1)
 
-    n_samples = distances.size
-    pitch = PANO_TOP - (np.arange(PANO_H) + 0.5) * PANO_STEP
-    tan_pitch = np.tan(pitch)
-    # One searchsorted over all columns at once: shift column c by 2000c so the
-    # concatenated running maxima (all in [-1000, 0]) stay sorted.
-    shift = 2000.0 * np.arange(PANO_W)
-    found = np.searchsorted((horizon + shift[:, None]).ravel(), (tan_pitch[None, :] + shift[:, None]).ravel())
-    hit = found.reshape(PANO_W, PANO_H) - (np.arange(PANO_W) * n_samples)[:, None]
+    # Sample k covers the rows r >= first[k] (those with tan(pitch_r) <= horizon[k]);
+    # horizon only grows, so the hit sample of row r is the count of samples with first > r.
+    first = np.searchsorted(neg_tan, -horizon.ravel()).reshape(PANO_W, n_samples)
+    first += (np.arange(PANO_W) * (PANO_H + 1))[:, None]
+    counts = np.bincount(first.ravel(), minlength=PANO_W * (PANO_H + 1)).reshape(PANO_W, PANO_H + 1)
+    hit = np.cumsum(counts[:, ::-1], axis=1)[:, ::-1][:, 1:].T  # [PANO_H, PANO_W]
+    hit = np.ascontiguousarray(hit, dtype=np.int32)
     sky = hit >= n_samples
+
     k = np.clip(hit, 1, n_samples - 1)
-    col = np.arange(PANO_W)[:, None]
-    d0, d1 = distances[k - 1], distances[k]
-    gap0 = ground[col, k - 1] - (CAMERA_HEIGHT + d0 * tan_pitch[None, :])  # < 0: ray above ground
-    gap1 = ground[col, k] - (CAMERA_HEIGHT + d1 * tan_pitch[None, :])  # >= 0
-    d_hit = d0 + (d1 - d0) * (-gap0 / np.maximum(gap1 - gap0, 1e-9))
+    at_k = k * PANO_W + np.arange(PANO_W, dtype=np.int32)  # flat index into ground.T [S, PANO_W]
+    ground_t = np.ascontiguousarray(ground.T).ravel()
+    d0, d1 = np.take(distances, k - 1), np.take(distances, k)
+    tan_pitch = -neg_tan[:, None]
+    gap0 = np.take(ground_t, at_k - PANO_W) - (CAMERA_HEIGHT + d0 * tan_pitch)  # < 0: ray above ground
+    gap1 = np.take(ground_t, at_k) - (CAMERA_HEIGHT + d1 * tan_pitch)  # >= 0
+    d_hit = d0 - (d1 - d0) * gap0 / np.maximum(gap1 - gap0, np.float32(1e-6))
     steep = hit == 0  # steeper than the first sample: the ground right under the camera
-    d_hit = np.where(steep, (ground[:, :1] - CAMERA_HEIGHT) / tan_pitch[None, :], d_hit)
-    d_hit, sky = d_hit.T, sky.T  # [PANO_H, PANO_W]
+    d_hit = np.where(steep, (ground_t[None, :PANO_W] - np.float32(CAMERA_HEIGHT)) / tan_pitch, d_hit)
     d_hit[sky] = 0.0
 
-    yaw = (np.arange(PANO_W) + 0.5) * PANO_STEP
-    hit_x = (_CAMERA[0] + d_hit * np.cos(yaw)[None, :]).astype(np.float32)
-    hit_y = (_CAMERA[1] + d_hit * np.sin(yaw)[None, :]).astype(np.float32)
-    colour = cv2.remap(_texture(height), hit_x, hit_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    depth = d_hit / np.cos(pitch)[:, None]
-    haze = np.exp(-depth / HAZE_DISTANCE)[..., None]
-    colour = colour * haze + np.array(SKY_RGB) * (1.0 - haze)
-    colour[sky] = SKY_RGB
+    hit_x = (_CAMERA[0] + d_hit * np.cos(yaw).astype(np.float32)).astype(np.float32)
+    hit_y = (_CAMERA[1] + d_hit * np.sin(yaw).astype(np.float32)).astype(np.float32)
+    texture = _texture(height).view(np.uint8).reshape(FIELD, FIELD, 4)
+    colour = cv2.remap(texture, hit_x, hit_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    depth = d_hit / np.cos(pitch).astype(np.float32)[:, None]
     depth[sky] = SKY_DEPTH
-    return np.round(colour).astype(np.uint8), depth.astype(np.float32)
+    haze = np.exp(depth * np.float32(-1.0 / HAZE_DISTANCE))  # 0 for sky
+    colour = cv2.blendLinear(colour, _sky_image(), haze, 1.0 - haze)
+    return np.ascontiguousarray(colour[..., :3]), depth
+
+
+@functools.lru_cache(maxsize=1)
+def _sky_image() -> np.ndarray:
+    image = np.zeros((PANO_H, PANO_W, 4), np.uint8)  # RGBA, to blend with the packed texture
+    image[..., :3] = SKY_RGB
+    image.setflags(write=False)
+    return image
 
 
 def _cube_hits(rays: np.ndarray, depth: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Index of the cube each ray [N, 3] sees in front of the terrain `depth` [N], or -1."""
-    lo = centres - CUBE_SIDE / 2 - _CAMERA
-    hi = centres + CUBE_SIDE / 2 - _CAMERA
+    """Index of the cube each ray [N, 3] sees in front of the terrain `depth` [N], or -1.
+
+    Only rays inside some cube's bounding cone reach the slab test.
+    """
+    offset = centres - _CAMERA
+    dist = np.linalg.norm(offset, axis=1)
+    cos_cone = np.cos(np.arcsin(np.minimum(1.0, CUBE_HALF_DIAGONAL / dist)))
+    near = np.flatnonzero((rays @ (offset / dist[:, None]).T >= cos_cone - 1e-6).any(axis=1))
+    found = np.full(len(rays), -1, dtype=np.int64)
+    if near.size == 0:
+        return found
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / rays[:, None, :]
-        t_lo, t_hi = lo[None] * inv, hi[None] * inv
+        inv = 1.0 / rays[near][:, None, :]
+        t_lo = (offset - CUBE_SIDE / 2)[None] * inv
+        t_hi = (offset + CUBE_SIDE / 2)[None] * inv
     t_near = np.minimum(t_lo, t_hi).max(axis=2)
     t_far = np.maximum(t_lo, t_hi).min(axis=2)
-    t = np.where((t_far >= t_near) & (t_near > 0), t_near, np.inf)  # [N, K]
+    t = np.where((t_far >= t_near) & (t_near > 0), t_near, np.inf)  # [near, K]
     nearest = t.argmin(axis=1)
-    visible = t[np.arange(len(rays)), nearest] < depth
-    return np.where(visible, nearest, -1)
+    visible = t[np.arange(near.size), nearest] < depth[near]
+    found[near[visible]] = nearest[visible]
+    return found
 
 
 def _views_seeing(centres: np.ndarray, view_centres: np.ndarray) -> np.ndarray:
     """Flat indices of the views whose frustum may contain any cube (a conservative cone test)."""
     offset = centres - _CAMERA
     dist = np.linalg.norm(offset, axis=1)
-    radius = np.arcsin(np.minimum(1.0, (CUBE_SIDE * math.sqrt(3) / 2) / dist))
+    radius = np.arcsin(np.minimum(1.0, CUBE_HALF_DIAGONAL / dist))
     half_diagonal = math.atan(math.tan(math.radians(FOV_DEG) / 2) * math.sqrt(2))
     cos_angle = view_centres.reshape(-1, 3) @ (offset / dist[:, None]).T  # [views, K]
     angle = np.arccos(np.clip(cos_angle, -1.0, 1.0))
@@ -226,7 +282,7 @@ def _panorama_cubes(colour: np.ndarray, depth: np.ndarray, centres: np.ndarray) 
     for centre in centres:
         offset = centre - _CAMERA
         dist = np.linalg.norm(offset)
-        radius = math.asin(min(1.0, CUBE_SIDE * math.sqrt(3) / 2 / dist)) + 2 * PANO_STEP
+        radius = math.asin(min(1.0, CUBE_HALF_DIAGONAL / dist)) + 2 * PANO_STEP
         c_pitch = math.asin(offset[2] / dist)
         c_yaw = math.atan2(offset[1], offset[0])
         rows = np.flatnonzero(np.abs(pitch - c_pitch) <= radius)
@@ -242,6 +298,39 @@ def _panorama_cubes(colour: np.ndarray, depth: np.ndarray, centres: np.ndarray) 
         patch = colour[window]
         patch[hits >= 0] = TARGET_RGB
         colour[window] = patch
+
+
+def _place_targets(
+    rng: np.random.Generator,
+    height: np.ndarray,
+    band_px: np.ndarray,
+    view_rays: np.ndarray,
+    view_depth: np.ndarray,
+    view_centres: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Draw cube centres [3, 3] on the tree line, each visible in its cell; returns (centres, cells).
+
+    A cube showing fewer than `MIN_VISIBLE_PX` of its own pixels in its cell's view
+    (hidden by terrain or another cube, or too far away) is redrawn; after
+    `MAX_REDRAWS` rounds the terrain is given up (None).
+    """
+
+    def draw_centre() -> np.ndarray:
+        y, x = np.unravel_index(band_px[rng.integers(band_px.size)], height.shape)
+        return np.array([x, y, height[y, x] * VERTICAL_SCALE + CUBE_LIFT], dtype=np.float64)
+
+    n_yaws = view_centres.shape[1]
+    centres = np.stack([draw_centre() for _ in range(N_TARGETS)])
+    for _ in range(MAX_REDRAWS):
+        cells = _nearest_cells(centres, view_centres)
+        flat = cells[:, 0] * n_yaws + cells[:, 1]
+        shown = [np.count_nonzero(_cube_hits(view_rays[v], view_depth[v], centres) == k) for k, v in enumerate(flat)]
+        hidden = [k for k in range(N_TARGETS) if shown[k] < MIN_VISIBLE_PX]
+        if not hidden:
+            return centres, cells
+        for k in hidden:
+            centres[k] = draw_centre()
+    return None
 
 
 def _pad(panorama: np.ndarray) -> np.ndarray:
@@ -277,29 +366,12 @@ def generate_camera(level: int, grid: tuple[int, int] = (10, 20)) -> Scene:
         mosaic_depth = cv2.remap(_pad(pano_depth), map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
         views = mosaic.reshape(grid[0], VIEW, grid[1], VIEW, 3).transpose(0, 2, 1, 3, 4).reshape(n_views, VIEW * VIEW, 3)
         view_depth = mosaic_depth.reshape(grid[0], VIEW, grid[1], VIEW).transpose(0, 2, 1, 3).reshape(n_views, -1)
-
-        def draw_centre() -> np.ndarray:
-            y, x = np.unravel_index(band_px[rng.integers(band_px.size)], (FIELD, FIELD))
-            return np.array([x, y, height[y, x] * VERTICAL_SCALE + CUBE_LIFT], dtype=np.float64)
-
-        centres = np.stack([draw_centre() for _ in range(N_TARGETS)])
-        for _ in range(MAX_REDRAWS):
-            cells = _nearest_cells(centres, view_centres)
-            flat = cells[:, 0] * grid[1] + cells[:, 1]
-            hidden = [
-                k
-                for k in range(N_TARGETS)
-                if np.count_nonzero(_cube_hits(view_rays[flat[k]], view_depth[flat[k]], centres) == k) < MIN_VISIBLE_PX
-            ]
-            if not hidden:
-                break
-            for k in hidden:
-                centres[k] = draw_centre()
-        else:
-            continue
-        break
+        placed = _place_targets(rng, height, band_px, view_rays, view_depth, view_centres)
+        if placed is not None:
+            break
     else:
         raise RuntimeError(f"level {level}: no visible target placement in {MAX_TERRAINS} terrains")
+    centres, cells = placed
 
     for v in _views_seeing(centres, view_centres):
         hits = _cube_hits(view_rays[v], view_depth[v], centres)

@@ -32,7 +32,26 @@ def _build_lut() -> np.ndarray:
 LUT = _build_lut()  # uint8 [256, 3]; entry i colours height i/255
 
 
+def pack_rgb(rgb: np.ndarray) -> np.ndarray:
+    """Pack uint8 RGB rows [..., 3] into uint32 RGBA words (A = 0), for a one-word gather."""
+    rgba = np.zeros(rgb.shape[:-1] + (4,), np.uint8)
+    rgba[..., :3] = rgb
+    return rgba.view(np.uint32)[..., 0]
+
+
+def unpack_rgb(words: np.ndarray) -> np.ndarray:
+    """The uint8 RGB image [..., 3] of packed uint32 RGBA words, contiguous."""
+    return np.ascontiguousarray(words.view(np.uint8).reshape(words.shape + (4,))[..., :3])
+
+
+PACKED_LUT = pack_rgb(LUT)
+
+
+def lut_index(height: np.ndarray) -> np.ndarray:
+    """The palette entry (intp) of each height in [0, 1]: the nearest of i/255."""
+    return np.clip(height * np.float32(LUT_SIZE - 1) + np.float32(0.5), 0, LUT_SIZE - 1).astype(np.intp)
+
+
 def colour(height: np.ndarray) -> np.ndarray:
     """Colour heights in [0, 1] (any shape) as uint8 RGB with a trailing axis of 3."""
-    index = np.clip(height * (LUT_SIZE - 1) + 0.5, 0, LUT_SIZE - 1).astype(np.intp)
-    return np.take(LUT, index, axis=0)
+    return unpack_rgb(np.take(PACKED_LUT, lut_index(height)))
