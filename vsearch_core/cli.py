@@ -104,4 +104,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the package's copy of this module, so that `CliError` raised by plugin
+    # commands (which import `vsearch_core.cli`) is the class `main` catches
+    from vsearch_core.cli import main as package_main
+
+    sys.exit(package_main())

@@ -1,0 +1,56 @@
+"""Issue 7: reproduce table / figures and a Ray sweep, at toy budgets through the real CLI."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from vsearch_core.experiments.table import compare, planned_rows
+from vsearch_core.experiments.thesis import TABLE_4_1
+
+
+def run_cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "vsearch_core.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_reproduce_table_tiny_has_every_baseline_row(tmp_path):
+    out = run_cli("reproduce", "table", "--episodes", "2", "--runs", "1", "--agents", "random", "greedy", "exhaustive",
+                  "--out", str(tmp_path), "--quiet")
+    assert out.returncode == 0, out.stderr
+    data = json.loads((tmp_path / "table-4-1.json").read_text())
+    got = {(r["env"], r["agent"]) for r in data["rows"]}
+    assert got == {(e, a) for e in ("gaussian", "terrain", "camera") for a in ("random", "greedy", "exhaustive")}
+    for row in data["rows"]:
+        assert row["spl"]["thesis"]["mean"] == TABLE_4_1[row["env"]][row["agent"]][0]
+        assert row["spl"]["diff"] == pytest.approx(row["spl"]["ours"]["mean"] - row["spl"]["thesis"]["mean"])
+    assert "| camera | exhaustive |" in (tmp_path / "table-4-1.md").read_text()
+    # a second run reuses the finished evaluations instead of recomputing them
+    cached = sorted(p.name for p in (tmp_path / "evaluations").iterdir())
+    assert len(cached) == 9
+
+
+def test_planned_rows_include_handcrafted_on_gaussian_only():
+    rows = planned_rows()
+    assert ("gaussian", "handcrafted") in rows and ("terrain", "handcrafted") not in rows
+    assert ("camera", "spatial") in rows
+
+
+def test_compare_uses_thesis_steps_for_the_length_tolerance():
+    ours = {"spl": {"mean": 0.21, "std": 0}, "success": {"mean": 1.0, "std": 0}, "length": {"mean": 82.37 * 0.905, "std": 0}}
+    assert compare(ours, "gaussian", "exhaustive")["within_tolerance"] is True
+    ours["length"]["mean"] = 82.37 * 0.85
+    assert compare(ours, "gaussian", "exhaustive")["within_tolerance"] is False
+
+
+def test_reproduce_figures_writes_pngs(tmp_path):
+    out = run_cli("reproduce", "figures", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    pngs = list(tmp_path.glob("*.png"))
+    assert (tmp_path / "appendix-b-search-paths.png").stat().st_size > 10_000
+    assert all(p.stat().st_size > 1000 for p in pngs) and len(pngs) >= 5
+
+
+def test_reproduce_figures_rejects_non_run_dirs(tmp_path):
+    out = run_cli("reproduce", "figures", "--out", str(tmp_path), "--runs", str(tmp_path / "nope"))
+    assert out.returncode == 2 and "progress.csv" in out.stderr

@@ -1,0 +1,119 @@
+"""`vsearch reproduce table|figures` and `vsearch experiment scaling|generalization`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..cli import CliError
+from ..envs.specs import ENV_NAMES
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .table import reproduce_table, total_episodes, to_markdown
+
+    if args.episodes < 1 or args.runs < 1:
+        raise CliError("--episodes and --runs must be at least 1")
+    total = total_episodes(args.envs, args.agents, args.episodes, args.runs)
+    with tqdm(total=total, desc="Table 4.1", unit="ep", file=sys.stderr, disable=args.quiet) as bar:
+        rows = reproduce_table(
+            Path(args.out), episodes=args.episodes, runs=args.runs, envs=args.envs, agents=args.agents,
+            db_url=args.db, progress=bar.update, log=bar.write,
+        )
+    print(to_markdown(rows, args.episodes, args.runs))
+    print(f"wrote {Path(args.out) / 'table-4-1.md'} and table-4-1.json", file=sys.stderr)
+    return 0
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    from .figures import reproduce_figures
+
+    run_dirs = [Path(p) for p in args.runs]
+    missing = [str(p) for p in run_dirs if not (p / "progress.csv").is_file()]
+    if missing:
+        raise CliError(f"not training run directories (no progress.csv): {', '.join(missing)}")
+    for path in reproduce_figures(Path(args.out), run_dirs):
+        print(path)
+    return 0
+
+
+def _sweep(args: argparse.Namespace, trials: list[dict]) -> int:
+    from .sweeps import run_sweep
+
+    if args.steps < 1 or args.seeds < 1:
+        raise CliError("--steps and --seeds must be at least 1")
+    print(f"{len(trials)} trials → {args.out} (Ray {'at ' + args.address if args.address else 'local'})", file=sys.stderr)
+
+    def progress(result):
+        final = result.get("final", {})
+        print(f"  {result['trial']}: {result['status']} · length {final.get('episode_length')} · success {final.get('success')}", file=sys.stderr)
+
+    run_sweep(trials, Path(args.out), address=args.address, heldout_episodes=args.heldout_episodes, progress=progress)
+    return 0
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    over = {}
+    if args.num_envs:
+        over["num_envs"] = args.num_envs
+    if args.num_steps:
+        over["num_steps"] = args.num_steps
+    if args.num_minibatches:
+        over["num_minibatches"] = args.num_minibatches
+    if args.checkpoint_every:
+        over["checkpoint_every"] = args.checkpoint_every
+    return over
+
+
+def cmd_scaling(args: argparse.Namespace) -> int:
+    from .sweeps import scaling_trials
+
+    return _sweep(args, scaling_trials(args.seeds, args.steps, grids=tuple(args.grids), agents=tuple(args.agents), **_overrides(args)))
+
+
+def cmd_generalization(args: argparse.Namespace) -> int:
+    from .sweeps import generalization_trials
+
+    sizes = tuple(None if s in ("all", "unlimited") else int(s) for s in args.sizes)
+    return _sweep(args, generalization_trials(args.seeds, args.steps, sizes=sizes, agents=tuple(args.agents), **_overrides(args)))
+
+
+def register(sub) -> None:
+    rep = sub.add_parser("reproduce", help="reproduce the thesis's Table 4.1 and appendix figures")
+    rsub = rep.add_subparsers(dest="what", required=True, metavar="WHAT")
+    p = rsub.add_parser("table", help="every baseline and agent on every env, beside Table 4.1")
+    p.add_argument("--runs", type=int, default=3, help="runs per row (policy seeds)")
+    p.add_argument("--episodes", type=int, default=100, help="test levels per run")
+    p.add_argument("--envs", nargs="+", default=list(ENV_NAMES), choices=ENV_NAMES, help="which envs")
+    p.add_argument("--agents", nargs="+", default=None, help="rows to run (default: all baselines + temporal + spatial)")
+    p.add_argument("--db", default=None, help="study database URL: adds the human rows")
+    p.add_argument("--out", default="reproduce", help="output dir; finished evaluations in it are reused")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_table)
+    p = rsub.add_parser("figures", help="Appendix B search paths, Appendix C memory, learning curves")
+    p.add_argument("--out", default="figures", help="output dir for the PNGs")
+    p.add_argument("--runs", nargs="*", default=[], help="training run dirs for the learning curves")
+    p.set_defaults(func=cmd_figures)
+
+    exp = sub.add_parser("experiment", help="the thesis's sweeps (Figs 4.1, 4.2) as Ray tasks")
+    esub = exp.add_subparsers(dest="what", required=True, metavar="WHAT")
+    for name, func, default_out in (("scaling", cmd_scaling, "sweeps/scaling"), ("generalization", cmd_generalization, "sweeps/generalization")):
+        p = esub.add_parser(name, help="Fig. 4.1: gaussian 10/15/20" if name == "scaling" else "Fig. 4.2: terrain with 500..10000 and unlimited training levels")
+        p.add_argument("--seeds", type=int, default=3, help="seeds per configuration")
+        p.add_argument("--steps", type=int, default=25_000_000, help="env steps per trial (scale down for a quick look)")
+        p.add_argument("--agents", nargs="+", default=["temporal", "spatial"], choices=["temporal", "spatial"])
+        if name == "scaling":
+            p.add_argument("--grids", nargs="+", type=int, default=[10, 15, 20], help="gaussian grid sides")
+        else:
+            p.add_argument("--sizes", nargs="+", default=["500", "1000", "5000", "10000", "all"], help="training-set sizes ('all' = unlimited)")
+        p.add_argument("--address", default=None, help="Ray cluster address (default: local Ray on this machine)")
+        p.add_argument("--out", default=default_out, help="sweep dir; finished trials are skipped, interrupted ones resume")
+        p.add_argument("--heldout-episodes", type=int, default=20, help="held-out test levels scored at each checkpoint")
+        p.add_argument("--num-envs", type=int, default=None, help="override PPO envs per trial")
+        p.add_argument("--num-steps", type=int, default=None, help="override PPO steps per rollout")
+        p.add_argument("--num-minibatches", type=int, default=None, help="override PPO minibatches")
+        p.add_argument("--checkpoint-every", type=int, default=None, help="iterations between checkpoints and held-out scores")
+        p.set_defaults(func=func)
