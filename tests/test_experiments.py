@@ -54,3 +54,23 @@ def test_reproduce_figures_writes_pngs(tmp_path):
 def test_reproduce_figures_rejects_non_run_dirs(tmp_path):
     out = run_cli("reproduce", "figures", "--out", str(tmp_path), "--runs", str(tmp_path / "nope"))
     assert out.returncode == 2 and "progress.csv" in out.stderr
+
+
+def test_scaling_sweep_on_local_ray_resumes_after_interruption(tmp_path):
+    args = ["experiment", "scaling", "--seeds", "1", "--steps", "256", "--grids", "5", "6", "--agents", "temporal",
+            "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2", "--checkpoint-every", "1",
+            "--heldout-episodes", "2", "--out", str(tmp_path)]
+    out = run_cli(*args)
+    assert out.returncode == 0, out.stderr
+    trials = sorted(p for p in tmp_path.iterdir() if p.is_dir())
+    assert [t.name for t in trials] == ["gaussian-temporal-g5-nall-s1", "gaussian-temporal-g6-nall-s1"]
+    for t in trials:
+        assert (t / "agent.pt").is_file()
+        assert len((t / "progress.csv").read_text().splitlines()) == 1 + 2  # header + 256 / (4*32) iterations
+        assert len((t / "heldout.csv").read_text().splitlines()) == 1 + 2
+    # simulate an interruption of the first trial after its last checkpoint
+    (trials[0] / "agent.pt").unlink()
+    out = run_cli(*args)
+    assert out.returncode == 0, out.stderr
+    results = {r["trial"]: r["status"] for r in json.loads((tmp_path / "sweep.json").read_text())}
+    assert results == {trials[0].name: "resumed", trials[1].name: "done-before"}
