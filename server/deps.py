@@ -1,0 +1,82 @@
+"""Dependency aliases for the routers (FastAPI template habit)."""
+
+from __future__ import annotations
+
+import hmac
+from typing import Annotated, Iterator
+
+from fastapi import Depends, Header, HTTPException, Query, Request
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from . import models
+from .db import Database
+from .jobs import JobRunner
+from .live import LiveEpisodes
+from .settings import Settings
+
+
+def get_db(request: Request) -> Database:
+    return request.app.state.db
+
+
+def get_session(request: Request) -> Iterator[Session]:
+    with request.app.state.db.session() as session:
+        yield session
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_lives(request: Request) -> LiveEpisodes:
+    return request.app.state.lives
+
+
+def get_jobs(request: Request) -> JobRunner:
+    return request.app.state.jobs
+
+
+DbDep = Annotated[Database, Depends(get_db)]
+SessionDep = Annotated[Session, Depends(get_session)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+LivesDep = Annotated[LiveEpisodes, Depends(get_lives)]
+JobsDep = Annotated[JobRunner, Depends(get_jobs)]
+
+
+def require_admin(request: Request, authorization: Annotated[str | None, Header()] = None) -> None:
+    """Admin endpoints take `Authorization: Bearer <admin token>`."""
+    expected: str = request.app.state.admin_token
+    scheme, _, token = (authorization or "").partition(" ")
+    if scheme.lower() != "bearer" or not token or not hmac.compare_digest(token.strip().encode(), expected.encode()):
+        raise HTTPException(401, "admin token required: send 'Authorization: Bearer <token>'",
+                            headers={"WWW-Authenticate": "Bearer"})
+
+
+AdminDep = Annotated[None, Depends(require_admin)]
+
+
+def _participant(session: Session, token: str | None) -> models.Participant:
+    if not token:
+        raise HTTPException(401, "participant token required: send the X-Participant-Token header from join")
+    participant = session.scalar(select(models.Participant).where(models.Participant.token == token))
+    if participant is None:
+        raise HTTPException(401, "unknown participant token; join the study again with your participant id")
+    return participant
+
+
+def current_participant(session: SessionDep,
+                        x_participant_token: Annotated[str | None, Header(max_length=128)] = None) -> models.Participant:
+    return _participant(session, x_participant_token)
+
+
+def current_participant_or_query(
+    session: SessionDep,
+    x_participant_token: Annotated[str | None, Header(max_length=128)] = None,
+    token: Annotated[str | None, Query(max_length=128, description="the participant token, for <img> tags")] = None,
+) -> models.Participant:
+    return _participant(session, x_participant_token or token)
+
+
+ParticipantDep = Annotated[models.Participant, Depends(current_participant)]
+ParticipantImgDep = Annotated[models.Participant, Depends(current_participant_or_query)]

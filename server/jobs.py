@@ -1,0 +1,137 @@
+"""Evaluation jobs: persisted rows, run one at a time in a worker thread, off the event loop.
+
+A job records a replay of every episode it plays and its progress as it goes. After
+a restart, jobs left queued or running are run again from the start (their partial
+replays are dropped first), or marked failed when resuming is switched off.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+import traceback
+from pathlib import Path
+
+from sqlalchemy import delete, select, update
+
+from vsearch_core.envs.specs import SpecError, make_spec
+from vsearch_core.evaluation import evaluate
+
+from . import models
+from .db import Database
+from .players import record_to_rows, resolve_agent
+
+log = logging.getLogger("vsearch.jobs")
+PROGRESS_EVERY_S = 0.5
+
+
+class JobRunner:
+    """A single worker thread fed by a queue of evaluation ids."""
+
+    def __init__(self, db: Database, data_dir: Path):
+        self.db = db
+        self.data_dir = data_dir
+        self._queue: queue.Queue[str | None] = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._loop, name="vsearch-jobs", daemon=True)
+            self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self._queue.put(None)
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def submit(self, evaluation_id: str) -> None:
+        self._queue.put(evaluation_id)
+
+    def recover(self, resume: bool) -> list[str]:
+        """Deal with jobs a previous process left unfinished; returns their ids."""
+        with self.db.session() as session:
+            ids = list(session.scalars(
+                select(models.Evaluation.id).where(models.Evaluation.status.in_(("queued", "running")))
+                .order_by(models.Evaluation.created_at)
+            ))
+            if not ids:
+                return []
+            with self.db.writing():
+                session.execute(delete(models.Replay).where(models.Replay.evaluation_id.in_(ids)))
+                if resume:
+                    session.execute(update(models.Evaluation).where(models.Evaluation.id.in_(ids))
+                                    .values(status="queued", done=0, started_at=None))
+                else:
+                    session.execute(update(models.Evaluation).where(models.Evaluation.id.in_(ids)).values(
+                        status="failed", error="the server stopped before this job finished", finished_at=models.utcnow()))
+                session.commit()
+        if resume:
+            for i in ids:
+                self.submit(i)
+        return ids
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            job_id = self._queue.get()
+            if job_id is None:
+                break
+            try:
+                self.run(job_id)
+            except Exception:  # never let one job kill the worker
+                log.exception("evaluation %s crashed the runner", job_id)
+
+    def _set(self, job_id: str, **values) -> None:
+        with self.db.session() as session, self.db.writing():
+            session.execute(update(models.Evaluation).where(models.Evaluation.id == job_id).values(**values))
+            session.commit()
+
+    def run(self, job_id: str) -> None:
+        """Run one evaluation to the end, writing progress, replays and the metrics."""
+        with self.db.session() as session:
+            job = session.get(models.Evaluation, job_id)
+            if job is None or job.status not in ("queued", "running"):
+                return
+            self._set(job_id, status="running", started_at=models.utcnow(), attempts=job.attempts + 1, done=0)
+            try:
+                spec = make_spec(job.env, (job.grid_h, job.grid_w))
+                seed = job.seed
+                policy = resolve_agent(session, self.data_dir, job.agent, spec, seed=seed, deterministic=job.deterministic)
+            except SpecError as err:
+                self._set(job_id, status="failed", error=str(err), finished_at=models.utcnow())
+                return
+            agent = job.agent
+            episodes, runs = job.episodes, job.runs
+
+        done = 0
+        last_write = time.monotonic()
+
+        def on_episode(n: int) -> None:
+            nonlocal done, last_write
+            done += n
+            if time.monotonic() - last_write >= PROGRESS_EVERY_S:
+                self._set(job_id, done=done)
+                last_write = time.monotonic()
+
+        def on_run(run: int, records) -> None:
+            with self.db.session() as session:
+                rows = [record_to_rows(spec, r, agent, evaluation_id=job_id, run=run, with_episode=False)[2] for r in records]
+                with self.db.writing():
+                    session.add_all(rows)
+                    session.execute(update(models.Evaluation).where(models.Evaluation.id == job_id).values(done=done))
+                    session.commit()
+
+        try:
+            result = evaluate(spec, policy, episodes=episodes, runs=runs, seed=seed,
+                              record_memory=True, on_episode_done=on_episode, on_run_done=on_run)
+        except Exception as err:
+            log.error("evaluation %s failed: %s", job_id, traceback.format_exc())
+            self._set(job_id, status="failed", error=f"{type(err).__name__}: {err}", finished_at=models.utcnow())
+            return
+        summary = result.summary()
+        summary["agent"] = agent
+        self._set(job_id, status="done", done=episodes * runs, metrics=summary, finished_at=models.utcnow())

@@ -1,0 +1,277 @@
+"""Live episodes: engines rebuilt from (level, stored actions), kept in an LRU, stepped one seq at a time.
+
+The database is the truth. A cached engine is only a shortcut: before every step its
+step count is checked against the episode row, and on any mismatch (an eviction, a
+restart after kill -9, another worker process) it is rebuilt by replaying the
+committed actions through the same engine. Nothing the client was told can be lost,
+because a step's answer is sent only after its row is committed.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+
+import numpy as np
+from fastapi import HTTPException
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from vsearch_core.engine import Action, SearchEngine
+from vsearch_core.envs.specs import EnvSpec, make_spec
+from vsearch_core.metrics import shortest_search_length
+from vsearch_core.replay import Replay
+
+from . import models
+from .db import Database
+
+
+def new_engine(spec: EnvSpec, level: int) -> SearchEngine:
+    """A one-episode engine reset to `level` (one scene slot, so it stays small in the LRU)."""
+    engine = SearchEngine(spec, 1, pool_capacity=1)
+    engine.reset(levels=[level])
+    return engine
+
+
+def spec_of(episode: models.Episode | models.Replay) -> EnvSpec:
+    return make_spec(episode.env, (episode.grid_h, episode.grid_w))
+
+
+def as_utc(dt: datetime) -> datetime:
+    return dt if dt.tzinfo is not None else dt.replace(tzinfo=timezone.utc)
+
+
+def episode_actions(session: Session, episode_id: str, upto: int) -> list[int]:
+    rows = session.scalars(
+        select(models.Step.action).where(models.Step.episode_id == episode_id, models.Step.seq <= upto).order_by(models.Step.seq)
+    )
+    return list(rows)
+
+
+def rebuild(spec: EnvSpec, level: int, actions: list[int]) -> SearchEngine:
+    """The engine state after replaying `actions` from the level's start."""
+    engine = new_engine(spec, level)
+    for a in actions:
+        engine.step(np.array([a], dtype=np.int64))
+    return engine
+
+
+@dataclass
+class LiveEntry:
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    engine: SearchEngine | None = None
+
+    def engine_at(self, session: Session, episode: models.Episode) -> SearchEngine:
+        """The cached engine if it is exactly at the episode's committed step, else a rebuilt one."""
+        e = self.engine
+        if e is None or int(e.steps[0]) != episode.step or int(e.level[0]) != episode.level:
+            actions = episode_actions(session, episode.id, episode.step)
+            if len(actions) != episode.step:
+                raise RuntimeError(f"episode {episode.id} has {len(actions)} stored steps but claims {episode.step}")
+            self.engine = e = rebuild(spec_of(episode), episode.level, actions)
+        return e
+
+
+class LiveEpisodes:
+    """An LRU of live engines keyed by episode id; entries whose lock is held are never evicted."""
+
+    def __init__(self, capacity: int):
+        self.capacity = max(1, int(capacity))
+        self._entries: OrderedDict[str, LiveEntry] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def entry(self, episode_id: str) -> LiveEntry:
+        with self._lock:
+            e = self._entries.get(episode_id)
+            if e is None:
+                e = self._entries[episode_id] = LiveEntry()
+            self._entries.move_to_end(episode_id)
+            if len(self._entries) > self.capacity:
+                for key in list(self._entries):
+                    if len(self._entries) <= self.capacity:
+                        break
+                    if key != episode_id and not self._entries[key].lock.locked():
+                        del self._entries[key]
+            return e
+
+    def put(self, episode_id: str, engine: SearchEngine) -> None:
+        self.entry(episode_id).engine = engine
+
+    def drop(self, episode_id: str) -> None:
+        with self._lock:
+            self._entries.pop(episode_id, None)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
+def start_episode(spec: EnvSpec, level: int, *, kind: str, agent: str | None = None,
+                  participant_id: str | None = None, index: int | None = None) -> tuple[models.Episode, SearchEngine]:
+    """A new episode row (not yet added to a session) and its engine at step 0."""
+    engine = new_engine(spec, level)
+    start = engine.start[0]
+    targets = engine.targets[0]
+    episode = models.Episode(
+        id=models.new_id(),
+        env=spec.name,
+        grid_h=spec.grid[0],
+        grid_w=spec.grid[1],
+        level=int(level),
+        kind=kind,
+        agent=agent,
+        participant_id=participant_id,
+        index=index,
+        start_row=int(start[0]),
+        start_col=int(start[1]),
+        row=int(start[0]),
+        col=int(start[1]),
+        step=0,
+        found=0,
+        num_targets=int(targets.shape[0]),
+        target_cells=[[int(r), int(c)] for r, c in targets],
+        shortest=shortest_search_length(start, targets, spec.grid, spec.wrap_cols),
+        terminated=False,
+        truncated=False,
+        created_at=models.utcnow(),
+    )
+    return episode, engine
+
+
+def replay_of(session: Session, episode: models.Episode, player: str, who: str, pending: list[models.Step] = ()) -> models.Replay:
+    """The replay row of a finished episode from its stored steps (plus steps not yet flushed)."""
+    steps = list(session.scalars(select(models.Step).where(models.Step.episode_id == episode.id).order_by(models.Step.seq)))
+    seen = {s.seq for s in steps}
+    steps += [s for s in pending if s.seq not in seen]
+    steps.sort(key=lambda s: s.seq)
+    t0 = as_utc(episode.created_at)
+    replay = Replay(
+        env=episode.env,
+        grid=(episode.grid_h, episode.grid_w),
+        level=episode.level,
+        player=player,
+        agent=who,
+        actions=[s.action for s in steps],
+        positions=[(episode.start_row, episode.start_col)] + [(s.row, s.col) for s in steps],
+        found_steps=[s.seq for s in steps for _ in range(s.found_now)],
+        target_cells=[tuple(c) for c in episode.target_cells],
+        timestamps=[round((as_utc(s.server_ts) - t0).total_seconds(), 4) for s in steps],
+    )
+    return replay_row(replay, episode_id=episode.id)
+
+
+def replay_row(replay: Replay, *, episode_id: str | None = None, evaluation_id: str | None = None,
+               run: int | None = None, memory: bytes | None = None) -> models.Replay:
+    data = replay.to_dict()
+    m = data["metrics"]
+    return models.Replay(
+        id=models.new_id(),
+        env=replay.env,
+        grid_h=int(replay.grid[0]),
+        grid_w=int(replay.grid[1]),
+        level=int(replay.level),
+        player=replay.player,
+        agent=replay.agent,
+        steps=int(m["steps"]),
+        success=bool(m["success"]),
+        spl=float(m["spl"]),
+        data=data,
+        memory=memory,
+        has_memory=memory is not None,
+        episode_id=episode_id,
+        evaluation_id=evaluation_id,
+        run=run,
+        created_at=models.utcnow(),
+    )
+
+
+def replay_player(episode: models.Episode) -> tuple[str, str]:
+    """(player, who) recorded in the replay of a finished episode."""
+    if episode.kind in ("practice", "trial"):
+        return "human", episode.participant_id or "participant"
+    if episode.kind == "agent":
+        return "agent", episode.agent or "agent"
+    return "api", "api client"
+
+
+def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: str, seq: int,
+               action: str, client_ts: float | None) -> tuple[models.Episode, models.Step]:
+    """Step an episode by one action, idempotently by `seq`; the step row is committed on return."""
+    code = int(Action[action])
+    entry = lives.entry(episode_id)
+    with entry.lock:
+        episode = session.get(models.Episode, episode_id, populate_existing=True)
+        if episode is None:
+            raise HTTPException(404, "no such episode")
+        if seq == episode.step:
+            return episode, _stored_retry(session, episode, seq, code)
+        if episode.done:
+            raise HTTPException(409, f"the episode is over after {episode.step} steps; no more steps are accepted")
+        if seq != episode.step + 1:
+            raise HTTPException(409, f"expected seq {episode.step + 1} (or {episode.step} to retry the last step), got {seq}")
+        engine = entry.engine_at(session, episode)
+        result = engine.step(np.array([code], dtype=np.int64))
+        pos = result.position[0]
+        found = int(engine.found[0].sum())
+        terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
+        step = models.Step(
+            episode_id=episode.id, seq=seq, action=code, row=int(pos[0]), col=int(pos[1]),
+            reward=float(result.reward[0]), found_now=int(result.found_now[0]), found=found,
+            terminated=terminated, truncated=truncated, server_ts=models.utcnow(), client_ts=client_ts,
+        )
+        episode.step, episode.row, episode.col, episode.found = seq, step.row, step.col, found
+        episode.terminated, episode.truncated = terminated, truncated
+        replay = None
+        if terminated or truncated:
+            episode.finished_at = step.server_ts
+            replay = replay_of(session, episode, *replay_player(episode), pending=[step])
+            episode.replay_id = replay.id
+        try:
+            with db.writing():
+                session.add(step)
+                if replay is not None:
+                    session.add(replay)
+                session.commit()
+        except IntegrityError:
+            # another process committed this seq first: answer as a retry of it
+            session.rollback()
+            entry.engine = None
+            episode = session.get(models.Episode, episode_id, populate_existing=True)
+            return episode, _stored_retry(session, episode, seq, code)
+        except BaseException:
+            session.rollback()
+            entry.engine = None
+            raise
+        return episode, step
+
+
+def _stored_retry(session: Session, episode: models.Episode, seq: int, code: int) -> models.Step:
+    step = session.scalar(select(models.Step).where(models.Step.episode_id == episode.id, models.Step.seq == seq))
+    if step is None:
+        raise HTTPException(409, f"expected seq {episode.step + 1}, got {seq}")
+    if step.action != code:
+        raise HTTPException(
+            409, f"seq {seq} was already used for {Action(step.action).name}; send seq {episode.step + 1} for a new step"
+        )
+    return step
+
+
+def current_view(session: Session, lives: LiveEpisodes, episode: models.Episode) -> np.ndarray:
+    """The 64×64 RGB view at the episode's committed position."""
+    entry = lives.entry(episode.id)
+    with entry.lock:
+        engine = entry.engine_at(session, episode)
+        image, _ = engine.observe()
+    return image[0]
+
+
+def visited_cells(session: Session, episode: models.Episode) -> list[list[int]]:
+    rows = session.execute(select(models.Step.row, models.Step.col).where(models.Step.episode_id == episode.id))
+    cells = {(episode.start_row, episode.start_col)} | {(r, c) for r, c in rows}
+    return [list(c) for c in sorted(cells)]

@@ -1,0 +1,197 @@
+"""SQLAlchemy 2.0 table models. Secret columns (target cells, levels of study episodes) stay here.
+
+Request and response shapes live in `schemas.py`; nothing here is returned as is.
+"""
+
+from __future__ import annotations
+
+import secrets
+from datetime import datetime, timezone
+from typing import Any
+
+from sqlalchemy import JSON, BigInteger, ForeignKey, Index, LargeBinary, String, Text, UniqueConstraint
+from sqlalchemy.orm import DeclarativeBase, Mapped, deferred, mapped_column
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+def new_id() -> str:
+    """An opaque, unguessable id (96 random bits, URL-safe)."""
+    return secrets.token_urlsafe(12)
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+class ServerConfig(Base):
+    """Small key/value facts the server keeps across restarts (the generated admin token)."""
+
+    __tablename__ = "server_config"
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    value: Mapped[str] = mapped_column(Text)
+
+
+class Study(Base):
+    __tablename__ = "studies"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    slug: Mapped[str] = mapped_column(String(64), unique=True)
+    title: Mapped[str] = mapped_column(String(200))
+    protocol_toml: Mapped[str] = mapped_column(Text)
+    protocol: Mapped[dict[str, Any]] = mapped_column(JSON)  # the validated protocol as plain data
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Participant(Base):
+    """One person in one study, with their place in the flow (the session state)."""
+
+    __tablename__ = "participants"
+    __table_args__ = (UniqueConstraint("study_id", "pid"),)
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"))
+    pid: Mapped[str] = mapped_column(String(128))  # the recruitment panel's id, from the URL
+    token: Mapped[str] = mapped_column(String(64), unique=True)
+    order_seed: Mapped[int] = mapped_column(BigInteger)  # fixes this person's practice and trial order
+    phase: Mapped[str] = mapped_column(String(16), default="consent")
+    practice_index: Mapped[int] = mapped_column(default=0)
+    trial_index: Mapped[int] = mapped_column(default=0)
+    completion_code: Mapped[str | None] = mapped_column(String(64))
+    answers: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    consent_at: Mapped[datetime | None]
+    instructions_at: Mapped[datetime | None]
+    trials_done_at: Mapped[datetime | None]
+    completed_at: Mapped[datetime | None]
+
+
+class Episode(Base):
+    """One search episode: played through the API, by an agent, or by a participant."""
+
+    __tablename__ = "episodes"
+    # one episode per (participant, practice/trial, index); API episodes have NULLs there and never clash
+    __table_args__ = (UniqueConstraint("participant_id", "kind", "index", name="uq_episodes_participant_slot"),)
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    env: Mapped[str] = mapped_column(String(32))
+    grid_h: Mapped[int]
+    grid_w: Mapped[int]
+    level: Mapped[int] = mapped_column(BigInteger)
+    kind: Mapped[str] = mapped_column(String(16))  # api | agent | practice | trial
+    agent: Mapped[str | None] = mapped_column(String(128))
+    participant_id: Mapped[str | None] = mapped_column(ForeignKey("participants.id"))
+    index: Mapped[int | None]  # position in the participant's practice or trial list
+    start_row: Mapped[int]
+    start_col: Mapped[int]
+    row: Mapped[int]
+    col: Mapped[int]
+    step: Mapped[int] = mapped_column(default=0)
+    found: Mapped[int] = mapped_column(default=0)
+    num_targets: Mapped[int]
+    target_cells: Mapped[list[list[int]]] = mapped_column(JSON)  # secret until done
+    shortest: Mapped[int]
+    terminated: Mapped[bool] = mapped_column(default=False)
+    truncated: Mapped[bool] = mapped_column(default=False)
+    replay_id: Mapped[str | None] = mapped_column(String(32))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    finished_at: Mapped[datetime | None]
+
+    @property
+    def done(self) -> bool:
+        return self.terminated or self.truncated
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        return (self.grid_h, self.grid_w)
+
+
+class Step(Base):
+    """One committed action; (episode_id, seq) is unique, which makes retries idempotent."""
+
+    __tablename__ = "steps"
+    __table_args__ = (UniqueConstraint("episode_id", "seq", name="uq_steps_episode_seq"),)
+    id: Mapped[int] = mapped_column(primary_key=True, autoincrement=True)
+    episode_id: Mapped[str] = mapped_column(ForeignKey("episodes.id"))
+    seq: Mapped[int]
+    action: Mapped[int]
+    row: Mapped[int]
+    col: Mapped[int]
+    reward: Mapped[float]
+    found_now: Mapped[int]
+    found: Mapped[int]
+    terminated: Mapped[bool]
+    truncated: Mapped[bool]
+    server_ts: Mapped[datetime] = mapped_column(default=utcnow)
+    client_ts: Mapped[float | None]
+
+
+class Event(Base):
+    """A browser event of a participant (focus, blur, keydown, visibility, ...)."""
+
+    __tablename__ = "events"
+    id: Mapped[int] = mapped_column(primary_key=True, autoincrement=True)
+    participant_id: Mapped[str] = mapped_column(ForeignKey("participants.id"), index=True)
+    episode_id: Mapped[str | None] = mapped_column(String(32))
+    type: Mapped[str] = mapped_column(String(32))
+    client_ts: Mapped[float | None]
+    server_ts: Mapped[datetime] = mapped_column(default=utcnow)
+    detail: Mapped[Any | None] = mapped_column(JSON)
+
+
+class Evaluation(Base):
+    """A persisted evaluation job: policy × env × test levels × runs."""
+
+    __tablename__ = "evaluations"
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    env: Mapped[str] = mapped_column(String(32))
+    grid_h: Mapped[int]
+    grid_w: Mapped[int]
+    agent: Mapped[str] = mapped_column(String(128))
+    episodes: Mapped[int]
+    runs: Mapped[int]
+    seed: Mapped[int] = mapped_column(BigInteger, default=0)
+    deterministic: Mapped[bool] = mapped_column(default=False)
+    status: Mapped[str] = mapped_column(String(16), default="queued")  # queued | running | done | failed
+    done: Mapped[int] = mapped_column(default=0)
+    total: Mapped[int]
+    metrics: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    error: Mapped[str | None] = mapped_column(Text)
+    attempts: Mapped[int] = mapped_column(default=0)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None]
+    finished_at: Mapped[datetime | None]
+
+
+class Replay(Base):
+    """A recorded finished episode (vsearch_core.replay.Replay as JSON, memory maps as a blob)."""
+
+    __tablename__ = "replays"
+    __table_args__ = (Index("ix_replays_lookup", "env", "level", "player"),)
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    env: Mapped[str] = mapped_column(String(32))
+    grid_h: Mapped[int]
+    grid_w: Mapped[int]
+    level: Mapped[int] = mapped_column(BigInteger)
+    player: Mapped[str] = mapped_column(String(16))  # agent | human
+    agent: Mapped[str] = mapped_column(String(128))
+    steps: Mapped[int]
+    success: Mapped[bool]
+    spl: Mapped[float]
+    data: Mapped[dict[str, Any]] = mapped_column(JSON)
+    memory: Mapped[bytes | None] = deferred(mapped_column(LargeBinary))
+    has_memory: Mapped[bool] = mapped_column(default=False)
+    episode_id: Mapped[str | None] = mapped_column(String(32))
+    evaluation_id: Mapped[str | None] = mapped_column(ForeignKey("evaluations.id"), index=True)
+    run: Mapped[int | None]
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Policy(Base):
+    """An uploaded checkpoint; the file lives under the data dir as `<id>.pt`."""
+
+    __tablename__ = "policies"
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    name: Mapped[str] = mapped_column(String(128))
+    size: Mapped[int]
+    sha256: Mapped[str] = mapped_column(String(64))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)

@@ -1,0 +1,53 @@
+"""The browser pages and static assets from webui/ (written separately; served if present)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fastapi import APIRouter
+from fastapi.responses import FileResponse, PlainTextResponse
+
+router = APIRouter(include_in_schema=False)
+WEBUI_DIR = Path(__file__).resolve().parents[2] / "webui"
+
+
+def _page(name: str):
+    path = WEBUI_DIR / "pages" / name
+    if not path.is_file():
+        return PlainTextResponse(f"the web UI page webui/pages/{name} is not installed on this server; "
+                                 "the JSON API is at /api and its docs at /docs", status_code=503)
+    return FileResponse(path, media_type="text/html", headers={"Cache-Control": "no-cache"})
+
+
+@router.get("/")
+def home():
+    return _page("home.html")
+
+
+@router.get("/play/{slug}")
+def play(slug: str):
+    return _page("play.html")
+
+
+@router.get("/replays/compare")
+def compare():
+    return _page("replay.html")
+
+
+@router.get("/replays/{replay_id}")
+def replay(replay_id: str):
+    return _page("replay.html")
+
+
+@router.get("/results")
+def results():
+    return _page("results.html")
+
+
+@router.get("/static/{path:path}")
+def static(path: str):
+    root = (WEBUI_DIR / "static").resolve()
+    target = (root / path).resolve()
+    if not target.is_relative_to(root) or not target.is_file():
+        return PlainTextResponse(f"no static file {path!r}", status_code=404)
+    return FileResponse(target, headers={"Cache-Control": "no-cache"})

@@ -1,0 +1,144 @@
+"""Recorded episodes: the replay data, the scene with the path drawn, and spatial memory maps."""
+
+from __future__ import annotations
+
+import functools
+import random
+import threading
+from collections import OrderedDict
+from typing import Annotated, Literal
+
+import numpy as np
+from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
+from fastapi.responses import RedirectResponse
+from sqlalchemy import func, select
+
+from vsearch_core.envs.specs import make_spec
+from vsearch_core.replay import memory_from_bytes
+from vsearch_core.viz import draw_path, encode_png, pca_colour_maps, upscale_map
+
+from .. import models
+from ..deps import AdminDep, SessionDep
+from ..schemas import ReplayPublic, ReplayRef, ReplaySummary
+
+router = APIRouter(prefix="/replays", tags=["replays"])
+PNG = {200: {"content": {"image/png": {}}, "description": "a PNG image"}}
+
+
+@functools.lru_cache(maxsize=16)
+def scene_image(env: str, grid: tuple[int, int], level: int) -> np.ndarray:
+    """The full scene picture of a level (cached: the camera panorama takes a while to render)."""
+    return make_spec(env, grid).generate(level).image
+
+
+class _MapCache:
+    """PCA colour maps per replay: the basis is fitted over the whole episode once."""
+
+    def __init__(self, size: int = 8):
+        self.size = size
+        self._maps: OrderedDict[str, np.ndarray] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, replay_id: str, blob: bytes) -> np.ndarray:
+        with self._lock:
+            if replay_id in self._maps:
+                self._maps.move_to_end(replay_id)
+                return self._maps[replay_id]
+        maps = pca_colour_maps(memory_from_bytes(blob))
+        with self._lock:
+            self._maps[replay_id] = maps
+            while len(self._maps) > self.size:
+                self._maps.popitem(last=False)
+        return maps
+
+
+_memory_maps = _MapCache()
+
+
+def get_replay(session, replay_id: str) -> models.Replay:
+    r = session.get(models.Replay, replay_id)
+    if r is None:
+        raise HTTPException(404, "no such replay")
+    return r
+
+
+def summary(r: models.Replay) -> ReplaySummary:
+    return ReplaySummary(id=r.id, env=r.env, level=r.level, player=r.player, agent=r.agent, steps=r.steps,
+                         success=r.success, spl=r.spl, has_memory=r.has_memory, evaluation_id=r.evaluation_id,
+                         created_at=r.created_at)
+
+
+@router.get("", response_model=list[ReplaySummary])
+def list_replays(
+    _: AdminDep,
+    session: SessionDep,
+    env: Annotated[str | None, Query(max_length=32)] = None,
+    level: Annotated[int | None, Query(ge=0, le=2**63 - 1)] = None,
+    player: Annotated[str | None, Query(max_length=16)] = None,
+    evaluation: Annotated[str | None, Query(max_length=32)] = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> list[ReplaySummary]:
+    """All replays, newest first (admin: human replays reveal trial levels)."""
+    q = select(models.Replay)
+    if env is not None:
+        q = q.where(models.Replay.env == env)
+    if level is not None:
+        q = q.where(models.Replay.level == level)
+    if player is not None:
+        q = q.where(models.Replay.player == player)
+    if evaluation is not None:
+        q = q.where(models.Replay.evaluation_id == evaluation)
+    rows = session.scalars(q.order_by(models.Replay.created_at.desc()).limit(limit).offset(offset))
+    return [summary(r) for r in rows]
+
+
+@router.get("/random", response_model=ReplayRef, responses={307: {"description": "redirect to the replay page"}})
+def random_replay(request: Request, session: SessionDep,
+                  player: Annotated[Literal["agent"], Query()] = "agent",
+                  env: Annotated[str | None, Query(max_length=32)] = None):
+    """A random agent replay: JSON `{"id", "url"}`, or a redirect to its page for a browser."""
+    q = select(models.Replay.id).where(models.Replay.player == player)
+    if env is not None:
+        q = q.where(models.Replay.env == env)
+    n = session.scalar(select(func.count()).select_from(q.subquery())) or 0
+    if n == 0:
+        raise HTTPException(404, "no agent replays yet: run an evaluation or POST /api/episodes with an agent")
+    replay_id = session.scalar(q.order_by(models.Replay.id).offset(random.randrange(n)).limit(1))
+    url = f"/replays/{replay_id}"
+    if "text/html" in request.headers.get("accept", ""):
+        return RedirectResponse(url, status_code=307)
+    return ReplayRef(id=replay_id, url=url)
+
+
+@router.get("/{replay_id}", response_model=ReplayPublic)
+def read_replay(replay_id: str, session: SessionDep) -> ReplayPublic:
+    r = get_replay(session, replay_id)
+    return ReplayPublic(id=r.id, created_at=r.created_at, **r.data)
+
+
+@router.get("/{replay_id}/scene.png", response_class=Response, responses=PNG)
+def replay_scene(replay_id: str, session: SessionDep,
+                 upto: Annotated[int | None, Query(ge=0, le=100_000, description="draw only the first t steps")] = None) -> Response:
+    """The full scene with the path overlaid (up to step `upto`), found events and targets marked."""
+    r = get_replay(session, replay_id)
+    d = r.data
+    spec = make_spec(r.env, (r.grid_h, r.grid_w))
+    image = draw_path(scene_image(r.env, spec.grid, r.level), d["positions"], spec.grid, upto=upto,
+                      found_steps=[s for s in d["found_steps"] if upto is None or s <= upto],
+                      target_cells=d["target_cells"], wrap_cols=spec.wrap_cols)
+    return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=3600"})
+
+
+@router.get("/{replay_id}/memory/{t}.png", response_class=Response, responses=PNG)
+def replay_memory(replay_id: str, session: SessionDep, t: Annotated[int, Path(ge=0, le=100_000)],
+                  cell_px: Annotated[int, Query(ge=1, le=64)] = 32) -> Response:
+    """The spatial agent's map at step t as a PCA colour image (one basis for the whole episode)."""
+    r = get_replay(session, replay_id)
+    if not r.has_memory or r.memory is None:
+        raise HTTPException(404, "this replay has no memory maps (only spatial agents record them)")
+    maps = _memory_maps.get(r.id, r.memory)
+    if t >= maps.shape[0]:
+        raise HTTPException(404, f"step {t} is past the end of this replay (0..{maps.shape[0] - 1})")
+    return Response(encode_png(upscale_map(maps[t], cell_px)), media_type="image/png",
+                    headers={"Cache-Control": "public, max-age=3600"})

@@ -1,0 +1,244 @@
+"""The participant's session: consent, instructions, practice, trials, questionnaire, completion.
+
+Every response here is built from participant-safe shapes: no level, and target
+cells only for an episode that is over. All calls need the participant's token.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Response
+from sqlalchemy import select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from studies.assignment import assign, completion_code, redirect_for
+from studies.protocol import Protocol
+from vsearch_core.envs.specs import make_spec
+from vsearch_core.viz import encode_png
+
+from .. import models
+from ..db import Database
+from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep
+from ..live import apply_step, current_view, start_episode, visited_cells
+from ..schemas import (EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode, SessionState,
+                       SessionStepCreate, SessionStepPublic)
+from ..study_store import protocol_of
+
+router = APIRouter(prefix="/session", tags=["session"])
+PLAY_PHASES = {"practice": "practice", "trials": "trial"}
+
+
+def _protocol(session: Session, participant: models.Participant) -> Protocol:
+    return protocol_of(session.get(models.Study, participant.study_id))
+
+
+def current_slot(participant: models.Participant) -> tuple[str, int] | None:
+    """(episode kind, index) the participant is on, if they are in a playing phase."""
+    kind = PLAY_PHASES.get(participant.phase)
+    if kind is None:
+        return None
+    return kind, participant.practice_index if kind == "practice" else participant.trial_index
+
+
+def current_episode(session: Session, participant: models.Participant) -> models.Episode | None:
+    slot = current_slot(participant)
+    if slot is None:
+        return None
+    return session.scalar(select(models.Episode).where(
+        models.Episode.participant_id == participant.id, models.Episode.kind == slot[0], models.Episode.index == slot[1]))
+
+
+def episode_view(session: Session, e: models.Episode, protocol: Protocol) -> SessionEpisode:
+    done = e.done
+    return SessionEpisode(
+        episode_id=e.id, kind=e.kind, index=e.index, grid=[e.grid_h, e.grid_w], position=[e.row, e.col], step=e.step,
+        found=e.found, targets=e.num_targets, done=done, terminated=e.terminated, truncated=e.truncated,
+        visited=visited_cells(session, e) if protocol.visited_aid else None,
+        target_cells=e.target_cells if done else None,
+    )
+
+
+def state(session: Session, participant: models.Participant, protocol: Protocol | None = None) -> SessionState:
+    protocol = protocol or _protocol(session, participant)
+    e = current_episode(session, participant)
+    out = SessionState(
+        phase=participant.phase, practice_index=participant.practice_index, n_practice=len(protocol.practice_levels),
+        trial_index=participant.trial_index, n_trials=len(protocol.trial_levels),
+        episode=episode_view(session, e, protocol) if e is not None else None,
+    )
+    if participant.phase == "complete":
+        out.completion_code = participant.completion_code
+        out.redirect_url = redirect_for(protocol, participant.completion_code or "")
+        out.replays = [r for r in session.scalars(
+            select(models.Episode.replay_id).where(models.Episode.participant_id == participant.id,
+                                                   models.Episode.replay_id.is_not(None))
+            .order_by(models.Episode.kind, models.Episode.index))]
+    return out
+
+
+def advance(db: Database, session: Session, participant: models.Participant, expect: dict[str, Any], **values: Any) -> bool:
+    """Move the participant on only if they are still where `expect` says (double clicks move once)."""
+    stmt = update(models.Participant).where(models.Participant.id == participant.id)
+    for key, value in expect.items():
+        stmt = stmt.where(getattr(models.Participant, key) == value)
+    with db.writing():
+        moved = session.execute(stmt.values(**values)).rowcount == 1
+        session.commit()
+    session.refresh(participant)
+    return moved
+
+
+def after_trials(protocol: Protocol) -> dict[str, Any]:
+    now = models.utcnow()
+    if protocol.questionnaire:
+        return {"phase": "questionnaire", "trials_done_at": now}
+    return {"phase": "complete", "trials_done_at": now, "completed_at": now, "completion_code": completion_code(protocol)}
+
+
+@router.get("", response_model=SessionState)
+def get_state(participant: ParticipantDep, session: SessionDep) -> SessionState:
+    """Where the participant is: reloading the page resumes from this."""
+    return state(session, participant)
+
+
+@router.post("/consent", response_model=SessionState)
+def consent(participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
+    if participant.phase == "consent":
+        advance(db, session, participant, {"phase": "consent"}, phase="instructions", consent_at=models.utcnow())
+    return state(session, participant)
+
+
+@router.post("/instructions", response_model=SessionState)
+def instructions_done(participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
+    protocol = _protocol(session, participant)
+    if participant.phase == "consent":
+        raise HTTPException(409, "give consent first (POST /api/session/consent)")
+    if participant.phase == "instructions":
+        phase = "practice" if protocol.practice_levels else "trials"
+        advance(db, session, participant, {"phase": "instructions"}, phase=phase, instructions_at=models.utcnow())
+    return state(session, participant, protocol)
+
+
+@router.post("/episode", response_model=SessionEpisode)
+def open_episode(participant: ParticipantDep, db: DbDep, session: SessionDep, lives: LivesDep) -> SessionEpisode:
+    """The current practice or trial episode: created on the first call, the same one after a reload."""
+    protocol = _protocol(session, participant)
+    slot = current_slot(participant)
+    if slot is None:
+        raise HTTPException(409, f"no episode to play in phase {participant.phase!r}")
+    existing = current_episode(session, participant)
+    if existing is not None:
+        return episode_view(session, existing, protocol)
+    kind, index = slot
+    order = assign(protocol, participant.order_seed)
+    level = (order.practice if kind == "practice" else order.trials)[index]
+    episode, engine = start_episode(make_spec(protocol.env, protocol.grid), level, kind=kind,
+                                    participant_id=participant.id, index=index)
+    try:
+        with db.writing():
+            session.add(episode)
+            session.commit()
+        lives.put(episode.id, engine)
+    except IntegrityError:  # a parallel call created it first
+        session.rollback()
+        episode = current_episode(session, participant)
+    return episode_view(session, episode, protocol)
+
+
+def _playing(session: Session, participant: models.Participant) -> models.Episode:
+    e = current_episode(session, participant)
+    if e is None:
+        raise HTTPException(409, "no episode is open: POST /api/session/episode first")
+    return e
+
+
+@router.get("/episode/view.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
+def view(participant: ParticipantImgDep, session: SessionDep, lives: LivesDep) -> Response:
+    """The current 64×64 view (add `&seq=n` to bust caches)."""
+    e = _playing(session, participant)
+    return Response(encode_png(current_view(session, lives, e)), media_type="image/png",
+                    headers={"Cache-Control": "no-store"})
+
+
+@router.post("/steps", response_model=SessionStepPublic)
+def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, session: SessionDep,
+         lives: LivesDep) -> SessionStepPublic:
+    """One key press as one step, idempotent by seq like /api/episodes/{id}/steps."""
+    e = _playing(session, participant)
+    episode, s = apply_step(db, session, lives, e.id, body.seq, body.action, body.client_ts)
+    done = s.terminated or s.truncated
+    return SessionStepPublic(seq=s.seq, position=[s.row, s.col], found=s.found, step=s.seq, terminated=s.terminated,
+                             truncated=s.truncated, done=done, target_cells=episode.target_cells if done else None)
+
+
+@router.post("/next", response_model=SessionState)
+def next_episode(participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
+    """Move on to the next practice or trial episode; only once the current one is over."""
+    protocol = _protocol(session, participant)
+    e = _playing(session, participant)
+    if not e.done:
+        raise HTTPException(409, "the current episode is not over yet")
+    if participant.phase == "practice":
+        i = participant.practice_index + 1
+        if i < len(protocol.practice_levels):
+            advance(db, session, participant, {"phase": "practice", "practice_index": i - 1}, practice_index=i)
+        else:
+            advance(db, session, participant, {"phase": "practice", "practice_index": i - 1}, phase="trials")
+    else:
+        i = participant.trial_index + 1
+        if i < len(protocol.trial_levels):
+            advance(db, session, participant, {"phase": "trials", "trial_index": i - 1}, trial_index=i)
+        else:
+            advance(db, session, participant, {"phase": "trials", "trial_index": i - 1}, **after_trials(protocol))
+    return state(session, participant, protocol)
+
+
+@router.post("/events", response_model=EventsStored)
+def events(body: EventsCreate, participant: ParticipantDep, db: DbDep, session: SessionDep) -> EventsStored:
+    """Browser events (focus, blur, keydown, visibility, ...), stored with the current episode."""
+    e = current_episode(session, participant)
+    now = models.utcnow()
+    rows = [models.Event(participant_id=participant.id, episode_id=e.id if e else None, type=ev.type,
+                         client_ts=ev.client_ts, server_ts=now, detail=ev.detail) for ev in body.events]
+    with db.writing():
+        session.add_all(rows)
+        session.commit()
+    return EventsStored(stored=len(rows))
+
+
+def check_answers(protocol: Protocol, answers: dict[str, Any]) -> None:
+    questions = {q.id: q for q in protocol.questionnaire}
+    unknown = sorted(set(answers) - set(questions))
+    if unknown:
+        raise HTTPException(422, f"unknown questionnaire items: {', '.join(unknown)}")
+    for q in protocol.questionnaire:
+        value = answers.get(q.id)
+        if value is None or value == "":
+            if q.required:
+                raise HTTPException(422, f"questionnaire item {q.id!r} is required")
+            continue
+        if q.kind == "text":
+            if not isinstance(value, str):
+                raise HTTPException(422, f"questionnaire item {q.id!r} takes text")
+        elif isinstance(value, bool) or not (
+            value in q.options or (q.kind == "likert" and isinstance(value, int) and 1 <= value <= len(q.options))
+        ):
+            raise HTTPException(422, f"questionnaire item {q.id!r} must be one of: {', '.join(q.options)}")
+
+
+@router.post("/questionnaire", response_model=SessionState)
+def questionnaire(body: QuestionnaireCreate, participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
+    """Submit the answers; the session completes and carries the completion code."""
+    protocol = _protocol(session, participant)
+    if participant.phase == "complete":
+        return state(session, participant, protocol)
+    if participant.phase != "questionnaire":
+        raise HTTPException(409, f"the questionnaire comes after the trials; the session is in phase {participant.phase!r}")
+    check_answers(protocol, body.answers)
+    now = models.utcnow()
+    advance(db, session, participant, {"phase": "questionnaire"}, phase="complete", answers=body.answers,
+            completed_at=now, completion_code=completion_code(protocol))
+    return state(session, participant, protocol)

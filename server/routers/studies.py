@@ -1,0 +1,114 @@
+"""Studies: create from a protocol (admin), read the public part, join as a participant, export."""
+
+from __future__ import annotations
+
+import secrets
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, HTTPException, Path, Query, Response
+from fastapi.responses import PlainTextResponse
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+
+from studies.assignment import new_order_seed
+from studies.export import TABLES, to_csv, to_json
+from vsearch_core.envs.specs import make_spec
+from vsearch_core.viz import draw_path, encode_png
+
+from .. import models
+from ..deps import AdminDep, DbDep, SessionDep
+from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
+from ..study_store import StudyExists, create_study, export_tables, protocol_of, study_by_slug, study_counts
+from .replays import scene_image
+
+router = APIRouter(prefix="/studies", tags=["studies"])
+Slug = Annotated[str, Path(max_length=64)]
+
+
+def study_public(study: models.Study) -> StudyPublic:
+    p = protocol_of(study)
+    return StudyPublic(
+        slug=p.slug, title=p.title, env=p.env, grid=list(p.grid), consent_html=p.consent_html,
+        instructions_html=p.instructions_html, n_examples=p.n_examples, n_practice=len(p.practice_levels),
+        n_trials=len(p.trial_levels), visited_aid=p.visited_aid,
+        questionnaire=[{"id": q.id, "text": q.text, "kind": q.kind, "options": q.options, "required": q.required}
+                       for q in p.questionnaire],
+    )
+
+
+def study_admin(session, study: models.Study) -> StudyAdmin:
+    return StudyAdmin(**study_public(study).model_dump(), created_at=study.created_at, **study_counts(session, study))
+
+
+@router.post("", status_code=201, response_model=StudyAdmin)
+def new_study(body: StudyCreate, _: AdminDep, db: DbDep, session: SessionDep) -> StudyAdmin:
+    """Create a study from protocol TOML text (409 if its slug exists)."""
+    try:
+        study = create_study(db, session, body.protocol)
+    except StudyExists as err:
+        raise HTTPException(409, f"a study with slug {err} already exists") from None
+    return study_admin(session, study)
+
+
+@router.get("", response_model=list[StudyAdmin])
+def list_studies(_: AdminDep, session: SessionDep) -> list[StudyAdmin]:
+    return [study_admin(session, s) for s in session.scalars(select(models.Study).order_by(models.Study.created_at))]
+
+
+@router.get("/{slug}", response_model=StudyPublic)
+def read_study(slug: Slug, session: SessionDep) -> StudyPublic:
+    """What the play page needs before joining: texts, counts, questionnaire. No levels."""
+    return study_public(study_by_slug(session, slug))
+
+
+@router.get("/{slug}/examples/{k}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
+def example_scene(slug: Slug, k: Annotated[int, Path(ge=0, le=100)], session: SessionDep) -> Response:
+    """Full example scene k (a training level, never a trial) with its targets marked."""
+    study = study_by_slug(session, slug)
+    p = protocol_of(study)
+    if k >= p.n_examples:
+        raise HTTPException(404, f"this study has {p.n_examples} example scenes (0..{p.n_examples - 1})")
+    spec = make_spec(p.env, p.grid)
+    level = p.example_levels[k]
+    scene = spec.generate(level)
+    image = draw_path(scene_image(p.env, p.grid, level), [], p.grid,
+                      target_cells=[tuple(c) for c in scene.target_cells.tolist()], wrap_cols=spec.wrap_cols)
+    return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=86400"})
+
+
+@router.post("/{slug}/participants", status_code=201, response_model=ParticipantJoined)
+def join(slug: Slug, body: ParticipantCreate, response: Response, db: DbDep, session: SessionDep) -> ParticipantJoined:
+    """Join with the panel's participant id; the same pid again resumes (200) with the same token."""
+    study = study_by_slug(session, slug)
+    q = select(models.Participant).where(models.Participant.study_id == study.id, models.Participant.pid == body.pid)
+    existing = session.scalar(q)
+    if existing is None:
+        participant = models.Participant(id=models.new_id(), study_id=study.id, pid=body.pid,
+                                         token=secrets.token_urlsafe(24), order_seed=new_order_seed(),
+                                         phase="consent", created_at=models.utcnow())
+        try:
+            with db.writing():
+                session.add(participant)
+                session.commit()
+            return ParticipantJoined(participant_id=participant.id, token=participant.token, resumed=False)
+        except IntegrityError:
+            session.rollback()
+            existing = session.scalar(q)
+    response.status_code = 200
+    return ParticipantJoined(participant_id=existing.id, token=existing.token, resumed=True)
+
+
+@router.get("/{slug}/export", responses={200: {"content": {"application/json": {}, "text/csv": {}}}})
+def export(slug: Slug, _: AdminDep, session: SessionDep,
+           format: Annotated[Literal["json", "csv"], Query()] = "json",
+           table: Annotated[Literal["participants", "episodes", "steps", "events"] | None, Query()] = None) -> Response:
+    """The study's data: JSON (all tables, or one) or CSV (one table, participants by default)."""
+    study = study_by_slug(session, slug)
+    tables = export_tables(session, study)
+    if format == "csv":
+        name = table or "participants"
+        return PlainTextResponse(to_csv(name, tables[name]), media_type="text/csv",
+                                 headers={"Content-Disposition": f'attachment; filename="{slug}-{name}.csv"'})
+    chosen = {table: tables[table]} if table else {t: tables[t] for t in TABLES}
+    return Response(to_json(chosen, study=slug), media_type="application/json")

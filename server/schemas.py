@@ -1,0 +1,385 @@
+"""Request (XCreate) and response (XPublic) shapes, kept apart from the table models.
+
+Response models are the only way data leaves the server, so a field that is not
+declared here cannot leak: target cells appear only on shapes of finished episodes,
+and no participant-facing shape has a level.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+MAX_LEVEL = 2**63 - 1
+ActionName = Literal["UP", "DOWN", "LEFT", "RIGHT", "INDICATE"]
+Cell = Annotated[list[int], Field(min_length=2, max_length=2)]
+GridIn = Annotated[int, Field(ge=2, le=32)] | Annotated[list[Annotated[int, Field(ge=2, le=32)]], Field(min_length=2, max_length=2)]
+Name = Annotated[str, Field(min_length=1, max_length=128)]
+ClientTs = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Health(BaseModel):
+    status: str
+    version: str
+
+
+class EnvPublic(BaseModel):
+    name: str
+    grid: Cell
+    wrap_cols: bool
+    max_steps: int
+    num_targets: int
+    gym_id: str
+    agents: list[str]
+
+
+# ---- episodes -----------------------------------------------------------------------
+class EpisodeCreate(Strict):
+    env: Annotated[str, Field(max_length=32)]
+    level: Annotated[int, Field(ge=0, le=MAX_LEVEL)]
+    grid: GridIn | None = None
+    agent: Name | None = None
+    """A baseline, shipped policy or uploaded checkpoint id that plays the whole episode now."""
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0
+    """Random seed of the agent's policy."""
+    deterministic: bool = False
+
+
+class EpisodeMetrics(BaseModel):
+    steps: int
+    success: bool
+    shortest: int
+    spl: float
+    found: int
+
+
+class EpisodePublic(BaseModel):
+    id: str
+    env: str
+    grid: Cell
+    level: int
+    agent: str | None = None
+    position: Cell
+    step: int
+    found: int
+    targets: int
+    done: bool
+    terminated: bool
+    truncated: bool
+    target_cells: list[Cell] | None = None
+    replay_id: str | None = None
+    metrics: EpisodeMetrics | None = None
+
+
+class StepCreate(Strict):
+    seq: Annotated[int, Field(ge=1, le=100_000)]
+    """1 for the first step; must be the steps so far plus one (or the last seq again, to retry)."""
+    action: ActionName
+    client_ts: ClientTs | None = None
+    """The client's clock at the key press (any unit; stored as given)."""
+
+
+class StepPublic(BaseModel):
+    seq: int
+    position: Cell
+    reward: float
+    found: int
+    step: int
+    terminated: bool
+    truncated: bool
+
+
+class StepRecord(BaseModel):
+    seq: int
+    action: ActionName
+    position: Cell
+    found: int
+    server_ts: datetime
+    client_ts: float | None
+
+
+# ---- policies and evaluations ------------------------------------------------------
+class PolicyPublic(BaseModel):
+    name: str
+    """What to pass as `agent`: a baseline or shipped name, or an uploaded checkpoint's id."""
+    kind: Literal["baseline", "shipped", "uploaded"]
+    envs: list[str]
+    available: bool
+    detail: str | None = None
+    id: str | None = None
+    size: int | None = None
+    created_at: datetime | None = None
+
+
+class PolicyUploaded(BaseModel):
+    id: str
+    name: str
+    size: int
+    sha256: str
+
+
+class EvaluationCreate(Strict):
+    env: Annotated[str, Field(max_length=32)]
+    agent: Name
+    episodes: Annotated[int, Field(ge=1, le=100)] = 100
+    """The first N levels of the fixed held-out test set."""
+    runs: Annotated[int, Field(ge=1, le=5)] = 3
+    grid: GridIn | None = None
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0
+    deterministic: bool = False
+
+
+class EvaluationAccepted(BaseModel):
+    id: str
+    status: str
+
+
+class Progress(BaseModel):
+    done: int
+    total: int
+
+
+class Stat(BaseModel):
+    mean: float | None
+    std: float | None
+
+
+class MetricsSummary(BaseModel):
+    """The same fields as `vsearch evaluate --json`."""
+
+    env: str
+    agent: str
+    episodes: int
+    runs: int
+    spl: Stat
+    success: Stat
+    length: Stat
+
+
+class EvaluationPublic(BaseModel):
+    id: str
+    env: str
+    grid: Cell
+    agent: str
+    episodes: int
+    runs: int
+    status: Literal["queued", "running", "done", "failed"]
+    progress: Progress
+    metrics: MetricsSummary | None
+    error: str | None = None
+    created_at: datetime
+    finished_at: datetime | None = None
+
+
+# ---- replays and results -------------------------------------------------------------
+class ReplayMetrics(BaseModel):
+    steps: int
+    success: bool
+    shortest: int
+    spl: float
+    found: int
+
+
+class ReplayPublic(BaseModel):
+    id: str
+    created_at: datetime
+    format: str
+    env: str
+    grid: Cell
+    level: int
+    player: str
+    agent: str
+    actions: list[int]
+    positions: list[Cell]
+    found_steps: list[int]
+    target_cells: list[Cell]
+    seed: int | None = None
+    timestamps: list[float] | None = None
+    version: str
+    metrics: ReplayMetrics
+    has_memory: bool
+
+
+class ReplaySummary(BaseModel):
+    id: str
+    env: str
+    level: int
+    player: str
+    agent: str
+    steps: int
+    success: bool
+    spl: float
+    has_memory: bool
+    evaluation_id: str | None = None
+    created_at: datetime
+
+
+class ReplayRef(BaseModel):
+    id: str
+    url: str
+
+
+class ResultRow(BaseModel):
+    env: str
+    agent: str
+    kind: Literal["baseline", "agent", "human"]
+    spl: Stat
+    success: Stat
+    length: Stat
+    runs: int | None
+    episodes: int | None
+    source: str
+
+
+class Results(BaseModel):
+    rows: list[ResultRow]
+    thesis: list[ResultRow]
+    curves: list[str]
+
+
+# ---- studies, participants, sessions ---------------------------------------------------
+class StudyCreate(Strict):
+    protocol: Annotated[str, Field(min_length=1, max_length=60_000)]
+    """The protocol TOML text (see studies/protocol.py)."""
+
+
+class QuestionPublic(BaseModel):
+    id: str
+    text: str
+    kind: Literal["text", "likert", "choice"]
+    options: list[str] | None = None
+    required: bool = False
+
+
+class StudyPublic(BaseModel):
+    slug: str
+    title: str
+    env: str
+    grid: Cell
+    consent_html: str
+    instructions_html: str
+    n_examples: int
+    n_practice: int
+    n_trials: int
+    visited_aid: bool
+    questionnaire: list[QuestionPublic]
+
+
+class StudyAdmin(StudyPublic):
+    created_at: datetime
+    participants: int
+    completed: int
+    trials_done: int
+
+
+class ParticipantCreate(Strict):
+    pid: Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.@:-]+$")]
+    """The recruitment panel's participant id, taken from the play URL."""
+
+
+class ParticipantJoined(BaseModel):
+    participant_id: str
+    token: str
+    resumed: bool
+
+
+class SessionEpisode(BaseModel):
+    """A participant's episode: no level, and target cells only once it is done."""
+
+    episode_id: str
+    kind: Literal["practice", "trial"]
+    index: int
+    grid: Cell
+    position: Cell
+    step: int
+    found: int
+    targets: int
+    done: bool
+    terminated: bool
+    truncated: bool
+    visited: list[Cell] | None = None
+    target_cells: list[Cell] | None = None
+
+
+Phase = Literal["consent", "instructions", "practice", "trials", "questionnaire", "complete"]
+
+
+class SessionState(BaseModel):
+    phase: Phase
+    practice_index: int
+    n_practice: int
+    trial_index: int
+    n_trials: int
+    episode: SessionEpisode | None = None
+    completion_code: str | None = None
+    redirect_url: str | None = None
+    replays: list[str] | None = None
+    """Replay ids of this participant's finished episodes (once complete)."""
+
+
+class SessionStepPublic(BaseModel):
+    seq: int
+    position: Cell
+    found: int
+    step: int
+    terminated: bool
+    truncated: bool
+    done: bool
+    target_cells: list[Cell] | None = None
+
+
+class EventIn(Strict):
+    type: Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_.:-]+$")]
+    client_ts: ClientTs | None = None
+    detail: Any = None
+
+
+class EventsCreate(Strict):
+    events: Annotated[list[EventIn], Field(max_length=500)]
+
+
+class EventsStored(BaseModel):
+    stored: int
+
+
+AnswerValue = Annotated[str, Field(max_length=5000)] | int | bool | None
+
+
+class QuestionnaireCreate(Strict):
+    answers: Annotated[dict[Annotated[str, Field(max_length=64)], AnswerValue], Field(max_length=100)]
+
+
+class AdminEpisode(BaseModel):
+    """Monitoring and test-oracle view of a participant's current episode, targets included."""
+
+    episode_id: str
+    participant_id: str
+    kind: str
+    index: int
+    level: int
+    position: Cell
+    step: int
+    found: int
+    done: bool
+    target_cells: list[Cell]
+
+
+SessionStepCreate = StepCreate
+
+
+class ParticipantAdmin(BaseModel):
+    participant_id: str
+    pid: str
+    study: str
+    phase: str
+    practice_index: int
+    trial_index: int
+    created_at: datetime
+    completed_at: datetime | None
+    completion_code: str | None

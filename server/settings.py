@@ -1,0 +1,47 @@
+"""Server settings: one pydantic-settings object, read from VSEARCH_* environment variables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic_settings import BaseSettings, SettingsConfigDict
+from sqlalchemy.engine import make_url
+
+
+class Settings(BaseSettings):
+    """Everything the server reads from its environment (prefix `VSEARCH_`)."""
+
+    model_config = SettingsConfigDict(env_prefix="VSEARCH_", extra="ignore")
+
+    database_url: str = "sqlite:///./vsearch.db"
+    """Any SQLAlchemy URL; the default is an embedded SQLite file in WAL mode."""
+    admin_token: str | None = None
+    """Bearer token of the admin endpoints; generated once and stored in the database if unset."""
+    data_dir: Path | None = None
+    """Where uploaded checkpoints are kept; defaults to `<db file>.data/` beside an SQLite file."""
+    runs_dir: Path = Path("runs")
+    """Training logs; learning-curve PNGs found here are listed by /api/results."""
+    json_body_limit: int = 64 * 1024
+    """Largest accepted JSON request body, in bytes."""
+    upload_limit: int = 16 * 1024 * 1024
+    """Largest accepted checkpoint upload, in bytes."""
+    live_episodes: int = 128
+    """How many live episode engines stay in memory (LRU); evicted ones are rebuilt from their steps."""
+    sqlite_synchronous: str = "FULL"
+    """SQLite `synchronous` pragma: FULL survives power loss, NORMAL only process crashes."""
+    create_demo: bool = True
+    """Create the `demo` study from studies/protocols/demo.toml on first start."""
+    resume_jobs: bool = True
+    """On start, re-run evaluation jobs a previous process left unfinished (else mark them failed)."""
+
+    @property
+    def is_sqlite(self) -> bool:
+        return make_url(self.database_url).get_backend_name() == "sqlite"
+
+    def resolved_data_dir(self) -> Path:
+        if self.data_dir is not None:
+            return Path(self.data_dir)
+        url = make_url(self.database_url)
+        if url.get_backend_name() == "sqlite" and url.database and url.database != ":memory:":
+            return Path(url.database + ".data")
+        return Path("vsearch-data")

@@ -1,0 +1,221 @@
+"""REST API through TestClient, on a fresh SQLite file per test."""
+
+from __future__ import annotations
+
+import io
+import time
+import zipfile
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.main import create_app
+from server.settings import Settings
+
+ADMIN = {"Authorization": "Bearer test-admin"}
+LEVEL = 1_000_000_000
+
+
+@pytest.fixture
+def app(tmp_path):
+    return create_app(Settings(database_url=f"sqlite:///{tmp_path / 'test.db'}", admin_token="test-admin",
+                               runs_dir=tmp_path / "runs"))
+
+
+@pytest.fixture
+def client(app):
+    with TestClient(app) as c:
+        yield c
+
+
+def new_episode(client, **kw) -> dict:
+    r = client.post("/api/episodes", json={"env": "gaussian", "level": LEVEL, **kw})
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def test_health_envs_and_docs(client):
+    assert client.get("/api/health").json()["status"] == "ok"
+    envs = {e["name"]: e for e in client.get("/api/envs").json()}
+    assert set(envs) == {"gaussian", "terrain", "camera"}
+    assert envs["camera"]["grid"] == [10, 20] and envs["camera"]["wrap_cols"]
+    assert "exhaustive" in envs["gaussian"]["agents"]
+    assert client.get("/docs").status_code == 200
+    assert "/api/episodes/{episode_id}/steps" in client.get("/openapi.json").json()["paths"]
+
+
+def test_episode_steps_are_idempotent_by_seq(client):
+    e = new_episode(client)
+    assert e["step"] == 0 and not e["done"] and e["target_cells"] is None
+    assert e["level"] == LEVEL and e["targets"] == 3
+    url = f"/api/episodes/{e['id']}/steps"
+    first = client.post(url, json={"seq": 1, "action": "UP", "client_ts": 12.5})
+    assert first.status_code == 200
+    again = client.post(url, json={"seq": 1, "action": "UP"})
+    assert again.json() == first.json()  # the stored answer, not a second step
+    assert client.get(f"/api/episodes/{e['id']}").json()["step"] == 1
+    gap = client.post(url, json={"seq": 3, "action": "UP"})
+    assert gap.status_code == 409 and "expected seq 2" in gap.json()["detail"]
+    old = client.post(url, json={"seq": 1, "action": "DOWN"})
+    assert old.status_code == 409
+    assert client.post(url, json={"seq": 2, "action": "LEFT"}).json()["step"] == 2
+    steps = client.get(f"/api/episodes/{e['id']}/steps").json()
+    assert [s["seq"] for s in steps] == [1, 2] and steps[0]["client_ts"] == 12.5
+    png = client.get(f"/api/episodes/{e['id']}/view.png")
+    assert png.headers["content-type"] == "image/png" and png.content[:4] == b"\x89PNG"
+
+
+def test_episode_plays_to_the_end_and_reveals_targets(app, client):
+    e = new_episode(client)
+    cells = app.state.db.session().get(__import__("server.models").models.Episode, e["id"]).target_cells
+    pos, seq, resp = e["position"], 0, None
+    for r, c in cells:  # walk to each target and indicate, like an oracle player
+        while pos != [r, c]:
+            action = "DOWN" if pos[0] < r else "UP" if pos[0] > r else "RIGHT" if pos[1] < c else "LEFT"
+            seq += 1
+            resp = client.post(f"/api/episodes/{e['id']}/steps", json={"seq": seq, "action": action}).json()
+            pos = resp["position"]
+        if resp is None or not resp["terminated"]:
+            seq += 1
+            resp = client.post(f"/api/episodes/{e['id']}/steps", json={"seq": seq, "action": "INDICATE"}).json()
+    assert resp["terminated"] and resp["found"] == 3
+    done = client.get(f"/api/episodes/{e['id']}").json()
+    assert done["done"] and sorted(done["target_cells"]) == sorted(cells)
+    assert done["metrics"]["success"] and done["replay_id"]
+    more = client.post(f"/api/episodes/{e['id']}/steps", json={"seq": seq + 1, "action": "UP"})
+    assert more.status_code == 409 and "over" in more.json()["detail"]
+    replay = client.get(f"/api/replays/{done['replay_id']}").json()
+    assert replay["player"] == "api" and len(replay["actions"]) == seq and len(replay["timestamps"]) == seq
+
+
+def test_agent_plays_an_episode_server_side(client):
+    e = new_episode(client, agent="exhaustive")
+    assert e["done"] and e["agent"] == "exhaustive" and e["replay_id"] and e["metrics"]["steps"] == e["step"]
+    replay = client.get(f"/api/replays/{e['replay_id']}").json()
+    assert replay["level"] == LEVEL and replay["player"] == "agent" and len(replay["positions"]) == e["step"] + 1
+    assert client.get(f"/api/replays/{e['replay_id']}/scene.png?upto=3").content[:4] == b"\x89PNG"
+    assert client.get(f"/api/replays/{e['replay_id']}/memory/0.png").status_code == 404  # baselines have no map
+    steps = client.get(f"/api/episodes/{e['id']}/steps").json()
+    assert len(steps) == e["step"]
+    rnd = client.get("/api/replays/random?player=agent").json()
+    assert rnd["id"] == e["replay_id"] and rnd["url"] == f"/replays/{rnd['id']}"
+    redirect = client.get("/api/replays/random", headers={"Accept": "text/html"}, follow_redirects=False)
+    assert redirect.status_code == 307 and redirect.headers["location"] == rnd["url"]
+
+
+@pytest.mark.parametrize("body, status, words", [
+    ({"env": "nope", "level": 1}, 422, "unknown env"),
+    ({"env": "gaussian", "level": -1}, 422, "level"),
+    ({"env": "gaussian", "level": 2**70}, 422, "level"),
+    ({"env": "gaussian", "level": 1, "grid": 99}, 422, "grid"),
+    ({"env": "camera", "level": 1, "grid": [10, 10]}, 422, "camera"),
+    ({"env": "gaussian", "level": 1, "agent": "/etc/passwd"}, 422, "unknown agent"),
+    ({"env": "gaussian", "level": 1, "agent": "x.pt"}, 422, "unknown agent"),
+    ({"env": "terrain", "level": 1, "agent": "handcrafted"}, 422, "only works"),
+    ({"env": "gaussian"}, 422, "level"),
+])
+def test_bad_episode_requests_are_clear_4xx(client, body, status, words):
+    r = client.post("/api/episodes", json=body)
+    assert r.status_code == status and words in r.json()["detail"], r.text
+
+
+def test_bad_ids_actions_and_bodies(client):
+    assert client.get("/api/episodes/nope").status_code == 404
+    assert client.post("/api/episodes/nope/steps", json={"seq": 1, "action": "UP"}).status_code == 404
+    e = new_episode(client)
+    r = client.post(f"/api/episodes/{e['id']}/steps", json={"seq": 1, "action": "JUMP"})
+    assert r.status_code == 422 and "action" in r.json()["detail"]
+    r = client.post(f"/api/episodes/{e['id']}/steps", content=b"{not json", headers={"Content-Type": "application/json"})
+    assert r.status_code == 422
+    big = {"env": "gaussian", "level": 1, "pad": "x" * 70_000}
+    r = client.post("/api/episodes", json=big)
+    assert r.status_code == 413 and "too large" in r.json()["detail"]
+    assert client.get("/api/replays/nope").status_code == 404
+    assert client.get("/api/evaluations/nope").status_code == 404
+
+
+def test_evaluation_job_reports_progress_metrics_and_replays(client):
+    r = client.post("/api/evaluations", json={"env": "gaussian", "agent": "greedy", "episodes": 4, "runs": 2})
+    assert r.status_code == 202
+    job_id = r.json()["id"]
+    deadline = time.monotonic() + 60
+    while (job := client.get(f"/api/evaluations/{job_id}").json())["status"] in ("queued", "running"):
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    assert job["status"] == "done" and job["progress"] == {"done": 8, "total": 8}
+    m = job["metrics"]
+    assert m["env"] == "gaussian" and m["agent"] == "greedy" and m["runs"] == 2 and m["episodes"] == 4
+    assert set(m["spl"]) == {"mean", "std"} and 0 < m["spl"]["mean"] <= 1
+    refs = client.get(f"/api/evaluations/{job_id}/replays").json()
+    assert len(refs) == 8
+    assert client.get("/api/replays", headers=ADMIN, params={"evaluation": job_id}).json()[0]["player"] == "agent"
+    rows = client.get("/api/results").json()
+    assert any(row["agent"] == "greedy" and row["kind"] == "baseline" for row in rows["rows"])
+    assert any(row["agent"] == "human" for row in rows["thesis"])
+    assert any(j["id"] == job_id for j in client.get("/api/evaluations").json())
+
+
+def test_evaluation_rejects_bad_agents_now(client):
+    r = client.post("/api/evaluations", json={"env": "gaussian", "agent": "../../secret.pt", "episodes": 1, "runs": 1})
+    assert r.status_code == 422
+    r = client.post("/api/evaluations", json={"env": "gaussian", "agent": "random", "episodes": 1000})
+    assert r.status_code == 422
+
+
+def test_admin_endpoints_need_the_token(client):
+    assert client.get("/api/replays").status_code == 401
+    assert client.get("/api/replays", headers={"Authorization": "Bearer wrong"}).status_code == 401
+    assert client.get("/api/replays", headers=ADMIN).status_code == 200
+    assert client.get("/api/studies").status_code == 401
+    assert client.get("/api/studies/demo/export").status_code == 401
+    assert client.post("/api/policies", files={"file": ("a.pt", b"PK\x03\x04")}).status_code == 401
+
+
+def test_policy_upload_is_stored_and_listed(client, tmp_path):
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        z.writestr("archive/data.pkl", b"not really a policy")
+    r = client.post("/api/policies", headers=ADMIN, files={"file": ("mine.pt", buf.getvalue())})
+    assert r.status_code == 201, r.text
+    pid = r.json()["id"]
+    listed = {p["name"]: p for p in client.get("/api/policies").json()}
+    assert listed[pid]["kind"] == "uploaded" and listed["exhaustive"]["kind"] == "baseline"
+    assert {"temporal", "spatial"} <= set(listed)
+    assert (tmp_path / "test.db.data" / "policies" / f"{pid}.pt").is_file()
+    bad = client.post("/api/policies", headers=ADMIN, files={"file": ("x.pt", b"hello")})
+    assert bad.status_code == 422
+    # a checkpoint that does not load is a 422 with the reason, not a 5xx
+    r = client.post("/api/evaluations", json={"env": "gaussian", "agent": pid, "episodes": 1, "runs": 1})
+    assert r.status_code in (202, 422), r.text
+
+
+def test_generated_admin_token_persists(tmp_path):
+    url = f"sqlite:///{tmp_path / 'tok.db'}"
+    first = create_app(Settings(database_url=url))
+    second = create_app(Settings(database_url=url))
+    assert first.state.admin_token_generated and not second.state.admin_token_generated
+    assert first.state.admin_token == second.state.admin_token and len(first.state.admin_token) >= 24
+
+
+def test_pages_are_served_or_clearly_missing(client):
+    for path in ("/", "/play/demo", "/replays/abc", "/replays/compare", "/results"):
+        r = client.get(path)
+        assert r.status_code in (200, 503), path
+        if r.status_code == 503:
+            assert "not installed" in r.text
+        else:
+            assert "html" in r.headers["content-type"]
+    assert client.get("/static/../server/main.py").status_code == 404
+    assert client.get("/static/nope.js").status_code == 404
+
+
+def test_results_lists_learning_curves(app, client, tmp_path):
+    import numpy as np
+    from vsearch_core.viz import encode_png
+
+    (tmp_path / "runs" / "gaussian-spatial").mkdir(parents=True)
+    (tmp_path / "runs" / "gaussian-spatial" / "curve.png").write_bytes(encode_png(np.zeros((4, 4, 3), np.uint8)))
+    curves = client.get("/api/results").json()["curves"]
+    assert curves == ["/api/results/curves/gaussian-spatial__curve.png"]
+    assert client.get(curves[0]).content[:4] == b"\x89PNG"
+    assert client.get("/api/results/curves/..__secret.png").status_code == 404
