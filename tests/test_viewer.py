@@ -1,0 +1,343 @@
+"""The viser viewer, in-process: scene nodes, GUI handles, the timeline, files and HTTP.
+
+No browser: each test starts a real viser server on a free port, drives the viewer
+through its GUI handles (assigning a value runs the same callbacks as the browser),
+and checks the nodes it would send.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import socket
+
+import cv2
+import httpx
+import numpy as np
+import pytest
+import viser
+from viser import transforms as vtf
+
+from vsearch_core.engine import Action, SearchEngine
+from vsearch_core.envs.specs import TEST_LEVEL_START, make_spec
+from vsearch_core.evaluation import play_episodes
+from vsearch_core.policies import make_policy
+from vsearch_core.replay import Replay
+from webui.viewer import scene3d
+from webui.viewer.app import LoadedReplay, ReplayViewer
+from webui.viewer.cli import HttpReplays, register
+
+LEVEL = TEST_LEVEL_START
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def port_is_free(port: int) -> bool:
+    """Whether a server could listen on the port now (TIME_WAIT leftovers do not count)."""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+def played(env: str, agent: str = "exhaustive", level: int = LEVEL):
+    """(replay, scene) of one episode played through the engine."""
+    spec = make_spec(env)
+    engine = SearchEngine(spec, 1, pool_capacity=1)
+    record = play_episodes(engine, make_policy(agent, spec, seed=0), [level], seed=0)[0]
+    return Replay.from_record(record), engine.scene(0)
+
+
+@pytest.fixture(scope="module")
+def gaussian():
+    return played("gaussian")
+
+
+@pytest.fixture(scope="module")
+def camera():
+    return played("camera")
+
+
+@pytest.fixture
+def server():
+    srv = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    yield srv
+    srv.stop()
+
+
+def make_viewer(server, replay_scene, **kwargs) -> ReplayViewer:
+    replay, scene = replay_scene
+    viewer = ReplayViewer(server, replay, scene=scene, autoplay=False, **kwargs)
+    return viewer
+
+
+def walked(segments: np.ndarray) -> int:
+    """How many path segments have length (the rest are folded into the start)."""
+    return int((np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1) > 1e-6).sum())
+
+
+# ---- gaussian: image plane, path, outline -----------------------------------------------
+def test_gaussian_nodes_and_gui_exist(server, gaussian):
+    viewer = make_viewer(server, gaussian)
+    try:
+        layer = viewer.layer
+        assert isinstance(layer, scene3d.FlatLayer)
+        names = {h.name for h in (layer.image, layer.path, layer.outline, layer.start, *layer.targets)}
+        assert {"/level/image", "/level/path", "/level/current", "/level/start"} <= names
+        assert layer.relief_mesh is None  # gaussian scenes are flat
+        for handle in (viewer.gui_step, viewer.gui_play, viewer.gui_speed, viewer.gui_reveal, viewer.gui_view):
+            assert handle is not None
+        assert viewer.gui_step.max == gaussian[0].steps
+        assert "| success | yes |" in viewer.gui_metrics.content
+        assert not viewer.gui_memory.visible  # baselines have no memory
+        assert len(viewer.gui_commands) == 5
+    finally:
+        viewer.close()
+
+
+def test_slider_moves_path_outline_and_found_markers(server, gaussian):
+    replay, _ = gaussian
+    viewer = make_viewer(server, gaussian)
+    try:
+        layer = viewer.layer
+        assert walked(layer.path.points) == 0
+        t = replay.found_steps[0] + 2
+        viewer.gui_step.value = t
+        assert walked(layer.path.points) == sum(a != b for a, b in zip(replay.positions[:t], replay.positions[1 : t + 1]))
+        centre = layer.outline.points[:, 0, :2].mean(axis=0)
+        np.testing.assert_allclose(centre, layer.frame.cell_xy(np.array(replay.positions[t]))[0], atol=1e-5)
+        assert layer.found[0].visible and not layer.found[-1].visible
+        assert f"step {t} / {replay.steps}" in viewer.gui_status.content
+        viewer.gui_step.value = 0
+        assert walked(layer.path.points) == 0 and not layer.found[0].visible
+    finally:
+        viewer.close()
+
+
+def test_targets_hidden_until_the_end_or_revealed(server, gaussian):
+    replay, scene = gaussian
+    viewer = make_viewer(server, gaussian)
+    try:
+        layer = viewer.layer
+        red = np.array([255, 0, 0], np.uint8)
+        assert not np.all(layer.image.image == red, axis=-1).any()  # painted over
+        assert not any(b.visible for b in layer.targets)
+        viewer.set_step(replay.steps)
+        assert all(b.visible for b in layer.targets)
+        assert np.array_equal(layer.image.image, scene.image)
+        viewer.set_step(0)
+        viewer.gui_reveal.value = True
+        assert all(b.visible for b in layer.targets)
+    finally:
+        viewer.close()
+
+
+# ---- terrain: relief mesh ---------------------------------------------------------------
+def test_terrain_relief_mesh_lifts_the_path(server):
+    viewer = make_viewer(server, played("terrain"))
+    try:
+        layer = viewer.layer
+        assert layer.relief_mesh is not None and layer.relief_mesh.name == "/level/relief"
+        assert viewer.gui_relief.visible and not layer.image.visible
+        lifted = layer.points[:, 2].copy()
+        assert lifted.max() > scene3d.PATH_LIFT + 0.1
+        viewer.gui_relief.value = False
+        assert layer.image.visible and np.allclose(layer.points[:, 2], scene3d.PATH_LIFT)
+    finally:
+        viewer.close()
+
+
+# ---- camera: terrain mesh, frustum -------------------------------------------------------
+def test_camera_frustum_follows_the_timeline(server, camera):
+    replay, scene = camera
+    viewer = make_viewer(server, camera)
+    try:
+        layer = viewer.layer
+        assert isinstance(layer, scene3d.CameraLayer)
+        assert layer.terrain.name == "/level/terrain" and layer.frustum.name == "/level/camera"
+        assert viewer.gui_panorama.visible
+        pitches, yaws = scene.extras["pitches"], scene.extras["yaws"]
+        for t in (0, replay.steps // 2, replay.steps):
+            viewer.gui_step.value = t
+            r, c = replay.positions[t]
+            np.testing.assert_allclose(layer.frustum.wxyz, scene3d.frustum_wxyz(pitches[r], yaws[c]), atol=1e-6)
+            assert np.array_equal(layer.frustum.image, scene3d.crisp(scene.views[r, c]))
+            assert walked(layer.path.points) == min(t, sum(a != b for a, b in zip(replay.positions[:t], replay.positions[1:])))
+        assert all(b.visible for b in layer.targets)  # the end reveals the cubes
+    finally:
+        viewer.close()
+
+
+def test_frustum_points_at_each_target_from_its_cell(camera):
+    """The viewer's y flip and pose convention agree with the renderer: a target's
+    cell is the view whose centre ray is closest to the cube."""
+    _, scene = camera
+    ex = scene.extras
+    frame = scene3d.CameraFrame(tuple(ex["camera_pos"][:2]))
+    cam = frame.to_viewer(ex["camera_pos"])
+    half_fov = math.radians(ex["fov_deg"]) / 2
+    for (r, c), cube in zip(scene.target_cells, frame.to_viewer(ex["targets_world"])):
+        forward = vtf.SO3(scene3d.frustum_wxyz(ex["pitches"][r], ex["yaws"][c])).as_matrix()[:, 2]
+        to_cube = (cube - cam) / np.linalg.norm(cube - cam)
+        assert math.acos(np.clip(forward @ to_cube, -1, 1)) < half_fov
+
+
+# ---- geometry ---------------------------------------------------------------------------
+def test_rotation_to_wxyz_matches_viser():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        r = vtf.SO3.exp(rng.normal(size=3) * 2).as_matrix()
+        q = scene3d.rotation_to_wxyz(r)
+        np.testing.assert_allclose(vtf.SO3(q).as_matrix(), r, atol=1e-9)
+
+
+def test_height_field_mesh_faces_up_and_spans_the_range():
+    z = np.random.default_rng(0).random((200, 300)).astype(np.float32)
+    for y_range in ((5.0, -5.0), (-5.0, 5.0)):
+        mesh = scene3d.height_field_mesh(z, (-7.5, 7.5), y_range, res=64)
+        assert mesh.vertices.shape == (64 * 64, 3) and mesh.faces.shape == (2 * 63 * 63, 3)
+        a, b, c = (mesh.vertices[mesh.faces[:, k], :2] for k in range(3))
+        cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        assert (cross > 0).all()
+        np.testing.assert_allclose(mesh.vertices[0, :2], (-7.5, y_range[0]))
+        np.testing.assert_allclose(mesh.uv[0], (0.0, 1.0))
+    assert scene3d.textured_glb(mesh, np.zeros((2000, 3000, 3), np.uint8))[:4] == b"glTF"
+
+
+def test_hide_targets_and_path_colours():
+    image = np.full((64, 64, 3), 200, np.uint8)
+    image[10:18, 20:28] = (255, 0, 0)
+    hidden = scene3d.hide_targets(image)
+    assert not np.all(hidden == (255, 0, 0), axis=-1).any()
+    points = np.arange(12, dtype=np.float64).reshape(4, 3)
+    assert walked(scene3d.path_segments(points, 2)) == 2
+    colours = scene3d.path_colours(3)
+    assert colours.shape == (3, 2, 3) and tuple(colours[0, 0]) == tuple(scene3d.time_colours(0.0))
+
+
+# ---- memory maps, play mode, picker ------------------------------------------------------
+def test_memory_panel_follows_the_step(server, gaussian):
+    replay, scene = gaussian
+    rng = np.random.default_rng(0)
+    memory = rng.normal(size=(replay.steps + 1, 6, *replay.grid)).astype(np.float32)
+    with_memory = Replay.from_dict(replay.to_dict(), memory=memory)
+    viewer = ReplayViewer(server, with_memory, scene=scene, autoplay=False)
+    try:
+        assert viewer.gui_memory.visible
+        first = viewer.gui_memory.image.copy()
+        viewer.gui_step.value = 5
+        assert viewer.gui_memory.image.shape == (replay.grid[0] * 16, replay.grid[1] * 16, 3)
+        assert not np.array_equal(first, viewer.gui_memory.image)
+    finally:
+        viewer.close()
+
+
+def test_researcher_plays_with_the_keyboard_actions(server, gaussian):
+    replay, _ = gaussian
+    viewer = make_viewer(server, gaussian)
+    try:
+        assert not viewer.act(Action.UP)  # nothing to play yet
+        viewer.start_playing_yourself()
+        assert viewer.live and viewer.replay.player == "human"
+        start = viewer.replay.positions[0]
+        assert viewer.act(Action.DOWN if start[0] == 0 else Action.UP)
+        assert viewer.step == 1 and viewer.gui_step.max == 1
+        assert walked(viewer.layer.path.points) == 1
+        assert not any(b.visible for b in viewer.layer.targets)  # the latest step is not the end
+        viewer.gui_commands[Action.INDICATE].on_trigger  # the hotkey route exists
+    finally:
+        viewer.close()
+
+
+class FakePicker:
+    def __init__(self, replays: dict[str, Replay]):
+        self.replays = replays
+
+    def list(self):
+        return [(k, f"{k} · {r.env}") for k, r in self.replays.items()]
+
+    def load(self, replay_id):
+        return LoadedReplay(self.replays[replay_id])
+
+
+def test_picker_switches_replays(server, gaussian, camera):
+    viewer = make_viewer(server, gaussian, picker=FakePicker({"a": gaussian[0], "b": camera[0]}))
+    try:
+        assert viewer.gui_replay.options == ("a · gaussian", "b · camera")
+        viewer.load_from_picker("b")
+        assert isinstance(viewer.layer, scene3d.CameraLayer) and viewer.gui_step.max == camera[0].steps
+    finally:
+        viewer.close()
+
+
+# ---- sources: HTTP and files --------------------------------------------------------------
+def test_http_replays_follow_the_api_contract(gaussian):
+    replay, _ = gaussian
+    png = cv2.imencode(".png", np.full((10, 10, 3), (0, 0, 255), np.uint8))[1].tobytes()  # BGR red
+
+    def handler(request: httpx.Request) -> httpx.Response:
+        if request.url.path == "/api/replays":
+            assert request.headers["authorization"] == "Bearer secret"
+            row = {"id": "r1", "env": "gaussian", "level": LEVEL, "player": "agent", "agent": "exhaustive", "steps": replay.steps}
+            return httpx.Response(200, json=[row])
+        if request.url.path == "/api/replays/r1":
+            return httpx.Response(200, json={**replay.to_dict(), "id": "r1", "has_memory": True})
+        if request.url.path == "/api/replays/r1/memory/3.png":
+            return httpx.Response(200, content=png)
+        return httpx.Response(404, json={"detail": "no such replay"})
+
+    remote = HttpReplays("http://vsearch.test", "secret", transport=httpx.MockTransport(handler))
+    assert remote.list()[0][0] == "r1"
+    loaded = remote.load("r1")
+    assert loaded.replay.positions == replay.positions
+    assert tuple(loaded.memory_frames(3)[0, 0]) == (255, 0, 0)
+    with pytest.raises(Exception, match="404"):
+        remote.load("nope")
+
+
+def run_view(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="vsearch")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["view", *argv])
+    return args.func(args)
+
+
+def test_replay_file_exports_a_recording(tmp_path, gaussian):
+    replay, _ = gaussian
+    path = tmp_path / "replay.json"
+    replay.save(path)
+    assert json.loads(path.read_text())["env"] == "gaussian"
+    out = tmp_path / "replay.viser"
+    assert run_view(["--replay-file", str(path), "--export", str(out), "--port", str(free_port())]) == 0
+    assert out.stat().st_size > 10_000
+    html = tmp_path / "replay.html"
+    assert run_view(["--replay-file", str(path), "--export", str(html), "--port", str(free_port())]) == 0
+    assert "__VISER_EMBED_DATA__" in html.read_text()
+
+
+def test_client_page_served_and_port_freed(gaussian):
+    port = free_port()
+    srv = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    viewer = make_viewer(srv, gaussian)
+    try:
+        assert srv.get_port() == port
+        response = httpx.get(f"http://127.0.0.1:{port}/", timeout=10)
+        assert response.status_code == 200 and "text/html" in response.headers["content-type"]
+        assert "<html" in response.text.lower()
+    finally:
+        viewer.close()
+        srv.stop()
+    assert port_is_free(port)
+    again = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    try:
+        assert again.get_port() == port  # viser moves to the next port when one is taken
+    finally:
+        again.stop()
