@@ -49,7 +49,7 @@ export function h(tag, attrs = {}, ...children) {
     else if (key in node && key !== "list" && key !== "type") node[key] = value;
     else node.setAttribute(key, value === true ? "" : value);
   }
-  for (const child of children.flat()) {
+  for (const child of children.flat(Infinity)) {
     if (child === null || child === undefined || child === false) continue;
     node.append(child instanceof Node ? child : document.createTextNode(String(child)));
   }

@@ -234,23 +234,24 @@ class PlayPage {
     } }, fields, h("p", {}, submit));
     clear(root).append(h("div", { class: "card" },
       h("h1", {}, "A few questions"),
-      h("p", { class: "muted" }, "Thank you for searching. Answer what you like; you may leave any question blank."),
+      h("p", { class: "muted" }, "Thank you for searching. Questions marked * need an answer; you may leave the others blank."),
       form));
   }
 
   questionField(item) {
     const name = item.id;
     if (item.kind === "text") {
-      return h("fieldset", {}, h("legend", {}, item.text), h("textarea", { name, "aria-label": item.text }));
+      return h("fieldset", {}, h("legend", {}, item.text, item.required ? " *" : ""),
+        h("textarea", { name, "aria-label": item.text, required: Boolean(item.required) }));
     }
     const options = item.options && item.options.length
       ? item.options
       : item.kind === "likert" ? [1, 2, 3, 4, 5] : [];
     const choices = options.map((option, i) => {
       const value = item.kind === "likert" && typeof option !== "number" ? i + 1 : option;
-      return h("label", {}, h("input", { type: "radio", name, value: String(value) }), String(option));
+      return h("label", {}, h("input", { type: "radio", name, value: String(value), required: Boolean(item.required) }), String(option));
     });
-    return h("fieldset", {}, h("legend", {}, item.text), h("div", { class: item.kind === "likert" ? "likert" : "choices" }, choices));
+    return h("fieldset", {}, h("legend", {}, item.text, item.required ? " *" : ""), h("div", { class: item.kind === "likert" ? "likert" : "choices" }, choices));
   }
 
   complete(session) {
@@ -263,6 +264,11 @@ class PlayPage {
       card.append(h("p", {}, "Taking you back in a few seconds… ",
         h("a", { href: session.redirect_url, testid: "completion-redirect" }, "continue now")));
       setTimeout(() => location.assign(session.redirect_url), 4000);
+    }
+    const replays = session.replays || [];
+    if (replays.length) {
+      card.append(h("p", {}, "Watch your searches again: ",
+        replays.map((id, i) => [i ? ", " : "", h("a", { href: `/replays/${encodeURIComponent(id)}`, testid: "own-replay" }, `search ${i + 1}`)])));
     }
     card.append(h("p", { class: "muted" }, h("a", { href: "/results" }, "See how people and agents compare")));
     clear(root).append(card);

@@ -1,0 +1,108 @@
+"""A scripted participant: real key presses in the page, steered by an oracle that reads
+the target cells through the admin API (as the study owner's monitoring could)."""
+
+from __future__ import annotations
+
+import json
+
+KEYS_ARROWS = {"UP": "ArrowUp", "DOWN": "ArrowDown", "LEFT": "ArrowLeft", "RIGHT": "ArrowRight", "INDICATE": "Space"}
+KEYS_WASD = {"UP": "w", "DOWN": "s", "LEFT": "a", "RIGHT": "d", "INDICATE": "Space"}
+ACTION_IDS = {"UP": 0, "DOWN": 1, "LEFT": 2, "RIGHT": 3, "INDICATE": 4}
+
+
+def plan_search(start: list[int], target_cells: list[list[int]]) -> list[str]:
+    """Actions that visit every distinct target cell (nearest first) and indicate there once."""
+    here = tuple(start)
+    left = {tuple(c) for c in target_cells}
+    actions: list[str] = []
+    while left:
+        goal = min(left, key=lambda c: (abs(c[0] - here[0]) + abs(c[1] - here[1]), c))
+        dr, dc = goal[0] - here[0], goal[1] - here[1]
+        actions += ["DOWN" if dr > 0 else "UP"] * abs(dr)
+        actions += ["RIGHT" if dc > 0 else "LEFT"] * abs(dc)
+        actions.append("INDICATE")
+        here = goal
+        left.remove(goal)
+    return actions
+
+
+def participant_id(live_server, slug: str, pid: str) -> str:
+    """The opaque participant id of a panel pid, from the admin's participant list."""
+    response = live_server.admin.get("/api/admin/participants", params={"study": slug})
+    response.raise_for_status()
+    for row in response.json():
+        if row["pid"] == pid:
+            return row["participant_id"]
+    raise AssertionError(f"pid {pid} has not joined {slug}: {response.text}")
+
+
+def export(live_server, slug: str, table: str) -> list[dict]:
+    response = live_server.admin.get(f"/api/studies/{slug}/export", params={"format": "json", "table": table})
+    response.raise_for_status()
+    data = response.json()
+    if isinstance(data, dict):
+        for key in ("rows", table, "data"):
+            if isinstance(data.get(key), list):
+                return data[key]
+    return data
+
+
+def oracle_episode(live_server, participant: str) -> dict:
+    response = live_server.admin.get(f"/api/admin/participants/{participant}/episode")
+    response.raise_for_status()
+    return response.json()
+
+
+def wait_for_text(page, testid: str, text: str) -> None:
+    page.wait_for_function(
+        "([id, want]) => { const el = document.querySelector(`[data-testid=\"${id}\"]`); return el && el.textContent.trim() === want; }",
+        arg=[testid, text],
+    )
+
+
+def press_all(page, actions: list[str], keys: dict[str, str]) -> None:
+    """Type the actions as fast as Playwright can: the page must queue every one."""
+    for action in actions:
+        page.keyboard.press(keys[action])
+
+
+def find_secrets(payload, path: str = "$") -> list[str]:
+    """Places in a participant-facing JSON body that reveal a level or targets before the end."""
+    found: list[str] = []
+    if isinstance(payload, dict):
+        for key, value in payload.items():
+            where = f"{path}.{key}"
+            if key == "level":
+                found.append(where)
+            elif key == "target_cells" and value is not None and payload.get("done") is not True:
+                found.append(where)
+            found += find_secrets(value, where)
+    elif isinstance(payload, list):
+        for i, value in enumerate(payload):
+            found += find_secrets(value, f"{path}[{i}]")
+    return found
+
+
+class ResponseRecorder:
+    """Every API response the participant's page receives, with its JSON body."""
+
+    def __init__(self, page):
+        self.bodies: list[tuple[str, object]] = []
+        page.on("response", self.record)
+
+    def record(self, response) -> None:
+        if "/api/" not in response.url or response.request.method == "OPTIONS":
+            return
+        if "json" not in (response.headers.get("content-type") or ""):
+            self.bodies.append((response.url, None))
+            return
+        try:
+            self.bodies.append((response.url, json.loads(response.text())))
+        except Exception as err:  # a body the browser dropped after a navigation
+            self.bodies.append((response.url, f"unreadable: {err}"))
+
+    def leaks(self) -> list[str]:
+        out = []
+        for url, body in self.bodies:
+            out += [f"{url}: {where}" for where in find_secrets(body)]
+        return out

@@ -1,0 +1,163 @@
+"""The participant's page in real Chromium: the whole demo study by key presses, and resuming."""
+
+from __future__ import annotations
+
+import pytest
+from participant import (
+    ACTION_IDS,
+    KEYS_ARROWS,
+    KEYS_WASD,
+    ResponseRecorder,
+    export,
+    oracle_episode,
+    participant_id,
+    plan_search,
+    press_all,
+    wait_for_text,
+)
+from playwright.sync_api import expect
+
+pytestmark = pytest.mark.browser
+
+
+def start_study(page, pid: str, screenshot=None) -> None:
+    page.goto(f"/play/demo?pid={pid}")
+    expect(page.get_by_test_id("consent-accept")).to_be_visible()
+    if screenshot:
+        screenshot(page, "play-consent")
+    page.get_by_test_id("consent-accept").click()
+    expect(page.get_by_test_id("instructions-continue")).to_be_visible()
+    examples = page.get_by_test_id("example-scene")
+    expect(examples.first).to_be_visible()
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('[data-testid=example-scene]')].every((img) => img.complete && img.naturalWidth > 0)"
+    )
+    if screenshot:
+        screenshot(page, "play-instructions")
+    page.get_by_test_id("instructions-continue").click()
+    wait_view_loaded(page)
+
+
+def wait_view_loaded(page, step: int | None = None) -> None:
+    """The view <img> shows a decoded 64×64 picture (of the given step, when given)."""
+    page.wait_for_function(
+        """(step) => { const img = document.querySelector('[data-testid=view]');
+             return img && img.complete && img.naturalWidth === 64 && (step === null || img.dataset.step === String(step)); }""",
+        arg=step,
+    )
+
+
+def test_participant_completes_demo_by_key_presses(page, live_server, screenshot):
+    recorder = ResponseRecorder(page)
+    study = live_server.public.get("/api/studies/demo").json()
+    pid = "browser-complete"
+    start_study(page, pid, screenshot)
+    participant = participant_id(live_server, "demo", pid)
+
+    view_box = page.get_by_test_id("view").bounding_box()
+    assert view_box["width"] >= 384 and view_box["height"] >= 384, view_box
+    assert view_box["y"] + view_box["height"] <= 720, "the view must fit a 1280×720 screen"
+    assert page.get_by_test_id("view").evaluate("(img) => getComputedStyle(img).imageRendering") == "pixelated"
+
+    pressed: dict[str, list[str]] = {}
+    episodes = study["n_practice"] + study["n_trials"]
+    for k in range(episodes):
+        kind = "practice" if k < study["n_practice"] else "trial"
+        index = k if kind == "practice" else k - study["n_practice"]
+        trial_index = page.get_by_test_id("trial-index")
+        expect(trial_index).to_have_attribute("data-kind", kind)
+        expect(trial_index).to_have_attribute("data-index", str(index))
+        wait_for_text(page, "step-count", "0")
+        oracle = oracle_episode(live_server, participant)
+        assert oracle["step"] == 0 and oracle["kind"] == kind and oracle["index"] == index
+        actions = plan_search(oracle["position"], oracle["target_cells"])
+        keys = KEYS_ARROWS if k % 2 == 0 else KEYS_WASD
+        half = len(actions) // 2
+        press_all(page, actions[:half], keys)
+        if kind == "trial" and index == 0:
+            wait_for_text(page, "step-count", str(half))
+            wait_view_loaded(page, half)
+            screenshot(page, "play-trial")
+        press_all(page, actions[half:], keys)
+        wait_for_text(page, "step-count", str(len(actions)))
+        wait_for_text(page, "found-count", str(study_targets(page)))
+        expect(page.get_by_test_id("episode-summary")).to_contain_text("found all")
+        assert page.evaluate("() => window.scrollY") == 0, "arrow keys and Space must not scroll the page"
+        if kind == "practice" and index == 0:
+            expect(page.get_by_test_id("practice-scene")).to_be_visible()
+            screenshot(page, "play-practice-feedback")
+        done = oracle_episode(live_server, participant)
+        assert done["done"] and done["step"] == len(actions), done
+        pressed[done["episode_id"]] = actions
+        page.get_by_test_id("episode-continue").click()
+
+    expect(page.get_by_test_id("questionnaire-submit")).to_be_visible()
+    page.locator("input[name=difficulty]").nth(2).check()
+    page.locator("textarea[name=strategy]").fill("Bluer places first, then nearby cells.")
+    screenshot(page, "play-questionnaire")
+    page.get_by_test_id("questionnaire-submit").click()
+    expect(page.get_by_test_id("completion-code")).to_have_text("VSDEMO")
+    screenshot(page, "play-complete")
+
+    # every key press is a stored step, in order, with nothing lost or doubled
+    steps = [row for row in export(live_server, "demo", "steps") if row.get("episode_id") in pressed]
+    for episode_id, actions in pressed.items():
+        stored = sorted((row for row in steps if row["episode_id"] == episode_id), key=lambda row: row["seq"])
+        assert [row["seq"] for row in stored] == list(range(1, len(actions) + 1))
+        assert [stored_action(row) for row in stored] == [ACTION_IDS[a] for a in actions]
+    events = [row for row in export(live_server, "demo", "events") if row.get("participant_id") == participant]
+    assert {"load", "episode_shown"} <= {row["type"] for row in events}, events
+
+    # nothing the participant's page received revealed a level or targets before the end
+    assert recorder.bodies, "no API responses were recorded"
+    assert recorder.leaks() == []
+    assert page.errors == []
+
+    # the participant sees their own replay and their row among the human results
+    own = page.get_by_test_id("own-replay")
+    expect(own.first).to_be_visible()
+    own.first.click()
+    page.wait_for_function("() => document.querySelector('[data-testid=replay-canvas]')?.dataset.step !== undefined")
+    page.goto("/results")
+    expect(page.locator("tr[data-kind=human][data-env=gaussian]").first).to_be_visible()
+
+
+def study_targets(page) -> int:
+    return int(page.get_by_test_id("target-count").inner_text())
+
+
+def stored_action(row) -> int:
+    action = row["action"]
+    return ACTION_IDS[action] if isinstance(action, str) else int(action)
+
+
+def test_reload_mid_trial_resumes_at_the_same_step(page, live_server, screenshot):
+    pid = "browser-reload"
+    start_study(page, pid)
+    participant = participant_id(live_server, "demo", pid)
+    index_before = page.get_by_test_id("trial-index").inner_text()
+    oracle = oracle_episode(live_server, participant)
+    # moves only: a move never ends an episode, so the reload lands mid-episode
+    row, col = oracle["position"]
+    moves = ["DOWN" if row < 5 else "UP", "RIGHT" if col < 5 else "LEFT"] * 2
+    press_all(page, moves, KEYS_ARROWS)
+    wait_for_text(page, "step-count", str(len(moves)))
+    position = page.get_by_test_id("position").inner_text()
+
+    page.reload()
+    wait_for_text(page, "step-count", str(len(moves)))
+    wait_view_loaded(page, len(moves))
+    assert page.get_by_test_id("trial-index").inner_text() == index_before
+    assert page.get_by_test_id("position").inner_text() == position
+    screenshot(page, "play-after-reload")
+
+    page.keyboard.press("ArrowUp" if moves[0] == "UP" else "ArrowDown")
+    wait_for_text(page, "step-count", str(len(moves) + 1))
+    assert oracle_episode(live_server, participant)["step"] == len(moves) + 1
+
+    # coming back later in a new tab resumes too (the token is in localStorage)
+    later = page.context.new_page()
+    later.goto(f"/play/demo?pid={pid}")
+    wait_for_text(later, "step-count", str(len(moves) + 1))
+    assert later.get_by_test_id("trial-index").inner_text() == index_before
+    later.close()

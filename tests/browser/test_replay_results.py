@@ -1,0 +1,119 @@
+"""The replay viewer, the results table and the home page in real Chromium."""
+
+from __future__ import annotations
+
+import pytest
+from playwright.sync_api import expect
+
+pytestmark = pytest.mark.browser
+
+LEVEL = 1_000_000_000  # the first held-out test level
+
+
+def agent_replay(live_server, agent: str, level: int = LEVEL) -> dict:
+    response = live_server.public.post("/api/episodes", json={"env": "gaussian", "level": level, "agent": agent})
+    assert response.status_code == 201, response.text
+    replay_id = response.json()["replay_id"]
+    replay = live_server.public.get(f"/api/replays/{replay_id}").json()
+    return replay
+
+
+def wait_drawn(page, step: int) -> None:
+    page.wait_for_function(
+        "(step) => [...document.querySelectorAll('[data-testid=replay-canvas]')].every((c) => c.dataset.step === String(step))",
+        arg=step,
+    )
+
+
+def scrub(page, step: int) -> None:
+    page.get_by_test_id("replay-scrubber").fill(str(step))
+    wait_drawn(page, step)
+
+
+READ_CANVAS = """() => {
+  const canvas = document.querySelector('[data-testid=replay-canvas]');
+  return Array.from(canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data);
+}"""
+
+PIXEL = """([x, y]) => {
+  const canvas = document.querySelector('[data-testid=replay-canvas]');
+  return Array.from(canvas.getContext('2d').getImageData(x, y, 1, 1).data);
+}"""
+
+
+def test_replay_page_draws_the_path_step_by_step(page, live_server, screenshot):
+    replay = agent_replay(live_server, "exhaustive")
+    page.goto(f"/replays/{replay['id']}")
+    steps = len(replay["actions"])
+    wait_drawn(page, steps)  # a single replay opens with the whole path drawn
+    expect(page.get_by_test_id("viewer-command")).to_have_text(f"vsearch view --replay {replay['id']}")
+    expect(page.get_by_test_id("replay-metrics")).to_contain_text(str(replay["metrics"]["steps"]))
+    screenshot(page, "replay")
+    full = page.evaluate(READ_CANVAS)
+
+    scrub(page, 0)
+    empty = page.evaluate(READ_CANVAS)
+    changed = sum(1 for i in range(0, len(full), 4) if full[i : i + 3] != empty[i : i + 3])
+    assert changed > 0.01 * len(full) / 4, f"only {changed} pixels differ between step 0 and the whole path"
+
+    # after the first move only the first segment is drawn: its midpoint has the early path colour
+    width, height = page.get_by_test_id("replay-canvas").evaluate("(c) => [c.width, c.height]")
+    rows, cols = replay["grid"]
+    positions = replay["positions"]
+    first = next(i for i in range(1, len(positions)) if positions[i] != positions[i - 1])
+    scrub(page, first)
+    (r0, c0), (r1, c1) = positions[first - 1], positions[first]
+    x = int(((c0 + c1) / 2 + 0.5) * width / cols)
+    y = int(((r0 + r1) / 2 + 0.5) * height / rows)
+    red, green, blue, _ = page.evaluate(PIXEL, [x, y])
+    fraction = first / steps
+    want = (68 + fraction * 185, 1 + fraction * 230, 84 - fraction * 47)
+    assert max(abs(a - b) for a, b in zip((red, green, blue), want)) < 12, ((red, green, blue), want)
+    before = page.evaluate(PIXEL, [x, y])
+    scrub(page, 0)
+    assert page.evaluate(PIXEL, [x, y]) != before, "scrubbing back must erase the segment"
+
+    # play advances the drawing on its own
+    page.get_by_test_id("replay-play").click()
+    page.wait_for_function("() => Number(document.querySelector('[data-testid=replay-canvas]').dataset.step) >= 3")
+    page.get_by_test_id("replay-play").click()
+    assert page.errors == []
+
+
+def test_compare_mode_and_memory_map(page, live_server, screenshot):
+    exhaustive = agent_replay(live_server, "exhaustive")
+    policies = live_server.public.get("/api/policies").json()
+    spatial = next((p["name"] for p in policies if p.get("kind") == "shipped" and "spatial" in p["name"]
+                    and "gaussian" in p.get("envs", []) and p.get("available")), None)
+    other = agent_replay(live_server, spatial or "greedy")
+    page.goto(f"/replays/compare?a={exhaustive['id']}&b={other['id']}")
+    expect(page.get_by_test_id("replay-canvas")).to_have_count(2)
+    wait_drawn(page, 0)
+    scrub(page, 5)
+    if spatial:
+        page.wait_for_function(
+            "() => { const img = document.querySelector('[data-testid=memory-map]'); return img && img.complete && img.naturalWidth > 0; }"
+        )
+    screenshot(page, "replay-compare")
+    assert page.errors == []
+
+
+def test_results_table_and_home_page(page, live_server, screenshot):
+    agent_replay(live_server, "exhaustive")  # so that the home page has a replay to link
+    page.goto("/results")
+    table = page.get_by_test_id("results-table")
+    expect(table).to_be_visible()
+    # the thesis's numbers sit beside ours: its exhaustive gaussian SPL is 0.21±0.00
+    expect(page.locator("tr[data-env=gaussian][data-agent=exhaustive]").first).to_contain_text("0.21±0.00")
+    expect(page.locator("tr[data-env=camera]").first).to_be_visible()
+    screenshot(page, "results")
+
+    page.goto("/")
+    href = page.get_by_test_id("home-demo").get_attribute("href")
+    assert href.startswith("/play/demo?pid=guest-"), href
+    page.wait_for_function("() => document.querySelector('[data-testid=home-replay]').getAttribute('href')?.startsWith('/replays/')")
+    expect(page.get_by_test_id("home-docs")).to_have_attribute("href", "/docs")
+    screenshot(page, "home")
+    page.get_by_test_id("home-replay").click()
+    page.wait_for_function("() => document.querySelector('[data-testid=replay-canvas]')?.dataset.step !== undefined")
+    assert page.errors == []
