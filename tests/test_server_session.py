@@ -1,0 +1,236 @@
+"""The participant flow of the demo study, resumption, validation, and the no-leak guarantee."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.main import create_app
+from server.settings import Settings
+
+ADMIN = {"Authorization": "Bearer test-admin"}
+DEMO_TRIALS = {1_000_000_000, 1_000_000_001, 1_000_000_002}
+SECRET_KEYS = {"level", "target_cells", "targets_at", "order_seed", "trial_order"}
+
+
+@pytest.fixture
+def client(tmp_path):
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'study.db'}", admin_token="test-admin"))
+    with TestClient(app) as c:
+        yield c
+
+
+class Recorder:
+    """A participant's client that keeps every response it got, for the leak checks."""
+
+    def __init__(self, client: TestClient, pid: str, slug: str = "demo"):
+        self.client = client
+        self.seen: list[tuple[str, object]] = []
+        r = self.call("POST", f"/api/studies/{slug}/participants", json={"pid": pid})
+        self.joined = r.json()
+        self.headers = {"X-Participant-Token": self.joined["token"]}
+        self.seq = 0
+
+    def call(self, method: str, url: str, **kw):
+        r = self.client.request(method, url, headers=getattr(self, "headers", None), **kw)
+        self.seen.append((url, r))
+        return r
+
+    def state(self) -> dict:
+        return self.call("GET", "/api/session").json()
+
+    def step(self, action: str):
+        self.seq += 1
+        return self.call("POST", "/api/session/steps", json={"seq": self.seq, "action": action, "client_ts": self.seq * 100.0})
+
+
+def oracle_play(client: TestClient, p: Recorder) -> dict:
+    """Walk to every target using the admin oracle and indicate; returns the last step answer."""
+    episode = p.call("POST", "/api/session/episode").json()
+    p.seq = episode["step"]
+    secret = client.get(f"/api/admin/participants/{p.joined['participant_id']}/episode", headers=ADMIN).json()
+    pos, last = episode["position"], None
+    for r, c in secret["target_cells"]:
+        while pos != [r, c]:
+            action = "DOWN" if pos[0] < r else "UP" if pos[0] > r else "RIGHT" if pos[1] < c else "LEFT"
+            last = p.step(action).json()
+            pos = last["position"]
+        if last is None or not last["done"]:
+            last = p.step("INDICATE").json()
+    assert last["done"] and last["terminated"] and sorted(last["target_cells"]) == sorted(secret["target_cells"])
+    return last
+
+
+def complete_demo(client: TestClient, p: Recorder) -> dict:
+    assert p.call("POST", "/api/session/consent").json()["phase"] == "instructions"
+    s = p.call("POST", "/api/session/instructions").json()
+    assert s["phase"] == "practice" and s["n_practice"] == 2 and s["n_trials"] == 3
+    while s["phase"] in ("practice", "trials"):
+        oracle_play(client, p)
+        s = p.call("POST", "/api/session/next").json()
+    assert s["phase"] == "questionnaire"
+    return s
+
+
+def test_demo_study_exists_and_is_public(client):
+    s = client.get("/api/studies/demo").json()
+    assert s["env"] == "gaussian" and s["n_trials"] == 3 and s["n_practice"] == 2 and not s["visited_aid"]
+    assert "level" not in json.dumps(s) and s["questionnaire"][0]["kind"] == "likert"
+    png = client.get("/api/studies/demo/examples/0.png")
+    assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+    assert client.get(f"/api/studies/demo/examples/{s['n_examples']}.png").status_code == 404
+    assert client.get("/api/studies/nope").status_code == 404
+
+
+def test_full_demo_flow_completes_with_code_and_human_row(client):
+    p = Recorder(client, "P001")
+    assert p.joined["resumed"] is False
+    complete_demo(client, p)
+    bad = p.call("POST", "/api/session/questionnaire", json={"answers": {"difficulty": "7 impossible"}})
+    assert bad.status_code == 422
+    unknown = p.call("POST", "/api/session/questionnaire", json={"answers": {"nope": "x"}})
+    assert unknown.status_code == 422
+    done = p.call("POST", "/api/session/questionnaire", json={"answers": {"difficulty": "2", "strategy": "blue first"}}).json()
+    assert done["phase"] == "complete" and done["completion_code"] == "VSDEMO" and len(done["replays"]) == 5
+    replay = client.get(f"/api/replays/{done['replays'][-1]}").json()
+    assert replay["player"] == "human" and replay["agent"] == p.joined["participant_id"]
+    rows = [r for r in client.get("/api/results").json()["rows"] if r["kind"] == "human"]
+    assert len(rows) == 1 and rows[0]["runs"] == 1 and rows[0]["episodes"] == 3 and rows[0]["success"]["mean"] == 1.0
+    assert rows[0]["source"] == "study demo"
+    # every key press is stored, with the client's timestamps
+    steps = client.get("/api/studies/demo/export", params={"table": "steps"}, headers=ADMIN).json()["steps"]
+    step_calls = sum(1 for url, r in p.seen if url == "/api/session/steps")
+    assert len(steps) == step_calls and all(s["client_ts"] for s in steps)
+    csv = client.get("/api/studies/demo/export", params={"format": "csv", "table": "episodes"}, headers=ADMIN).text
+    assert csv.splitlines()[0].startswith("episode_id,participant_id,kind") and len(csv.splitlines()) == 6
+    levels = {e["level"] for e in client.get("/api/studies/demo/export", headers=ADMIN).json()["episodes"] if e["kind"] == "trial"}
+    assert levels == DEMO_TRIALS
+    listed = client.get("/api/studies", headers=ADMIN).json()
+    assert {s["slug"]: s["completed"] for s in listed}["demo"] == 1
+
+
+def test_reload_resumes_the_same_episode_and_step(client):
+    p = Recorder(client, "P-resume")
+    p.call("POST", "/api/session/consent")
+    p.call("POST", "/api/session/instructions")
+    first = p.call("POST", "/api/session/episode").json()
+    for action in ("UP", "LEFT", "DOWN"):
+        p.step(action)
+    again = Recorder(client, "P-resume")  # a reload: join with the same pid
+    assert again.joined["resumed"] and again.joined["token"] == p.joined["token"]
+    s = again.state()
+    assert s["phase"] == "practice" and s["episode"]["episode_id"] == first["episode_id"] and s["episode"]["step"] == 3
+    assert again.call("POST", "/api/session/episode").json()["step"] == 3
+    retry = again.call("POST", "/api/session/steps", json={"seq": 3, "action": "DOWN"})
+    assert retry.status_code == 200 and retry.json()["step"] == 3
+    assert again.call("POST", "/api/session/steps", json={"seq": 5, "action": "DOWN"}).status_code == 409
+    assert again.call("POST", "/api/session/next").status_code == 409  # not over yet
+    view = client.get("/api/session/episode/view.png", params={"token": p.joined["token"], "seq": 3})
+    assert view.status_code == 200 and view.content[:4] == b"\x89PNG"
+
+
+def test_phase_rules_and_tokens(client):
+    assert client.get("/api/session").status_code == 401
+    assert client.get("/api/session", headers={"X-Participant-Token": "forged"}).status_code == 401
+    p = Recorder(client, "P-order")
+    assert p.call("POST", "/api/session/episode").status_code == 409
+    assert p.call("POST", "/api/session/instructions").status_code == 409
+    assert p.call("POST", "/api/session/questionnaire", json={"answers": {}}).status_code == 409
+    assert p.call("POST", "/api/session/steps", json={"seq": 1, "action": "UP"}).status_code == 409
+    stored = p.call("POST", "/api/session/events", json={"events": [
+        {"type": "focus", "client_ts": 1.0}, {"type": "blur", "client_ts": 2.0, "detail": {"why": "tab"}}]})
+    assert stored.json() == {"stored": 2}
+    assert p.call("POST", "/api/session/events", json={"events": [{"type": "bad type!"}]}).status_code == 422
+    assert p.call("POST", "/api/session/consent").json()["phase"] == "instructions"
+    assert p.call("POST", "/api/session/consent").json()["phase"] == "instructions"  # idempotent
+    assert client.post("/api/studies/demo/participants", json={"pid": "has space"}).status_code == 422
+
+
+def test_trial_order_is_randomised_per_participant_and_stable(client):
+    orders = set()
+    for i in range(6):
+        p = Recorder(client, f"P-rand-{i}")
+        p.call("POST", "/api/session/consent")
+        p.call("POST", "/api/session/instructions")
+    rows = client.get("/api/studies/demo/export", params={"table": "participants"}, headers=ADMIN).json()["participants"]
+    for row in rows:
+        assert sorted(row["trial_order"]) == sorted(DEMO_TRIALS)
+        orders.add(tuple(row["trial_order"]))
+    assert len(orders) > 1
+
+
+def _walk(value, path=()):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _walk(v, path + (k,))
+    elif isinstance(value, list):
+        for v in value:
+            yield from _walk(v, path)
+    yield path, value
+
+
+def test_no_leak_of_targets_or_levels_before_an_episode_ends(client):
+    """Every participant-facing response during play: no level, no target cells until done."""
+    p = Recorder(client, "P-leak")
+    complete_demo(client, p)
+    p.call("POST", "/api/session/questionnaire", json={"answers": {}})
+    export = client.get("/api/studies/demo/export", headers=ADMIN).json()
+    mine = [e for e in export["episodes"] if e["participant_id"] == p.joined["participant_id"]]
+    secrets_by_episode = {e["episode_id"]: e for e in mine}
+    level_strings = {str(e["level"]) for e in mine if e["kind"] == "trial"}  # practice levels are small numbers
+    assert len(level_strings) == 3
+    for url, r in p.seen:
+        text = r.text if "image" not in r.headers.get("content-type", "") else ""
+        blob = text + json.dumps(dict(r.headers))
+        for level in level_strings:
+            assert level not in blob, (url, level)
+        if not text.startswith(("{", "[")):
+            continue
+        body = r.json()
+        for path, value in _walk(body):
+            if path and path[-1] in SECRET_KEYS and path[-1] != "target_cells":
+                raise AssertionError(f"{url} sent {path[-1]}")
+        eid = (body.get("episode") or {}).get("episode_id") if isinstance(body, dict) else None
+        eid = eid or (body.get("episode_id") if isinstance(body, dict) else None)
+        cells_sent = [v for path, v in _walk(body) if path and path[-1] == "target_cells" and v is not None]
+        if cells_sent:
+            # allowed only in the answer that ends an episode, or about an episode already over
+            assert body.get("done") or (body.get("episode") or {}).get("done"), url
+        if eid in secrets_by_episode and not (body.get("done") or (body.get("episode") or {}).get("done")):
+            cells = secrets_by_episode[eid]["target_cells"]
+            for perm in itertools.permutations(cells):
+                assert json.dumps(list(perm)) not in text and json.dumps(list(perm), separators=(",", ":")) not in text
+    # the participant's episodes are not reachable through the open episodes API either
+    for eid in secrets_by_episode:
+        assert client.get(f"/api/episodes/{eid}").status_code == 404
+        assert client.get(f"/api/episodes/{eid}/view.png").status_code == 404
+        assert client.post(f"/api/episodes/{eid}/steps", json={"seq": 1, "action": "UP"}).status_code == 404
+
+
+def test_visited_aid_and_custom_study(client):
+    protocol = """
+slug = "aid"
+env = "gaussian"
+grid = [5, 5]
+n_examples = 1
+visited_aid = true
+[trials]
+levels = [1000000005]
+"""
+    r = client.post("/api/studies", json={"protocol": protocol}, headers=ADMIN)
+    assert r.status_code == 201 and r.json()["slug"] == "aid"
+    assert client.post("/api/studies", json={"protocol": protocol}, headers=ADMIN).status_code == 409
+    bad = client.post("/api/studies", json={"protocol": protocol.replace("1000000005", "5")}, headers=ADMIN)
+    assert bad.status_code == 422 and "training level" in bad.json()["detail"]
+    p = Recorder(client, "P-aid", slug="aid")
+    p.call("POST", "/api/session/consent")
+    assert p.call("POST", "/api/session/instructions").json()["phase"] == "trials"  # no practice
+    e = p.call("POST", "/api/session/episode").json()
+    assert e["grid"] == [5, 5] and e["visited"] == [e["position"]]
+    last = oracle_play(client, p)
+    s = p.call("POST", "/api/session/next").json()
+    assert s["phase"] == "complete" and len(s["completion_code"]) == 10  # no questionnaire, random code
+    assert last["done"]
