@@ -187,10 +187,11 @@ class PlayPage {
     } }, s.n_practice ? "Start the practice" : "Start the first search");
     clear(root).append(h("div", { class: "card" },
       h("h1", {}, "How to search"),
-      h("div", { class: "instructions", html: s.instructions_html || "" }),
-      h("p", {}, "You see one small part of the scene at a time. Move with the arrow keys or ",
-        h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
-        ", and press ", h("kbd", {}, "Space"), " when a target is in your view. Find every target in as few steps as you can."),
+      s.instructions_html
+        ? h("div", { class: "instructions", html: s.instructions_html })
+        : h("p", {}, "You see one small part of the scene at a time. Move with the arrow keys or ",
+          h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
+          ", and press ", h("kbd", {}, "Space"), " when a target is in your view. Find every target in as few steps as you can."),
       examples.length ? h("h2", {}, "Example scenes (targets marked)") : null,
       examples.length ? h("div", { class: "examples" }, examples) : null,
       h("p", { class: "muted" },

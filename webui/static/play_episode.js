@@ -3,6 +3,7 @@
 import { h, clear } from "/static/common.js";
 import { StepQueue } from "/static/step_queue.js";
 import { makeGridCanvas, drawGrid } from "/static/grid_map.js";
+import { revealScene } from "/static/practice_feedback.js";
 
 const KEY_ACTIONS = {
   ArrowUp: "UP", w: "UP", W: "UP",
@@ -42,6 +43,7 @@ export class EpisodeScreen {
     this.viewBusy = false;
     this.viewDirty = false;
     this.viewUrl = null;
+    this.seen = new Map(); // cell -> blob URL of the view the participant saw there (for feedback)
     this.onKey = this.onKey.bind(this);
   }
 
@@ -100,6 +102,7 @@ export class EpisodeScreen {
     window.removeEventListener("keydown", this.onKey);
     if (this.queue) this.queue.stop();
     if (this.viewUrl) URL.revokeObjectURL(this.viewUrl);
+    for (const url of this.seen.values()) URL.revokeObjectURL(url);
   }
 
   onKey(event) {
@@ -175,19 +178,33 @@ export class EpisodeScreen {
     do {
       this.viewDirty = false;
       try {
-        const blob = await this.client.blob(`/api/session/episode/view.png?seq=${this.step}`);
+        const step = this.step;
+        const cell = `${this.position[0]},${this.position[1]}`;
+        const idle = !this.queue || !this.queue.pending;
+        const blob = await this.client.blob(`/api/session/episode/view.png?seq=${step}`);
         const url = URL.createObjectURL(blob);
         const old = this.viewUrl;
         this.viewUrl = url;
         this.el.view.src = url;
-        this.el.view.dataset.step = String(this.step);
-        if (old) URL.revokeObjectURL(old);
+        this.el.view.dataset.step = String(step);
+        // only a view fetched while no step was in flight surely shows `cell`
+        if (idle && this.step === step) {
+          const previous = this.seen.get(cell);
+          this.seen.set(cell, url);
+          if (previous && previous !== url) URL.revokeObjectURL(previous);
+        }
+        if (old && ![...this.seen.values()].includes(old)) URL.revokeObjectURL(old);
       } catch {
         this.viewDirty = !this.finished; // try again with the next answer, or now if idle
         if (!this.queue || !this.queue.pending) await new Promise((r) => setTimeout(r, 500));
       }
     } while (this.viewDirty);
     this.viewBusy = false;
+  }
+
+  /** Resolves once no view request is in flight (at most about two seconds). */
+  async viewSettled() {
+    for (let i = 0; i < 40 && this.viewBusy; i++) await new Promise((r) => setTimeout(r, 50));
   }
 
   /** The episode is over: reveal the targets, give feedback, offer the next part. */
@@ -207,15 +224,15 @@ export class EpisodeScreen {
     const next = h("button", { testid: "episode-continue", onclick: () => { next.disabled = true; this.onNext(); } }, "Continue");
     const parts = [h("p", { testid: "episode-summary" }, h("strong", {}, isPractice ? "Practice over. " : "Search over. "), summary)];
     if (isPractice) {
-      parts.push(h("p", { class: "muted" }, "The grid shows where the targets were: green squares you found, red ones you missed."));
-      // the whole scene takes the view's place, so the participant sees what they searched
-      const scene = h("img", { class: "view", testid: "practice-scene", alt: "the full scene with the targets", hidden: true });
-      scene.addEventListener("load", () => {
+      parts.push(h("p", { class: "muted" }, "Where the targets were: green squares you found, red ones you missed."));
+      // the scene takes the view's place, so the participant sees what they searched
+      this.viewSettled()
+        .then(() => revealScene({ client: this.client, grid: this.grid, seen: this.seen, path: this.path,
+          targets: this.targets, found: this.foundCells }))
+        .then((scene) => {
         this.el.view.hidden = true;
-        scene.hidden = false;
+        this.el.frame.append(scene);
       });
-      this.el.frame.append(scene);
-      this.client.blob("/api/session/episode/scene.png").then((blob) => { scene.src = URL.createObjectURL(blob); }, () => {});
     }
     parts.push(h("p", {}, next));
     clear(this.el.feedback).append(...parts);

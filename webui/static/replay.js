@@ -38,29 +38,30 @@ class ReplayPanel {
     this.memory = replay.has_memory
       ? h("img", { alt: "PCA map of the spatial memory", testid: "memory-map" })
       : null;
-    this.caption = h("figcaption", {});
+    this.caption = h("span", {});
   }
 
   element(compare) {
     const r = this.replay;
     const m = r.metrics || {};
     const who = r.player === "human" ? `human (${r.agent})` : r.agent;
-    const visuals = h("div", { class: "replay-visuals" }, this.canvas,
-      this.memory ? h("div", { class: "memory" }, h("figure", {}, this.memory, this.caption,
-        h("figcaption", {}, "spatial memory, PCA colours"))) : null);
+    const memory = this.memory
+      ? h("figure", { class: "memory" }, this.memory, h("figcaption", {}, "spatial memory (PCA colours), ", this.caption))
+      : null;
     return h("section", { class: "replay-panel card" },
       h("h2", {}, who, h("span", { class: "kind" }, r.player)),
-      visuals,
-      h("table", { class: "metrics", testid: "replay-metrics" }, h("tbody", {},
-        row("env", `${r.env} ${r.grid[0]}×${r.grid[1]}`),
-        row("level", String(r.level)),
-        row("steps", String(m.steps ?? this.steps)),
-        row("found", `${m.found ?? r.found_steps.length} / ${r.target_cells.length}`),
-        row("success", m.success === undefined ? "–" : m.success ? "yes" : "no"),
-        row("shortest", m.shortest === undefined ? "–" : String(m.shortest)),
-        row("SPL", formatMetric(m.spl, 3)))),
-      h("p", { class: "muted" }, "3D viewer: ", h("code", { testid: "viewer-command" }, `vsearch view --replay ${this.id}`),
-        compare ? h("span", {}, " · ", h("a", { href: `/replays/${encodeURIComponent(this.id)}` }, "open alone")) : null));
+      h("div", { class: "replay-body" }, this.canvas,
+        h("div", { class: "replay-side" }, memory,
+          h("table", { class: "metrics", testid: "replay-metrics" }, h("tbody", {},
+            row("env", `${r.env} ${r.grid[0]}×${r.grid[1]}`),
+            row("level", String(r.level)),
+            row("steps", String(m.steps ?? this.steps)),
+            row("found", `${m.found ?? r.found_steps.length} / ${r.target_cells.length}`),
+            row("success", m.success === undefined ? "–" : m.success ? "yes" : "no"),
+            row("shortest", m.shortest === undefined ? "–" : String(m.shortest)),
+            row("SPL", formatMetric(m.spl, 3)))),
+          h("p", { class: "muted" }, "In the 3D viewer:", h("br"), h("code", { testid: "viewer-command" }, `vsearch view --replay ${this.id}`)),
+          compare ? h("p", {}, h("a", { href: `/replays/${encodeURIComponent(this.id)}` }, "open this replay alone")) : null)));
   }
 
   draw(t) {
@@ -222,7 +223,7 @@ async function main() {
   const warn = compare && panels.some((p) => p.replay.env !== first.env || p.replay.level !== first.level)
     ? h("p", { class: "notice" }, "These replays are of different levels; their paths are not comparable cell by cell.")
     : null;
-  clear(root).append(h("h1", {}, title), warn, timeline.element(),
+  clear(root).append(h("h1", {}, title), warn || "", timeline.element(),
     h("div", { class: "replay-panels" }, panels.map((p) => p.element(compare))));
   timeline.seek(compare ? 0 : timeline.max);
   window.addEventListener("keydown", (e) => {
