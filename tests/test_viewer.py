@@ -98,7 +98,7 @@ def test_gaussian_nodes_and_gui_exist(server, gaussian):
         assert viewer.gui_step.max == gaussian[0].steps
         assert "| success | yes |" in viewer.gui_metrics.content
         assert not viewer.gui_memory.visible  # baselines have no memory
-        assert len(viewer.gui_commands) == 5
+        assert {a for a, _ in viewer.gui_commands} == set(Action)
     finally:
         viewer.close()
 
@@ -252,7 +252,6 @@ def test_researcher_plays_with_the_keyboard_actions(server, gaussian):
         assert viewer.step == 1 and viewer.gui_step.max == 1
         assert walked(viewer.layer.path.points) == 1
         assert not any(b.visible for b in viewer.layer.targets)  # the latest step is not the end
-        viewer.gui_commands[Action.INDICATE].on_trigger  # the hotkey route exists
     finally:
         viewer.close()
 
@@ -341,3 +340,44 @@ def test_client_page_served_and_port_freed(gaussian):
         assert again.get_port() == port  # viser moves to the next port when one is taken
     finally:
         again.stop()
+
+
+# ---- one real browser: the GUI button and the hotkeys reach the viewer --------------------
+CHROMIUM = "/usr/bin/chromium"
+
+
+@pytest.mark.browser
+def test_keyboard_play_in_chromium(server, gaussian):
+    import os
+    import time
+
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"{CHROMIUM} is missing")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    viewer = make_viewer(server, gaussian)
+    try:
+        with sync_api.sync_playwright() as p:
+            browser = p.chromium.launch(
+                executable_path=CHROMIUM, args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+            )
+            try:
+                page = browser.new_page(viewport={"width": 960, "height": 600})
+                page.goto(f"http://127.0.0.1:{server.get_port()}/")
+                page.get_by_text("Play yourself").click()
+                page.get_by_role("button", name="New episode on this level").click()
+                deadline = time.time() + 20
+                while not viewer.live and time.time() < deadline:
+                    time.sleep(0.05)
+                assert viewer.live
+                start = viewer.replay.positions[0]
+                for key in ("K", "ArrowUp", "L", "Space"):
+                    page.keyboard.press(key)
+                while viewer.replay.steps < 4 and time.time() < deadline:
+                    time.sleep(0.05)
+            finally:
+                browser.close()
+        assert viewer.replay.actions == [Action.DOWN, Action.UP, Action.RIGHT, Action.INDICATE]
+        moved = viewer.replay.positions[1]
+        assert moved[0] == min(start[0] + 1, gaussian[0].grid[0] - 1)
+    finally:
+        viewer.close()

@@ -28,6 +28,15 @@ from .scene3d import CameraLayer, FlatLayer, crisp, hide_targets
 MemoryFrames = Callable[[int], "np.ndarray | None"]  # step -> RGB memory map, or None
 RELIEF_PER_CELL = 0.15  # terrain relief, as a fraction of the grid's longer side
 MAX_SPEED = 60
+# The arrow keys of the participant's page; I J K L too, since viser 1.1.1's viewport
+# camera also turns on held arrow keys (CameraControls.tsx) and cannot be told not to.
+PLAY_KEYS = {
+    Action.UP: ("arrowup", "I"),
+    Action.DOWN: ("arrowdown", "K"),
+    Action.LEFT: ("arrowleft", "J"),
+    Action.RIGHT: ("arrowright", "L"),
+    Action.INDICATE: ("space",),
+}
 
 
 @dataclass
@@ -131,19 +140,16 @@ class ReplayViewer:
 
         with gui.add_folder("Play yourself", expand_by_default=False):
             self.gui_new_episode = gui.add_button("New episode on this level", icon=viser.Icon.KEYBOARD)
-            gui.add_markdown("Arrow keys move, Space indicates (also in the command palette, Ctrl/Cmd+K).")
-        self.gui_commands = {
-            action: gui.add_command(f"Play: {action.name.lower()}", hotkey=key)
-            for action, key in (
-                (Action.UP, "arrowup"),
-                (Action.DOWN, "arrowdown"),
-                (Action.LEFT, "arrowleft"),
-                (Action.RIGHT, "arrowright"),
-                (Action.INDICATE, "space"),
+            gui.add_markdown(
+                "Arrow keys (or I J K L) move, Space indicates; also in the command palette (Ctrl/Cmd+K). "
+                "viser's own camera also turns on held arrow keys; I J K L leave it still."
             )
-        }
-        for action, command in self.gui_commands.items():
-            command.on_trigger(lambda _, a=action: self.act(a))
+        self.gui_commands: dict[tuple[Action, str], viser.CommandHandle] = {}
+        for action, keys in PLAY_KEYS.items():
+            for key in keys:
+                command = gui.add_command(f"Play: {action.name.lower()} ({key})", hotkey=key)
+                command.on_trigger(lambda _, a=action: self.act(a))
+                self.gui_commands[action, key] = command
 
         @self.gui_step.on_update
         def _(_) -> None:
