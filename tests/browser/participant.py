@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+from playwright.sync_api import expect
+
 KEYS_ARROWS = {"UP": "ArrowUp", "DOWN": "ArrowDown", "LEFT": "ArrowLeft", "RIGHT": "ArrowRight", "INDICATE": "Space"}
 KEYS_WASD = {"UP": "w", "DOWN": "s", "LEFT": "a", "RIGHT": "d", "INDICATE": "Space"}
 ACTION_IDS = {"UP": 0, "DOWN": 1, "LEFT": 2, "RIGHT": 3, "INDICATE": 4}
@@ -106,3 +108,30 @@ class ResponseRecorder:
         for url, body in self.bodies:
             out += [f"{url}: {where}" for where in find_secrets(body)]
         return out
+
+
+def start_study(page, pid: str, screenshot=None) -> None:
+    page.goto(f"/play/demo?pid={pid}")
+    expect(page.get_by_test_id("consent-accept")).to_be_visible()
+    if screenshot:
+        screenshot(page, "play-consent")
+    page.get_by_test_id("consent-accept").click()
+    expect(page.get_by_test_id("instructions-continue")).to_be_visible()
+    examples = page.get_by_test_id("example-scene")
+    expect(examples.first).to_be_visible()
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('[data-testid=example-scene]')].every((img) => img.complete && img.naturalWidth > 0)"
+    )
+    if screenshot:
+        screenshot(page, "play-instructions")
+    page.get_by_test_id("instructions-continue").click()
+    wait_view_loaded(page)
+
+
+def wait_view_loaded(page, step: int | None = None) -> None:
+    """The view <img> shows a decoded 64×64 picture (of the given step, when given)."""
+    page.wait_for_function(
+        """(step) => { const img = document.querySelector('[data-testid=view]');
+             return img && img.complete && img.naturalWidth === 64 && (step === null || img.dataset.step === String(step)); }""",
+        arg=step,
+    )

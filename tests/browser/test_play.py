@@ -13,38 +13,13 @@ from participant import (
     participant_id,
     plan_search,
     press_all,
+    start_study,
     wait_for_text,
+    wait_view_loaded,
 )
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.browser
-
-
-def start_study(page, pid: str, screenshot=None) -> None:
-    page.goto(f"/play/demo?pid={pid}")
-    expect(page.get_by_test_id("consent-accept")).to_be_visible()
-    if screenshot:
-        screenshot(page, "play-consent")
-    page.get_by_test_id("consent-accept").click()
-    expect(page.get_by_test_id("instructions-continue")).to_be_visible()
-    examples = page.get_by_test_id("example-scene")
-    expect(examples.first).to_be_visible()
-    page.wait_for_function(
-        "() => [...document.querySelectorAll('[data-testid=example-scene]')].every((img) => img.complete && img.naturalWidth > 0)"
-    )
-    if screenshot:
-        screenshot(page, "play-instructions")
-    page.get_by_test_id("instructions-continue").click()
-    wait_view_loaded(page)
-
-
-def wait_view_loaded(page, step: int | None = None) -> None:
-    """The view <img> shows a decoded 64×64 picture (of the given step, when given)."""
-    page.wait_for_function(
-        """(step) => { const img = document.querySelector('[data-testid=view]');
-             return img && img.complete && img.naturalWidth === 64 && (step === null || img.dataset.step === String(step)); }""",
-        arg=step,
-    )
 
 
 def test_participant_completes_demo_by_key_presses(page, live_server, screenshot):

@@ -30,9 +30,19 @@ def scrub(page, step: int) -> None:
     wait_drawn(page, step)
 
 
-READ_CANVAS = """() => {
+KEEP_CANVAS = """() => {
   const canvas = document.querySelector('[data-testid=replay-canvas]');
-  return Array.from(canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data);
+  window.keptPixels = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data;
+}"""
+
+COUNT_CHANGED = """() => {
+  const canvas = document.querySelector('[data-testid=replay-canvas]');
+  const now = canvas.getContext('2d').getImageData(0, 0, canvas.width, canvas.height).data;
+  let changed = 0;
+  for (let i = 0; i < now.length; i += 4) {
+    if (now[i] !== window.keptPixels[i] || now[i + 1] !== window.keptPixels[i + 1] || now[i + 2] !== window.keptPixels[i + 2]) changed++;
+  }
+  return [changed, now.length / 4];
 }"""
 
 PIXEL = """([x, y]) => {
@@ -49,12 +59,11 @@ def test_replay_page_draws_the_path_step_by_step(page, live_server, screenshot):
     expect(page.get_by_test_id("viewer-command")).to_have_text(f"vsearch view --replay {replay['id']}")
     expect(page.get_by_test_id("replay-metrics")).to_contain_text(str(replay["metrics"]["steps"]))
     screenshot(page, "replay")
-    full = page.evaluate(READ_CANVAS)
+    page.evaluate(KEEP_CANVAS)
 
     scrub(page, 0)
-    empty = page.evaluate(READ_CANVAS)
-    changed = sum(1 for i in range(0, len(full), 4) if full[i : i + 3] != empty[i : i + 3])
-    assert changed > 0.01 * len(full) / 4, f"only {changed} pixels differ between step 0 and the whole path"
+    changed, total = page.evaluate(COUNT_CHANGED)
+    assert changed > 0.01 * total, f"only {changed} of {total} pixels differ between step 0 and the whole path"
 
     # after the first move only the first segment is drawn: its midpoint has the early path colour
     width, height = page.get_by_test_id("replay-canvas").evaluate("(c) => [c.width, c.height]")

@@ -77,7 +77,8 @@ export class EpisodeScreen {
           h("p", { class: "keys" },
             "Move: ", h("kbd", {}, "←"), h("kbd", {}, "↑"), h("kbd", {}, "→"), h("kbd", {}, "↓"),
             " or ", h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
-            h("br"), "Target in view: ", h("kbd", {}, "Space")),
+            h("br"), "Target in view: ", h("kbd", {}, "Space"),
+            this.study.visited_aid ? [h("br"), "Shaded cells: where you have been"] : null),
           this.el.status,
           this.el.feedback)));
     this.updateStats();

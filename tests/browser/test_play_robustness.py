@@ -1,0 +1,102 @@
+"""The play page under a flaky network, and a study with the visited-cells aid."""
+
+from __future__ import annotations
+
+import pytest
+from participant import (
+    ACTION_IDS,
+    KEYS_ARROWS,
+    export,
+    oracle_episode,
+    participant_id,
+    press_all,
+    start_study,
+    wait_for_text,
+    wait_view_loaded,
+)
+from playwright.sync_api import expect
+
+pytestmark = pytest.mark.browser
+
+AID_STUDY = """
+slug = "aid-check"
+title = "Visited-cells aid check"
+env = "gaussian"
+n_examples = 0
+visited_aid = true
+consent_html = "<p>Test consent.</p>"
+instructions_html = "<p>Test instructions.</p>"
+
+[trials]
+levels = [1000000005]
+"""
+
+
+def moves_away_from_edges(position, n: int) -> list[str]:
+    row, col = position
+    pair = ["DOWN" if row < 5 else "UP", "RIGHT" if col < 5 else "LEFT"]
+    return (pair * n)[:n]
+
+
+def test_lost_answers_and_network_errors_lose_no_press_and_never_double_step(page, live_server):
+    pid = "browser-flaky"
+    start_study(page, pid)
+    participant = participant_id(live_server, "demo", pid)
+    episode = oracle_episode(live_server, participant)
+    calls = {"n": 0}
+
+    def flaky(route):
+        calls["n"] += 1
+        if calls["n"] % 3 == 1:
+            route.fetch()  # the server takes the step, but its answer never reaches the page
+            route.abort("failed")
+        elif calls["n"] % 3 == 2:
+            route.abort("connectionreset")  # the step never reaches the server
+        else:
+            route.continue_()
+
+    page.route("**/api/session/steps", flaky)
+    moves = moves_away_from_edges(episode["position"], 6)
+    press_all(page, moves, KEYS_ARROWS)
+    wait_for_text(page, "step-count", str(len(moves)))
+    page.unroute("**/api/session/steps")
+    assert calls["n"] > len(moves), "the flaky route was never exercised"
+
+    assert oracle_episode(live_server, participant)["step"] == len(moves)
+    stored = sorted((row for row in export(live_server, "demo", "steps") if row["episode_id"] == episode["episode_id"]),
+                    key=lambda row: row["seq"])
+    assert [row["seq"] for row in stored] == list(range(1, len(moves) + 1))
+    assert [row["action"] if isinstance(row["action"], int) else ACTION_IDS[row["action"]] for row in stored] == [
+        ACTION_IDS[m] for m in moves
+    ]
+    assert page.errors == []
+
+
+GRID_PIXEL = """([row, col]) => {
+  const canvas = document.querySelector('[data-testid=grid-map]');
+  const cell = canvas.width / %d;
+  return Array.from(canvas.getContext('2d').getImageData(Math.floor((col + 0.5) * cell), Math.floor((row + 0.5) * cell), 1, 1).data.slice(0, 3));
+}"""
+
+
+def test_visited_cells_aid_shades_where_the_participant_has_been(page, live_server, screenshot):
+    response = live_server.admin.post("/api/studies", json={"protocol": AID_STUDY})
+    assert response.status_code in (201, 409), response.text
+    page.goto("/play/aid-check?pid=browser-aid")
+    page.get_by_test_id("consent-accept").click()
+    expect(page.get_by_test_id("instructions-continue")).to_have_text("Start the first search")
+    page.get_by_test_id("instructions-continue").click()
+    wait_view_loaded(page)
+    participant = participant_id(live_server, "aid-check", "browser-aid")
+    start = oracle_episode(live_server, participant)["position"]
+    moves = moves_away_from_edges(start, 2)
+    press_all(page, moves, KEYS_ARROWS)
+    wait_for_text(page, "step-count", "2")
+    page.reload()
+    wait_for_text(page, "step-count", "2")  # the shading comes back from the server after a reload
+    pixel = GRID_PIXEL % 10
+    start_colour = page.evaluate(pixel, start)
+    far = [9 if start[0] < 5 else 0, 9 if start[1] < 5 else 0]
+    assert page.evaluate(pixel, far) == [255, 255, 255]
+    assert start_colour != [255, 255, 255] and start_colour[2] > start_colour[0], start_colour
+    screenshot(page, "play-visited-aid")
