@@ -1,0 +1,142 @@
+"""`vsearch train` and `vsearch plot curves`, registered through the `vsearch.commands` entry point."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import inspect
+import json
+import sys
+import time
+import typing
+from dataclasses import MISSING, asdict, fields
+from pathlib import Path
+
+from ..cli import CliError, add_env_args
+from .config import PPOConfig
+
+# flags that read better than the field name; everything else is --field-name
+_ALIASES = {"total_timesteps": "--steps"}
+_SKIP = {"env", "grid", "agent"}  # given by add_env_args / --agent
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The one-line docstring under each dataclass field, used as its --help."""
+    docs, tree = {}, ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body
+    for node, after in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
+            docs[node.target.id] = str(after.value.value).strip()
+    return docs
+
+
+def _optional_int(value: str) -> int | None:
+    return None if value.lower() in ("none", "all", "inf") else int(value)
+
+
+def _optional_float(value: str) -> float | None:
+    return None if value.lower() == "none" else float(value)
+
+
+def _bool(value: str) -> bool:
+    if value.lower() in ("1", "true", "yes", "on"):
+        return True
+    if value.lower() in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {value!r}")
+
+
+def _add_config_args(p: argparse.ArgumentParser) -> None:
+    docs = field_docs(PPOConfig)
+    hints = typing.get_type_hints(PPOConfig)
+    for f in fields(PPOConfig):
+        if f.name in _SKIP:
+            continue
+        hint = hints[f.name]
+        parse = {int: int, float: float, bool: _bool, str: str, int | None: _optional_int, float | None: _optional_float, str | None: str}[hint]
+        flag = _ALIASES.get(f.name, "--" + f.name.replace("_", "-"))
+        default = f.default if f.default is not MISSING else None
+        p.add_argument(flag, dest=f.name, type=parse, default=None, help=f"{docs.get(f.name, '')} (default {default})")
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..envs.specs import make_spec
+    from ..evaluation import evaluate
+    from .policy import make_trained_policy
+    from .ppo import train
+
+    given = {f.name: getattr(args, f.name) for f in fields(PPOConfig) if f.name not in _SKIP and getattr(args, f.name) is not None}
+    grid = args.grid
+    if isinstance(grid, tuple):
+        if grid[0] != grid[1]:
+            raise CliError("train takes a square grid: --grid N")
+        grid = grid[0]
+    spec = make_spec(args.env, grid)
+    out = Path(args.out) if args.out else Path("runs") / f"{spec.name}_{args.agent}_s{given.get('seed', 1)}_{time.strftime('%Y%m%d-%H%M%S')}"
+
+    if args.resume:
+        if not (out / "config.json").is_file():
+            raise CliError(f"--resume needs --out pointing at a run directory with config.json ({out} has none)")
+        saved = json.loads((out / "config.json").read_text())
+        if saved["env"] != spec.name or saved["agent"] != args.agent or saved.get("grid") != grid:
+            raise CliError(f"{out} trained {saved['agent']} on {saved['env']} (grid {saved.get('grid')}); resume it with the same --env/--agent/--grid")
+        # only the budget and the machine may change between parts of one run
+        overrides = {k: v for k, v in given.items() if k in ("total_timesteps", "device", "threads", "checkpoint_every")}
+        config = PPOConfig.from_dict({**saved, **overrides})
+    else:
+        config = PPOConfig(env=spec.name, grid=grid, agent=args.agent, **given)
+    config.check()
+
+    started = time.time()
+    bar = tqdm(total=config.num_iterations * config.batch_size, unit="step", unit_scale=True, desc=f"{spec.name}/{args.agent}",
+               file=sys.stderr, disable=args.quiet, dynamic_ncols=True)
+
+    def show(stats: dict) -> None:
+        bar.n = stats["global_step"]
+        bar.set_postfix(sps=f"{stats['sps']:.0f}", length=f"{stats['episode_length']:.1f}", success=f"{stats['success']:.2f}", refresh=False)
+        bar.refresh()
+
+    agent, _ = train(config, out, resume=args.resume, on_iteration=show)
+    bar.close()
+    train_seconds = time.time() - started
+
+    summary: dict = {"run_dir": str(out), "global_step": config.num_iterations * config.batch_size, "train_seconds": round(train_seconds, 1)}
+    if args.eval_episodes > 0:
+        policy = make_trained_policy(agent.cpu(), out.name, deterministic=False)
+        result = evaluate(spec, policy, episodes=args.eval_episodes, runs=args.eval_runs)
+        summary["test"] = result.summary()
+        (out / "eval.json").write_text(json.dumps(summary["test"], indent=2))
+    print(json.dumps(summary))
+    return 0
+
+
+def cmd_plot_curves(args: argparse.Namespace) -> int:
+    from .curves import plot_curves
+
+    path = plot_curves([Path(d) for d in args.run_dirs], Path(args.out), metric=args.metric, points=args.points)
+    print(path)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("train", help="train a temporal or spatial agent with recurrent PPO")
+    add_env_args(p)
+    p.add_argument("--agent", required=True, choices=("temporal", "spatial"), help="memory core")
+    p.add_argument("--out", default=None, help="run directory (default runs/ENV_AGENT_sSEED_TIME)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint.pt (only --steps may grow)")
+    p.add_argument("--eval-episodes", type=int, default=100, help="test levels to evaluate on at the end (0 skips)")
+    p.add_argument("--eval-runs", type=int, default=1, help="evaluation runs at the end")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_config_args(p)
+    p.set_defaults(func=cmd_train)
+
+    plot = subparsers.add_parser("plot", help="figures from training runs")
+    plot_sub = plot.add_subparsers(dest="plot_command", required=True, metavar="FIGURE")
+    c = plot_sub.add_parser("curves", help="learning curves, mean ± std over runs (thesis Appendix A)")
+    c.add_argument("run_dirs", nargs="+", help="run directories holding progress.csv and config.json")
+    c.add_argument("--out", required=True, help="PNG path to write")
+    c.add_argument("--metric", default="episode_return", choices=("episode_return", "episode_length", "success"), help="what to plot")
+    c.add_argument("--points", type=int, default=100, help="steps on the common x grid")
+    c.set_defaults(func=cmd_plot_curves)

@@ -1,0 +1,64 @@
+"""Learning-curve figure like the thesis's Appendix A: mean ± std over runs of one env × agent."""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from ..envs.specs import SpecError
+
+LABELS = {"episode_return": "average return", "episode_length": "average episode length", "success": "success rate"}
+
+
+def read_curve(run_dir: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    """(global_step, metric) of one run, rows without finished episodes dropped."""
+    path = run_dir / "progress.csv"
+    if not path.is_file():
+        raise SpecError(f"{run_dir} has no progress.csv; is it a training run directory?")
+    with path.open() as f:
+        rows = [r for r in csv.DictReader(f) if r.get(metric) not in (None, "", "nan")]
+    if not rows:
+        raise SpecError(f"{path} has no finished episodes yet")
+    return np.array([float(r["global_step"]) for r in rows]), np.array([float(r[metric]) for r in rows])
+
+
+def _label(run_dir: Path) -> str:
+    config_path = run_dir / "config.json"
+    if config_path.is_file():
+        config = json.loads(config_path.read_text())
+        return f"{config['env']} {config['agent']}"
+    return run_dir.name
+
+
+def plot_curves(run_dirs: list[Path], out: Path, *, metric: str = "episode_return", points: int = 100) -> Path:
+    """Group runs by env × agent, put them on a common step grid, draw mean ± std bands."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
+    for run_dir in run_dirs:
+        groups[_label(run_dir)].append(read_curve(run_dir, metric))
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, curves in sorted(groups.items()):
+        end = min(steps[-1] for steps, _ in curves)
+        start = max(steps[0] for steps, _ in curves)
+        grid = np.linspace(start, end, points) if end > start else np.array([end])
+        ys = np.stack([np.interp(grid, steps, values) for steps, values in curves])
+        mean, std = ys.mean(axis=0), ys.std(axis=0)
+        ax.plot(grid, mean, label=f"{label} (n={len(curves)})")
+        ax.fill_between(grid, mean - std, mean + std, alpha=0.25)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(LABELS.get(metric, metric))
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

@@ -1,0 +1,40 @@
+"""The Nature CNN (Mnih et al. 2015) that turns a 64×64 RGB view into the latent y (SPEC §5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+VIEW = 64
+
+
+def layer_init(layer: nn.Module, std: float = float(np.sqrt(2)), bias: float = 0.0) -> nn.Module:
+    """Orthogonal weights and constant bias, the PPO habit that keeps early updates sane."""
+    nn.init.orthogonal_(layer.weight, std)
+    nn.init.constant_(layer.bias, bias)
+    return layer
+
+
+class NatureCNN(nn.Module):
+    """uint8 image [N, 64, 64, 3] → features [N, out_dim]; scaled by 1/255, ReLU after every layer."""
+
+    def __init__(self, out_dim: int = 512):
+        super().__init__()
+        self.convs = nn.Sequential(
+            layer_init(nn.Conv2d(3, 32, 8, stride=4)),
+            nn.ReLU(),
+            layer_init(nn.Conv2d(32, 64, 4, stride=2)),
+            nn.ReLU(),
+            layer_init(nn.Conv2d(64, 64, 3, stride=1)),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            flat = self.convs(torch.zeros(1, 3, VIEW, VIEW)).shape[1]
+        self.fc = nn.Sequential(layer_init(nn.Linear(flat, out_dim)), nn.ReLU())
+        self.out_dim = out_dim
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        x = image.permute(0, 3, 1, 2).float() / 255.0
+        return self.fc(self.convs(x))

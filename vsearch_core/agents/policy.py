@@ -1,0 +1,85 @@
+"""Trained agents as `Policy` players for `evaluate`, the server and the viewer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..engine import SearchEngine
+from ..envs.specs import EnvSpec, SpecError
+from .actor_critic import AGENT_KINDS, ActorCritic, State
+from .checkpoint import agent_from_checkpoint, check_compatible, load_checkpoint
+
+SHIPPED_DIR = Path(__file__).parent / "shipped"
+
+
+def shipped_path(env: str, kind: str) -> Path:
+    return SHIPPED_DIR / f"{env}_{kind}.pt"
+
+
+class TrainedPolicy:
+    """Plays an ActorCritic: samples from its action distribution, or takes the argmax.
+
+    The recurrent state lives here and is reset per episode through `episode_start`.
+    """
+
+    def __init__(self, agent: ActorCritic, name: str, *, deterministic: bool = False, device: str | torch.device = "cpu"):
+        self.agent = agent.to(device).eval()
+        self.name = name
+        self.kind = agent.kind
+        self.deterministic = deterministic
+        self.device = torch.device(device)
+        self.generator = torch.Generator(device=self.device)
+        self.state: State | None = None
+
+    def reset(self, engine: SearchEngine, seed: int | None = None) -> None:
+        if tuple(engine.spec.grid) != self.agent.grid:
+            raise SpecError(f"{self.name} was trained on a {self.agent.grid} grid, not {engine.spec.grid}")
+        self.state = self.agent.initial_state(engine.num_envs, self.device)
+        self.generator.manual_seed(0 if seed is None else int(seed))
+
+    @torch.no_grad()
+    def act(self, engine: SearchEngine, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+        if self.state is None or self.state[0].shape[0] != len(image):
+            self.state = self.agent.initial_state(len(image), self.device)
+        obs = (torch.as_tensor(image, device=self.device), torch.as_tensor(position, device=self.device))
+        start = torch.as_tensor(episode_start, dtype=torch.bool, device=self.device)
+        logits, _, self.state = self.agent(obs, self.state, start)
+        if self.deterministic:
+            actions = logits.argmax(dim=1)
+        else:
+            actions = torch.multinomial(torch.softmax(logits, dim=1), 1, generator=self.generator).squeeze(1)
+        return actions.cpu().numpy().astype(np.int64)
+
+class SpatialPolicy(TrainedPolicy):
+    """A TrainedPolicy whose map can be shown: `memory()` is the map after the latest write."""
+
+    def memory(self) -> np.ndarray:
+        if self.state is None:
+            raise RuntimeError("call reset() first")
+        return self.state[0].cpu().numpy()
+
+
+def make_trained_policy(agent: ActorCritic, name: str, *, deterministic: bool = False, device: str | torch.device = "cpu") -> TrainedPolicy:
+    """The right Policy class for the agent's kind (only the spatial one has `memory()`)."""
+    cls = SpatialPolicy if agent.kind == "spatial" else TrainedPolicy
+    return cls(agent, name, deterministic=deterministic, device=device)
+
+
+def load_policy(name: str, spec: EnvSpec, deterministic: bool = False, device: str = "cpu") -> TrainedPolicy:
+    """`temporal`/`spatial` (the shipped policy of this env) or a checkpoint path → a Policy."""
+    if name in AGENT_KINDS:
+        path = shipped_path(spec.name, name)
+        if not path.is_file():
+            raise SpecError(f"no shipped {name} policy for {spec.name} (expected {path}); train one with vsearch train")
+        source = f"the shipped {spec.name} {name} policy"
+    else:
+        path = Path(name)
+        source = f"checkpoint {path}"
+    ckpt = load_checkpoint(path, map_location=device)
+    check_compatible(ckpt, spec, source)
+    agent = agent_from_checkpoint(ckpt, device)
+    label = name if name in AGENT_KINDS else path.stem
+    return make_trained_policy(agent, label, deterministic=deterministic, device=device)

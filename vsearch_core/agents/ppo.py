@@ -1,0 +1,327 @@
+"""Recurrent PPO on the batched search engine, in the CleanRL way: one file, top to bottom.
+
+Order of one iteration, as in the paper:
+  1. storage tensors of shape (steps, envs), plus the recurrent state at the rollout start;
+  2. the rollout, stepping `SearchEngine` directly (no gym wrapper, no autoreset);
+  3. GAE in reverse, bootstrapping from V(final obs) on truncation, never on termination;
+  4. epochs over sequence minibatches split by environment: each minibatch replays its
+     envs' whole segment from the stored start state, so memories are rebuilt exactly.
+Defaults are Table 3.1 of the thesis (SPEC §5); the config lives in `config.py` so that the
+`vsearch` command can list its flags without importing torch.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..engine import SearchEngine
+from ..envs.specs import SpecError, make_spec
+from .actor_critic import ActorCritic, State, make_agent
+from .checkpoint import agent_from_checkpoint, load_checkpoint, save_checkpoint
+from .config import PPOConfig
+
+
+class Rollout(NamedTuple):
+    """Storage of one rollout, every tensor (steps, envs, ...)."""
+
+    images: torch.Tensor  # uint8 [T, N, 64, 64, 3]
+    positions: torch.Tensor  # int64 [T, N, 2]
+    starts: torch.Tensor  # bool [T, N], obs t begins an episode
+    actions: torch.Tensor
+    logprobs: torch.Tensor
+    rewards: torch.Tensor  # normalised, truncation bootstrap folded in
+    dones: torch.Tensor  # float [T, N], the episode ended after step t
+    values: torch.Tensor
+
+
+class RewardNormalizer:
+    """Scales rewards by the running std of each env's discounted return (gym's NormalizeReward)."""
+
+    def __init__(self, num_envs: int, gamma: float, epsilon: float = 1e-8):
+        self.gamma, self.epsilon = gamma, epsilon
+        self.returns = np.zeros(num_envs)
+        self.mean, self.var, self.count = 0.0, 1.0, 1e-4
+
+    def __call__(self, reward: np.ndarray, done: np.ndarray) -> np.ndarray:
+        self.returns = self.returns * self.gamma + reward
+        self._update(self.returns)
+        self.returns[done] = 0.0
+        return reward / np.sqrt(self.var + self.epsilon)
+
+    def _update(self, x: np.ndarray) -> None:
+        batch_mean, batch_var, n = float(x.mean()), float(x.var()), x.size
+        delta, total = batch_mean - self.mean, self.count + n
+        self.mean += delta * n / total
+        self.var = (self.var * self.count + batch_var * n + delta**2 * self.count * n / total) / total
+        self.count = total
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"returns": torch.as_tensor(self.returns), "mean": self.mean, "var": self.var, "count": self.count}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.returns = state["returns"].numpy().copy()
+        self.mean, self.var, self.count = state["mean"], state["var"], state["count"]
+
+
+CSV_FIELDS = (
+    "global_step", "iteration", "episodes", "episode_return", "episode_length", "success", "sps", "rollout_sps",
+    "rollout_s", "update_s", "learning_rate", "value_loss", "policy_loss", "entropy", "approx_kl", "clipfrac",
+    "explained_variance",
+)
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def warm_start(agent: ActorCritic, path: str | Path) -> list[str]:
+    """Copy every tensor of a checkpoint whose name and shape fit (e.g. the encoder across envs)."""
+    source = load_checkpoint(path)["state_dict"]
+    own = agent.state_dict()
+    fitting = {k: v.float() for k, v in source.items() if k in own and v.shape == own[k].shape}
+    own.update(fitting)
+    agent.load_state_dict(own)
+    return sorted(fitting)
+
+
+def _select(state: State, index: torch.Tensor | slice) -> State:
+    return tuple(s[index] for s in state)
+
+
+def train(
+    config: PPOConfig,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    on_iteration: Callable[[dict[str, float]], None] | None = None,
+) -> tuple[ActorCritic, dict[str, float]]:
+    """Train an agent; writes config.json, progress.csv, tb/, checkpoint.pt and agent.pt in out_dir."""
+    config.check()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if config.threads > 0:
+        torch.set_num_threads(config.threads)
+    device = resolve_device(config.device)
+    spec = make_spec(config.env, config.grid)
+    np_rng_seed, torch_seed = config.seed, config.seed
+    torch.manual_seed(torch_seed)
+    np.random.seed(np_rng_seed)  # nothing should use it, but a stray call stays reproducible
+
+    agent = make_agent(config.agent, spec.grid, **config.arch()).to(device)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5)
+    normalizer = RewardNormalizer(config.num_envs, config.gamma)
+    engine = SearchEngine(
+        spec, config.num_envs, train_levels=config.train_levels, seed=config.seed,
+        pool_capacity=config.pool_capacity, scene_reuse=config.scene_reuse,
+    )
+    global_step, start_iteration = 0, 0
+    checkpoint_path = out / "checkpoint.pt"
+    if config.init_from and not resume:
+        warm_start(agent, config.init_from)
+    if resume:
+        ckpt = load_checkpoint(checkpoint_path, map_location=device)
+        if "training" not in ckpt:
+            raise SpecError(f"{checkpoint_path} holds no training state to resume from")
+        agent.load_state_dict(agent_from_checkpoint(ckpt, device).state_dict())
+        training = ckpt["training"]
+        optimizer.load_state_dict(training["optimizer"])
+        normalizer.load_state_dict(training["normalizer"])
+        torch.set_rng_state(training["torch_rng"])
+        engine.rng.bit_generator.state = training["engine_rng"]
+        global_step, start_iteration = int(ckpt["global_step"]), int(training["iteration"])
+    (out / "config.json").write_text(json.dumps(asdict(config), indent=2))
+
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(out / "tb"))
+    writer.add_text("config", "\n".join(f"|{k}|{v}|" for k, v in asdict(config).items()))
+    csv_file = (out / "progress.csv").open("a" if resume else "w", newline="")
+    csv_writer = csv.DictWriter(csv_file, fieldnames=CSV_FIELDS)
+    if not resume or csv_file.tell() == 0:
+        csv_writer.writeheader()
+
+    def save(path: Path, iteration: int, with_training: bool) -> None:
+        training = None
+        if with_training:
+            training = {
+                "optimizer": optimizer.state_dict(),
+                "normalizer": normalizer.state_dict(),
+                "torch_rng": torch.get_rng_state(),
+                "engine_rng": engine.rng.bit_generator.state,
+                "iteration": iteration,
+            }
+        save_checkpoint(
+            path, agent, env=spec.name, train_levels=config.train_levels, config=asdict(config),
+            global_step=global_step, training=training,
+        )
+
+    # 1. storage, (steps, envs)
+    t_steps, n_envs = config.num_steps, config.num_envs
+    images = torch.zeros((t_steps, n_envs, 64, 64, 3), dtype=torch.uint8, device=device)
+    positions = torch.zeros((t_steps, n_envs, 2), dtype=torch.int64, device=device)
+    starts = torch.zeros((t_steps, n_envs), dtype=torch.bool, device=device)
+    actions = torch.zeros((t_steps, n_envs), dtype=torch.int64, device=device)
+    logprobs = torch.zeros((t_steps, n_envs), device=device)
+    rewards = torch.zeros((t_steps, n_envs), device=device)
+    dones = torch.zeros((t_steps, n_envs), device=device)
+    values = torch.zeros((t_steps, n_envs), device=device)
+
+    image, position = engine.reset()
+    episode_start = np.ones(n_envs, dtype=bool)
+    state = agent.initial_state(n_envs, device)
+    episode_return = np.zeros(n_envs)
+    stats: dict[str, float] = {}
+
+    for iteration in range(start_iteration, config.num_iterations):
+        if config.anneal_lr:
+            frac = 1.0 - iteration / config.num_iterations
+            optimizer.param_groups[0]["lr"] = frac * config.learning_rate
+        rollout_state = tuple(s.clone() for s in state)
+        finished_returns, finished_lengths, finished_success = [], [], []
+
+        # 2. rollout
+        t0 = time.perf_counter()
+        for step in range(t_steps):
+            global_step += n_envs
+            images[step] = torch.as_tensor(image, device=device)
+            positions[step] = torch.as_tensor(position, device=device)
+            starts[step] = torch.as_tensor(episode_start, device=device)
+            with torch.no_grad():
+                logits, value, state = agent((images[step], positions[step]), state, starts[step])
+                dist = torch.distributions.Categorical(logits=logits)
+                action = dist.sample()
+            actions[step], logprobs[step], values[step] = action, dist.log_prob(action), value
+
+            result = engine.step(action.cpu().numpy())
+            done = result.terminated | result.truncated
+            reward = normalizer(result.reward, done) if config.norm_reward else result.reward.astype(np.float64)
+            if result.truncated.any():  # the episode was cut, not over: bootstrap from V(final obs)
+                with torch.no_grad():
+                    final_obs = (torch.as_tensor(result.image, device=device), torch.as_tensor(result.position, device=device))
+                    _, final_value, _ = agent(final_obs, state, torch.zeros(n_envs, dtype=torch.bool, device=device))
+                reward = reward + config.gamma * final_value.cpu().numpy() * result.truncated
+            rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
+            dones[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
+
+            episode_return += result.reward
+            if done.any():
+                finished_returns += episode_return[done].tolist()
+                finished_lengths += engine.steps[done].tolist()
+                finished_success += result.terminated[done].tolist()
+                episode_return[done] = 0.0
+                image, position = engine.reset(mask=done)
+            else:
+                image, position = result.image, result.position
+            episode_start = done
+        rollout_time = time.perf_counter() - t0
+
+        # 3. GAE, in reverse
+        t1 = time.perf_counter()
+        with torch.no_grad():
+            next_obs = (torch.as_tensor(image, device=device), torch.as_tensor(position, device=device))
+            _, next_value, _ = agent(next_obs, state, torch.as_tensor(episode_start, device=device))
+            advantages = torch.zeros_like(rewards)
+            last_gae = torch.zeros(n_envs, device=device)
+            for t in reversed(range(t_steps)):
+                next_nonterminal = 1.0 - dones[t]
+                next_values = next_value if t == t_steps - 1 else values[t + 1]
+                delta = rewards[t] + config.gamma * next_values * next_nonterminal - values[t]
+                last_gae = delta + config.gamma * config.gae_lambda * next_nonterminal * last_gae
+                advantages[t] = last_gae
+            returns = advantages + values
+
+        # 4. epochs over sequence minibatches split by environment
+        env_order = np.arange(n_envs)
+        clipfracs, approx_kl = [], torch.tensor(0.0)
+        pg_loss = v_loss = entropy_loss = torch.tensor(0.0)
+        for _epoch in range(config.update_epochs):
+            env_order = env_order[torch.randperm(n_envs).numpy()]
+            for first in range(0, n_envs, config.envs_per_minibatch):
+                mb = torch.as_tensor(env_order[first : first + config.envs_per_minibatch], device=device)
+                new_logits, new_value, _ = agent.forward_sequence(
+                    images[:, mb], positions[:, mb], starts[:, mb], _select(rollout_state, mb)
+                )
+                dist = torch.distributions.Categorical(logits=new_logits)
+                new_logprob = dist.log_prob(actions[:, mb])
+                log_ratio = new_logprob - logprobs[:, mb]
+                ratio = log_ratio.exp()
+                with torch.no_grad():
+                    approx_kl = ((ratio - 1) - log_ratio).mean()
+                    clipfracs.append(((ratio - 1.0).abs() > config.clip_coef).float().mean().item())
+
+                mb_adv = advantages[:, mb]
+                if config.norm_adv:
+                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+                pg_loss = torch.max(-mb_adv * ratio, -mb_adv * ratio.clamp(1 - config.clip_coef, 1 + config.clip_coef)).mean()
+
+                mb_returns, mb_values = returns[:, mb], values[:, mb]
+                if config.clip_vloss:
+                    v_clipped = mb_values + (new_value - mb_values).clamp(-config.clip_coef, config.clip_coef)
+                    v_loss = 0.5 * torch.max((new_value - mb_returns) ** 2, (v_clipped - mb_returns) ** 2).mean()
+                else:
+                    v_loss = 0.5 * ((new_value - mb_returns) ** 2).mean()
+                entropy_loss = dist.entropy().mean()
+                loss = pg_loss - config.ent_coef * entropy_loss + config.vf_coef * v_loss
+
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
+                optimizer.step()
+            if config.target_kl is not None and approx_kl > config.target_kl:
+                break
+        update_time = time.perf_counter() - t1
+
+        y_pred, y_true = values.flatten().cpu().numpy(), returns.flatten().cpu().numpy()
+        var_y = np.var(y_true)
+        explained_var = float("nan") if var_y == 0 else float(1 - np.var(y_true - y_pred) / var_y)
+        stats = {
+            "global_step": global_step,
+            "iteration": iteration + 1,
+            "episodes": len(finished_lengths),
+            "episode_return": float(np.mean(finished_returns)) if finished_returns else float("nan"),
+            "episode_length": float(np.mean(finished_lengths)) if finished_lengths else float("nan"),
+            "success": float(np.mean(finished_success)) if finished_success else float("nan"),
+            "sps": config.batch_size / (rollout_time + update_time),
+            "rollout_sps": config.batch_size / rollout_time,
+            "rollout_s": rollout_time,
+            "update_s": update_time,
+            "learning_rate": optimizer.param_groups[0]["lr"],
+            "value_loss": v_loss.item(),
+            "policy_loss": pg_loss.item(),
+            "entropy": entropy_loss.item(),
+            "approx_kl": approx_kl.item(),
+            "clipfrac": float(np.mean(clipfracs)) if clipfracs else 0.0,
+            "explained_variance": explained_var,
+        }
+        csv_writer.writerow(stats)
+        csv_file.flush()
+        for key in ("episode_return", "episode_length", "success", "learning_rate"):
+            if not np.isnan(stats[key]):
+                writer.add_scalar(f"charts/{key}", stats[key], global_step)
+        writer.add_scalar("charts/SPS", stats["sps"], global_step)
+        for key in ("rollout_sps", "rollout_s", "update_s"):
+            writer.add_scalar(f"time/{key}", stats[key], global_step)
+        for key in ("value_loss", "policy_loss", "entropy", "approx_kl", "clipfrac", "explained_variance"):
+            writer.add_scalar(f"losses/{key}", stats[key], global_step)
+
+        last = iteration + 1 == config.num_iterations
+        if last or (iteration + 1) % config.checkpoint_every == 0:
+            save(checkpoint_path, iteration + 1, with_training=True)
+        if on_iteration is not None:
+            on_iteration(stats)
+
+    save(out / "agent.pt", config.num_iterations, with_training=False)
+    writer.close()
+    csv_file.close()
+    return agent, stats
