@@ -53,6 +53,8 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
             wait_for_text(page, "step-count", str(half))
             wait_view_loaded(page, half)
             screenshot(page, "play-trial")
+        if k == 1:  # the participant switches away and back (headless Chromium keeps focus, so say so)
+            page.evaluate("() => { window.dispatchEvent(new Event('blur')); window.dispatchEvent(new Event('focus')); }")
         press_all(page, actions[half:], keys)
         wait_for_text(page, "step-count", str(len(actions)))
         wait_for_text(page, "found-count", str(study_targets(page)))
@@ -81,7 +83,9 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
         assert [row["seq"] for row in stored] == list(range(1, len(actions) + 1))
         assert [stored_action(row) for row in stored] == [ACTION_IDS[a] for a in actions]
     events = [row for row in export(live_server, "demo", "events") if row.get("participant_id") == participant]
-    assert {"load", "episode_shown"} <= {row["type"] for row in events}, events
+    assert {"load", "episode_shown", "blur", "focus"} <= {row["type"] for row in events}, events
+    answers = next(row for row in export(live_server, "demo", "participants") if row["participant_id"] == participant)["answers"]
+    assert answers == {"difficulty": 3, "strategy": "Bluer places first, then nearby cells."}, answers
 
     # nothing the participant's page received revealed a level or targets before the end
     assert recorder.bodies, "no API responses were recorded"
@@ -119,9 +123,12 @@ def test_reload_mid_trial_resumes_at_the_same_step(page, live_server, screenshot
     wait_for_text(page, "step-count", str(len(moves)))
     position = page.get_by_test_id("position").inner_text()
 
+    page.set_viewport_size({"width": 1366, "height": 768})  # and a laptop screen
     page.reload()
     wait_for_text(page, "step-count", str(len(moves)))
     wait_view_loaded(page, len(moves))
+    box = page.get_by_test_id("view").bounding_box()
+    assert box["width"] >= 384 and box["y"] + box["height"] <= 768, box
     assert page.get_by_test_id("trial-index").inner_text() == index_before
     assert page.get_by_test_id("position").inner_text() == position
     screenshot(page, "play-after-reload")

@@ -125,4 +125,7 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     screenshot(page, "home")
     page.get_by_test_id("home-replay").click()
     page.wait_for_function("() => document.querySelector('[data-testid=replay-canvas]')?.dataset.step !== undefined")
+    page.go_back()
+    page.get_by_test_id("home-demo").click()
+    expect(page.get_by_test_id("consent-accept")).to_be_visible()
     assert page.errors == []

@@ -235,7 +235,9 @@ class PlayPage {
     } }, fields, h("p", {}, submit));
     clear(root).append(h("div", { class: "card" },
       h("h1", {}, "A few questions"),
-      h("p", { class: "muted" }, "Thank you for searching. Questions marked * need an answer; you may leave the others blank."),
+      h("p", { class: "muted" }, items.some((item) => item.required)
+        ? "Thank you for searching. Questions marked * need an answer; you may leave the others blank."
+        : "Thank you for searching. Answer what you like; you may leave any question blank."),
       form));
   }
 
