@@ -128,4 +128,8 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     page.go_back()
     page.get_by_test_id("home-demo").click()
     expect(page.get_by_test_id("consent-accept")).to_be_visible()
+    page.goto("/play/demo")  # a link without a participant id asks for one
+    page.get_by_role("button", name="Continue as a guest").click()
+    expect(page.get_by_test_id("consent-accept")).to_be_visible()
+    assert "pid=guest-" in page.url
     assert page.errors == []

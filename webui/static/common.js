@@ -82,6 +82,16 @@ export function metricMean(value) {
   return null;
 }
 
+/** An <img> once it has loaded (or an error if it cannot). */
+export function loadImage(src) {
+  return new Promise((resolve, reject) => {
+    const img = new Image();
+    img.onload = () => resolve(img);
+    img.onerror = () => reject(new Error(`cannot load ${src}`));
+    img.src = src;
+  });
+}
+
 export function showError(container, message) {
   container.append(h("p", { class: "error", role: "alert" }, message));
 }

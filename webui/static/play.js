@@ -67,13 +67,16 @@ class EventLog {
   }
 }
 
+const PID_PATTERN = "[A-Za-z0-9_.@:\\-]{1,128}"; // what the server accepts as a panel id
+
 function tokenKey(pid) {
   return `vsearch:participant:${slug}:${pid}`;
 }
 
 /** Ask for a participant ID when the link came without one (recruitment panels pass ?pid=). */
 function askForPid() {
-  const input = h("input", { id: "pid-input", name: "pid", required: true, autocomplete: "off", size: 28 });
+  const input = h("input", { id: "pid-input", name: "pid", required: true, autocomplete: "off", size: 28,
+    pattern: PID_PATTERN, title: "letters, digits and _ . @ : -" });
   const guest = `guest-${Math.random().toString(36).slice(2, 10)}`;
   const go = (pid) => {
     params.set("pid", pid);
@@ -123,6 +126,9 @@ async function connect(pid) {
       if (!(err instanceof ApiError) || err.status >= 500) throw err;
       localStorage.removeItem(tokenKey(pid)); // a token from an older database: join again
     }
+  }
+  if (!new RegExp(`^${PID_PATTERN}$`).test(pid)) {
+    throw new Error(`the participant ID “${pid}” is not valid: use up to 128 letters, digits and _ . @ : -`);
   }
   const joined = await withRetry(
     () => api(`/api/studies/${encodeURIComponent(slug)}/participants`, { method: "POST", body: { pid } }), "join");

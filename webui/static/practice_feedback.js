@@ -1,15 +1,8 @@
 // Feedback after a practice search: the scene with the path and where the targets were.
 
-const VIEW = 64;
+import { loadImage } from "/static/common.js";
 
-function loadImage(src) {
-  return new Promise((resolve, reject) => {
-    const img = new Image();
-    img.onload = () => resolve(img);
-    img.onerror = () => reject(new Error(`cannot load ${src}`));
-    img.src = src;
-  });
-}
+const VIEW = 64;
 
 /**
  * The full scene from the server when it offers one (`/api/session/episode/scene.png`,

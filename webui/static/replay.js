@@ -2,7 +2,7 @@
 // found events, metrics and (for the spatial agent) the PCA memory map at the same step.
 // `/replays/compare?a=ID&b=ID` shows two replays of one level side by side on one timeline.
 
-import { api, h, clear, formatMetric } from "/static/common.js";
+import { api, h, clear, formatMetric, loadImage } from "/static/common.js";
 
 const root = document.getElementById("app");
 const START_RGB = "rgb(0, 200, 0)";
@@ -15,15 +15,6 @@ function pathColour(fraction) {
   const g = Math.round(1 + fraction * (231 - 1));
   const b = Math.round(84 + fraction * (37 - 84));
   return `rgb(${r}, ${g}, ${b})`;
-}
-
-function loadImage(src) {
-  return new Promise((resolve, reject) => {
-    const img = new Image();
-    img.onload = () => resolve(img);
-    img.onerror = () => reject(new Error(`cannot load ${src}`));
-    img.src = src;
-  });
 }
 
 /** One replay: its data, its scene canvas, its memory map and metrics. */
