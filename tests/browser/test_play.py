@@ -63,6 +63,9 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
         if kind == "practice" and index == 0:
             expect(page.get_by_test_id("practice-scene")).to_be_visible()
             screenshot(page, "play-practice-feedback")
+            page.reload()  # a reload on the feedback screen keeps the feedback and the way on
+            expect(page.get_by_test_id("episode-summary")).to_contain_text("found all")
+            expect(page.get_by_test_id("practice-scene")).to_be_visible()
         done = oracle_episode(live_server, participant)
         assert done["done"] and done["step"] == len(actions), done
         pressed[done["episode_id"]] = actions

@@ -26,6 +26,7 @@ class ReplayPanel {
     this.steps = replay.actions.length;
     this.canvas = h("canvas", { class: "scene", testid: "replay-canvas", width: scene.naturalWidth, height: scene.naturalHeight });
     this.canvas.dataset.replayId = id;
+    if (scene.naturalWidth > 1.5 * scene.naturalHeight) this.canvas.classList.add("wide"); // the camera's panorama
     this.memory = replay.has_memory
       ? h("img", { alt: "PCA map of the spatial memory", testid: "memory-map" })
       : null;
