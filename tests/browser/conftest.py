@@ -71,6 +71,8 @@ class LiveServer:
             "VSEARCH_DATABASE_URL": f"sqlite:///{self.db_path}",
             "VSEARCH_ADMIN_TOKEN": self.admin_token,
             "VSEARCH_RUNS_DIR": str(tmp / "runs"),
+            "VSEARCH_DATA_DIR": str(tmp / "data"),
+            "VSEARCH_CREATE_DEMO": "true",
             "OMP_NUM_THREADS": "1",
             "MKL_NUM_THREADS": "1",
         }

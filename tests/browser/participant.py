@@ -103,6 +103,10 @@ class ResponseRecorder:
         except Exception as err:  # a body the browser dropped after a navigation
             self.bodies.append((response.url, f"unreadable: {err}"))
 
+    def reveals(self) -> int:
+        """How many bodies carried target cells (allowed once an episode is done)."""
+        return sum(1 for _, body in self.bodies if isinstance(body, dict) and body.get("target_cells"))
+
     def leaks(self) -> list[str]:
         out = []
         for url, body in self.bodies:

@@ -93,6 +93,7 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
     # nothing the participant's page received revealed a level or targets before the end
     assert recorder.bodies, "no API responses were recorded"
     assert recorder.leaks() == []
+    assert recorder.reveals() >= episodes, "the end of each episode should reveal its targets (the check sees them)"
     assert page.errors == []
 
     # the participant sees their own replay and their row among the human results
