@@ -73,10 +73,20 @@ def server():
     srv.stop()
 
 
-def make_viewer(server, replay_scene, **kwargs) -> ReplayViewer:
-    replay, scene = replay_scene
-    viewer = ReplayViewer(server, replay, scene=scene, autoplay=False, **kwargs)
-    return viewer
+@pytest.fixture
+def open_viewer(server):
+    """A factory of viewers on the test's server, closed at teardown."""
+    opened: list[ReplayViewer] = []
+
+    def open_(replay_scene, **kwargs) -> ReplayViewer:
+        replay, scene = replay_scene
+        viewer = ReplayViewer(server, replay, scene=scene, autoplay=False, **kwargs)
+        opened.append(viewer)
+        return viewer
+
+    yield open_
+    for viewer in opened:
+        viewer.close()
 
 
 def walked(segments: np.ndarray) -> int:
@@ -85,95 +95,80 @@ def walked(segments: np.ndarray) -> int:
 
 
 # ---- gaussian: image plane, path, outline -----------------------------------------------
-def test_gaussian_nodes_and_gui_exist(server, gaussian):
-    viewer = make_viewer(server, gaussian)
-    try:
-        layer = viewer.layer
-        assert isinstance(layer, scene3d.FlatLayer)
-        names = {h.name for h in (layer.image, layer.path, layer.outline, layer.start, *layer.targets)}
-        assert {"/level/image", "/level/path", "/level/current", "/level/start"} <= names
-        assert layer.relief_mesh is None  # gaussian scenes are flat
-        for handle in (viewer.gui_step, viewer.gui_play, viewer.gui_speed, viewer.gui_reveal, viewer.gui_view):
-            assert handle is not None
-        assert viewer.gui_step.max == gaussian[0].steps
-        assert "| success | yes |" in viewer.gui_metrics.content
-        assert not viewer.gui_memory.visible  # baselines have no memory
-        assert {a for a, _ in viewer.gui_commands} == set(Action)
-    finally:
-        viewer.close()
+def test_gaussian_nodes_and_gui_exist(open_viewer, gaussian):
+    viewer = open_viewer(gaussian)
+    layer = viewer.layer
+    assert isinstance(layer, scene3d.FlatLayer)
+    names = {h.name for h in (layer.image, layer.path, layer.outline, layer.start, *layer.targets)}
+    assert {"/level/image", "/level/path", "/level/current", "/level/start"} <= names
+    assert layer.relief_mesh is None  # gaussian scenes are flat
+    for handle in (viewer.gui_step, viewer.gui_play, viewer.gui_speed, viewer.gui_reveal, viewer.gui_view):
+        assert handle is not None
+    assert viewer.gui_step.max == gaussian[0].steps
+    assert "| success | yes |" in viewer.gui_metrics.content
+    assert not viewer.gui_memory.visible  # baselines have no memory
+    assert {a for a, _ in viewer.gui_commands} == set(Action)
 
 
-def test_slider_moves_path_outline_and_found_markers(server, gaussian):
+def test_slider_moves_path_outline_and_found_markers(open_viewer, gaussian):
     replay, _ = gaussian
-    viewer = make_viewer(server, gaussian)
-    try:
-        layer = viewer.layer
-        assert walked(layer.path.points) == 0
-        t = replay.found_steps[0] + 2
-        viewer.gui_step.value = t
-        assert walked(layer.path.points) == sum(a != b for a, b in zip(replay.positions[:t], replay.positions[1 : t + 1]))
-        centre = layer.outline.points[:, 0, :2].mean(axis=0)
-        np.testing.assert_allclose(centre, layer.frame.cell_xy(np.array(replay.positions[t]))[0], atol=1e-5)
-        assert layer.found[0].visible and not layer.found[-1].visible
-        assert f"step {t} / {replay.steps}" in viewer.gui_status.content
-        viewer.gui_step.value = 0
-        assert walked(layer.path.points) == 0 and not layer.found[0].visible
-    finally:
-        viewer.close()
+    viewer = open_viewer(gaussian)
+    layer = viewer.layer
+    assert walked(layer.path.points) == 0
+    t = replay.found_steps[0] + 2
+    viewer.gui_step.value = t
+    assert walked(layer.path.points) == sum(a != b for a, b in zip(replay.positions[:t], replay.positions[1 : t + 1]))
+    centre = layer.outline.points[:, 0, :2].mean(axis=0)
+    np.testing.assert_allclose(centre, layer.frame.cell_xy(np.array(replay.positions[t]))[0], atol=1e-5)
+    assert layer.found[0].visible and not layer.found[-1].visible
+    assert f"step {t} / {replay.steps}" in viewer.gui_status.content
+    viewer.gui_step.value = 0
+    assert walked(layer.path.points) == 0 and not layer.found[0].visible
 
 
-def test_targets_hidden_until_the_end_or_revealed(server, gaussian):
+def test_targets_hidden_until_the_end_or_revealed(open_viewer, gaussian):
     replay, scene = gaussian
-    viewer = make_viewer(server, gaussian)
-    try:
-        layer = viewer.layer
-        red = np.array([255, 0, 0], np.uint8)
-        assert not np.all(layer.image.image == red, axis=-1).any()  # painted over
-        assert not any(b.visible for b in layer.targets)
-        viewer.set_step(replay.steps)
-        assert all(b.visible for b in layer.targets)
-        assert np.array_equal(layer.image.image, scene.image)
-        viewer.set_step(0)
-        viewer.gui_reveal.value = True
-        assert all(b.visible for b in layer.targets)
-    finally:
-        viewer.close()
+    viewer = open_viewer(gaussian)
+    layer = viewer.layer
+    red = np.array([255, 0, 0], np.uint8)
+    assert not np.all(layer.image.image == red, axis=-1).any()  # painted over
+    assert not any(b.visible for b in layer.targets)
+    viewer.set_step(replay.steps)
+    assert all(b.visible for b in layer.targets)
+    assert np.array_equal(layer.image.image, scene.image)
+    viewer.set_step(0)
+    viewer.gui_reveal.value = True
+    assert all(b.visible for b in layer.targets)
 
 
 # ---- terrain: relief mesh ---------------------------------------------------------------
-def test_terrain_relief_mesh_lifts_the_path(server):
-    viewer = make_viewer(server, played("terrain"))
-    try:
-        layer = viewer.layer
-        assert layer.relief_mesh is not None and layer.relief_mesh.name == "/level/relief"
-        assert viewer.gui_relief.visible and not layer.image.visible
-        lifted = layer.points[:, 2].copy()
-        assert lifted.max() > scene3d.PATH_LIFT + 0.1
-        viewer.gui_relief.value = False
-        assert layer.image.visible and np.allclose(layer.points[:, 2], scene3d.PATH_LIFT)
-    finally:
-        viewer.close()
+def test_terrain_relief_mesh_lifts_the_path(open_viewer):
+    viewer = open_viewer(played("terrain"))
+    layer = viewer.layer
+    assert layer.relief_mesh is not None and layer.relief_mesh.name == "/level/relief"
+    assert viewer.gui_relief.visible and not layer.image.visible
+    lifted = layer.points[:, 2].copy()
+    assert lifted.max() > scene3d.PATH_LIFT + 0.1
+    viewer.gui_relief.value = False
+    assert layer.image.visible and np.allclose(layer.points[:, 2], scene3d.PATH_LIFT)
 
 
 # ---- camera: terrain mesh, frustum -------------------------------------------------------
-def test_camera_frustum_follows_the_timeline(server, camera):
+def test_camera_frustum_follows_the_timeline(open_viewer, camera):
     replay, scene = camera
-    viewer = make_viewer(server, camera)
-    try:
-        layer = viewer.layer
-        assert isinstance(layer, scene3d.CameraLayer)
-        assert layer.terrain.name == "/level/terrain" and layer.frustum.name == "/level/camera"
-        assert viewer.gui_panorama.visible
-        pitches, yaws = scene.extras["pitches"], scene.extras["yaws"]
-        for t in (0, replay.steps // 2, replay.steps):
-            viewer.gui_step.value = t
-            r, c = replay.positions[t]
-            np.testing.assert_allclose(layer.frustum.wxyz, scene3d.frustum_wxyz(pitches[r], yaws[c]), atol=1e-6)
-            assert np.array_equal(layer.frustum.image, scene3d.crisp(scene.views[r, c]))
-            assert walked(layer.path.points) == min(t, sum(a != b for a, b in zip(replay.positions[:t], replay.positions[1:])))
-        assert all(b.visible for b in layer.targets)  # the end reveals the cubes
-    finally:
-        viewer.close()
+    viewer = open_viewer(camera)
+    layer = viewer.layer
+    assert isinstance(layer, scene3d.CameraLayer)
+    assert layer.terrain.name == "/level/terrain" and layer.frustum.name == "/level/camera"
+    assert viewer.gui_panorama.visible
+    pitches, yaws = scene.extras["pitches"], scene.extras["yaws"]
+    for t in (0, replay.steps // 2, replay.steps):
+        viewer.gui_step.value = t
+        r, c = replay.positions[t]
+        np.testing.assert_allclose(layer.frustum.wxyz, scene3d.frustum_wxyz(pitches[r], yaws[c]), atol=1e-6)
+        assert np.array_equal(layer.frustum.image, scene3d.crisp(scene.views[r, c]))
+        assert walked(layer.path.points) == min(t, sum(a != b for a, b in zip(replay.positions[:t], replay.positions[1:])))
+    assert all(b.visible for b in layer.targets)  # the end reveals the cubes
 
 
 def test_frustum_points_at_each_target_from_its_cell(camera):
@@ -224,36 +219,30 @@ def test_hide_targets_and_path_colours():
 
 
 # ---- memory maps, play mode, picker ------------------------------------------------------
-def test_memory_panel_follows_the_step(server, gaussian):
+def test_memory_panel_follows_the_step(open_viewer, gaussian):
     replay, scene = gaussian
     rng = np.random.default_rng(0)
     memory = rng.normal(size=(replay.steps + 1, 6, *replay.grid)).astype(np.float32)
     with_memory = Replay.from_dict(replay.to_dict(), memory=memory)
-    viewer = ReplayViewer(server, with_memory, scene=scene, autoplay=False)
-    try:
-        assert viewer.gui_memory.visible
-        first = viewer.gui_memory.image.copy()
-        viewer.gui_step.value = 5
-        assert viewer.gui_memory.image.shape == (replay.grid[0] * 16, replay.grid[1] * 16, 3)
-        assert not np.array_equal(first, viewer.gui_memory.image)
-    finally:
-        viewer.close()
+    viewer = open_viewer((with_memory, scene))
+    assert viewer.gui_memory.visible
+    first = viewer.gui_memory.image.copy()
+    viewer.gui_step.value = 5
+    assert viewer.gui_memory.image.shape == (replay.grid[0] * 16, replay.grid[1] * 16, 3)
+    assert not np.array_equal(first, viewer.gui_memory.image)
 
 
-def test_researcher_plays_with_the_keyboard_actions(server, gaussian):
+def test_researcher_plays_with_the_keyboard_actions(open_viewer, gaussian):
     replay, _ = gaussian
-    viewer = make_viewer(server, gaussian)
-    try:
-        assert not viewer.act(Action.UP)  # nothing to play yet
-        viewer.start_playing_yourself()
-        assert viewer.live and viewer.replay.player == "human"
-        start = viewer.replay.positions[0]
-        assert viewer.act(Action.DOWN if start[0] == 0 else Action.UP)
-        assert viewer.step == 1 and viewer.gui_step.max == 1
-        assert walked(viewer.layer.path.points) == 1
-        assert not any(b.visible for b in viewer.layer.targets)  # the latest step is not the end
-    finally:
-        viewer.close()
+    viewer = open_viewer(gaussian)
+    assert not viewer.act(Action.UP)  # nothing to play yet
+    viewer.start_playing_yourself()
+    assert viewer.live and viewer.replay.player == "human"
+    start = viewer.replay.positions[0]
+    assert viewer.act(Action.DOWN if start[0] == 0 else Action.UP)
+    assert viewer.step == 1 and viewer.gui_step.max == 1
+    assert walked(viewer.layer.path.points) == 1
+    assert not any(b.visible for b in viewer.layer.targets)  # the latest step is not the end
 
 
 class FakePicker:
@@ -267,14 +256,11 @@ class FakePicker:
         return LoadedReplay(self.replays[replay_id])
 
 
-def test_picker_switches_replays(server, gaussian, camera):
-    viewer = make_viewer(server, gaussian, picker=FakePicker({"a": gaussian[0], "b": camera[0]}))
-    try:
-        assert viewer.gui_replay.options == ("a · gaussian", "b · camera")
-        viewer.load_from_picker("b")
-        assert isinstance(viewer.layer, scene3d.CameraLayer) and viewer.gui_step.max == camera[0].steps
-    finally:
-        viewer.close()
+def test_picker_switches_replays(open_viewer, gaussian, camera):
+    viewer = open_viewer(gaussian, picker=FakePicker({"a": gaussian[0], "b": camera[0]}))
+    assert viewer.gui_replay.options == ("a · gaussian", "b · camera")
+    viewer.load_from_picker("b")
+    assert isinstance(viewer.layer, scene3d.CameraLayer) and viewer.gui_step.max == camera[0].steps
 
 
 # ---- sources: HTTP and files --------------------------------------------------------------
@@ -325,21 +311,19 @@ def test_replay_file_exports_a_recording(tmp_path, gaussian):
 def test_client_page_served_and_port_freed(gaussian):
     port = free_port()
     srv = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-    viewer = make_viewer(srv, gaussian)
     try:
+        viewer = ReplayViewer(srv, gaussian[0], scene=gaussian[1], autoplay=False)
         assert srv.get_port() == port
         response = httpx.get(f"http://127.0.0.1:{port}/", timeout=10)
         assert response.status_code == 200 and "text/html" in response.headers["content-type"]
         assert "<html" in response.text.lower()
-    finally:
         viewer.close()
+    finally:
         srv.stop()
     assert port_is_free(port)
     again = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-    try:
-        assert again.get_port() == port  # viser moves to the next port when one is taken
-    finally:
-        again.stop()
+    assert again.get_port() == port  # viser moves to the next port when one is taken
+    again.stop()
 
 
 # ---- one real browser: the GUI button and the hotkeys reach the viewer --------------------
@@ -347,37 +331,34 @@ CHROMIUM = "/usr/bin/chromium"
 
 
 @pytest.mark.browser
-def test_keyboard_play_in_chromium(server, gaussian):
+def test_keyboard_play_in_chromium(server, open_viewer, gaussian):
     import os
     import time
 
     if not os.path.exists(CHROMIUM):
         pytest.skip(f"{CHROMIUM} is missing")
     sync_api = pytest.importorskip("playwright.sync_api")
-    viewer = make_viewer(server, gaussian)
-    try:
-        with sync_api.sync_playwright() as p:
-            browser = p.chromium.launch(
-                executable_path=CHROMIUM, args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
-            )
-            try:
-                page = browser.new_page(viewport={"width": 960, "height": 600})
-                page.goto(f"http://127.0.0.1:{server.get_port()}/")
-                page.get_by_text("Play yourself").click()
-                page.get_by_role("button", name="New episode on this level").click()
-                deadline = time.time() + 20
-                while not viewer.live and time.time() < deadline:
-                    time.sleep(0.05)
-                assert viewer.live
-                start = viewer.replay.positions[0]
-                for key in ("K", "ArrowUp", "L", "Space"):
-                    page.keyboard.press(key)
-                while viewer.replay.steps < 4 and time.time() < deadline:
-                    time.sleep(0.05)
-            finally:
-                browser.close()
-        assert viewer.replay.actions == [Action.DOWN, Action.UP, Action.RIGHT, Action.INDICATE]
-        moved = viewer.replay.positions[1]
-        assert moved[0] == min(start[0] + 1, gaussian[0].grid[0] - 1)
-    finally:
-        viewer.close()
+    viewer = open_viewer(gaussian)
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM, args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+        )
+        try:
+            page = browser.new_page(viewport={"width": 960, "height": 600})
+            page.goto(f"http://127.0.0.1:{server.get_port()}/")
+            page.get_by_text("Play yourself").click()
+            page.get_by_role("button", name="New episode on this level").click()
+            deadline = time.time() + 20
+            while not viewer.live and time.time() < deadline:
+                time.sleep(0.05)
+            assert viewer.live
+            start = viewer.replay.positions[0]
+            for key in ("K", "ArrowUp", "L", "Space"):
+                page.keyboard.press(key)
+            while viewer.replay.steps < 4 and time.time() < deadline:
+                time.sleep(0.05)
+        finally:
+            browser.close()
+    assert viewer.replay.actions == [Action.DOWN, Action.UP, Action.RIGHT, Action.INDICATE]
+    moved = viewer.replay.positions[1]
+    assert moved[0] == min(start[0] + 1, gaussian[0].grid[0] - 1)

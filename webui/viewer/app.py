@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Protocol
@@ -338,6 +339,18 @@ class ReplayViewer:
         """Stop the playback clock (the caller stops the server)."""
         self._stop.set()
         self._clock.join(timeout=2.0)
+
+
+def serve_until_interrupted(server: viser.ViserServer, viewer: ReplayViewer) -> None:
+    """Keep serving until Ctrl-C, then stop the viewer's clock and the server."""
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.close()
+        server.stop()
 
 
 def metrics_markdown(replay: Replay) -> str:

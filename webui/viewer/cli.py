@@ -1,7 +1,7 @@
 """`vsearch view`: open a replay (from a server, a file, or played live) in the viser viewer.
 
 Registered through the `vsearch.commands` entry point, so that the core CLI never
-imports the viewer. Talks to a vsearch server over HTTP only (docs/API.md): the
+imports the viewer; viser itself loads only when `view` runs. Talks to a vsearch server over HTTP only (docs/API.md): the
 viewer imports vsearch_core, never `server`.
 """
 
@@ -10,15 +10,12 @@ from __future__ import annotations
 import argparse
 import functools
 import os
-import sys
-import time
 
 import numpy as np
 
 from vsearch_core.cli import CliError, add_env_args
 from vsearch_core.replay import Replay
 
-from .app import LoadedReplay, ReplayViewer
 
 DEFAULT_SERVER = "http://127.0.0.1:8000"
 
@@ -57,7 +54,10 @@ class HttpReplays:
             for r in rows
         ]
 
-    def load(self, replay_id: str) -> LoadedReplay:
+    def load(self, replay_id: str):
+        """The replay as a `LoadedReplay`, its memory maps fetched step by step when shown."""
+        from .app import LoadedReplay
+
         d = self._get(f"/api/replays/{replay_id}").json()
         try:
             replay = Replay.from_dict(d)
@@ -96,6 +96,8 @@ def play_live(env: str, grid, level: int, agent: str, seed: int) -> Replay:
 def cmd_view(args: argparse.Namespace) -> int:
     import viser
 
+    from .app import ReplayViewer, serve_until_interrupted
+
     given = [flag for flag, value in (("--replay", args.replay), ("--replay-file", args.replay_file), ("--env", args.env)) if value is not None]
     if len(given) > 1:
         raise CliError(f"give one source, not {' and '.join(given)}")
@@ -127,33 +129,27 @@ def cmd_view(args: argparse.Namespace) -> int:
     server = viser.ViserServer(host=args.host, port=args.port, verbose=False)
     try:
         viewer = ReplayViewer(
-            server,
-            replay,
-            memory_frames=memory_frames,
-            reveal=args.reveal,
-            picker=picker,
-            autoplay=args.export is None,
+            server, replay, memory_frames=memory_frames, reveal=args.reveal, picker=picker, autoplay=args.export is None
         )
-        if args.export is not None:
-            size = viewer.export(args.export, fps=args.fps)
-            print(f"wrote {args.export} ({size / 1e6:.1f} MB, {replay.steps} steps at {args.fps:g} steps/s)")
-            viewer.close()
-            return 0
-        host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
-        print(
-            f"vsearch view: {replay.env} level {replay.level}, {replay.player} {replay.agent}, "
-            f"{replay.steps} steps at http://{host}:{server.get_port()} (Ctrl-C to stop)",
-            flush=True,
-        )
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            print("stopping", file=sys.stderr)
-        viewer.close()
-        return 0
-    finally:
+    except BaseException:
         server.stop()
+        raise
+    if args.export is not None:
+        try:
+            size = viewer.export(args.export, fps=args.fps)
+        finally:
+            viewer.close()
+            server.stop()
+        print(f"wrote {args.export} ({size / 1e3:,.0f} kB, {replay.steps} steps at {args.fps:g} steps/s)")
+        return 0
+    host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
+    print(
+        f"vsearch view: {replay.env} level {replay.level}, {replay.player} {replay.agent}, "
+        f"{replay.steps} steps at http://{host}:{server.get_port()} (Ctrl-C to stop)",
+        flush=True,
+    )
+    serve_until_interrupted(server, viewer)
+    return 0
 
 
 def register(subparsers) -> None:

@@ -12,12 +12,11 @@ cubes appear at the end. Same as `vsearch view --env camera --level 1000000000
 from __future__ import annotations
 
 import argparse
-import time
 
 import viser
 
 from vsearch_core.envs.specs import TEST_LEVEL_START
-from webui.viewer.app import ReplayViewer
+from webui.viewer.app import ReplayViewer, serve_until_interrupted
 from webui.viewer.cli import play_live
 
 
@@ -26,12 +25,7 @@ def main(level: int = TEST_LEVEL_START, agent: str = "exhaustive", port: int = 8
     server = viser.ViserServer(host="127.0.0.1", port=port)
     viewer = ReplayViewer(server, replay)
     print(f"{replay.steps} steps, success {replay.success}; open http://127.0.0.1:{server.get_port()}")
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        viewer.close()
-        server.stop()
+    serve_until_interrupted(server, viewer)
 
 
 if __name__ == "__main__":

@@ -11,14 +11,13 @@ The greedy baseline plays one held-out level; the episode is written with
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import viser
 
 from vsearch_core.envs.specs import TEST_LEVEL_START
 from vsearch_core.replay import Replay
-from webui.viewer.app import ReplayViewer
+from webui.viewer.app import ReplayViewer, serve_until_interrupted
 from webui.viewer.cli import play_live
 
 
@@ -28,12 +27,7 @@ def main(path: Path = Path("gaussian_replay.json"), level: int = TEST_LEVEL_STAR
     print(f"wrote and read {path}: {replay.steps} steps, found {len(replay.found_steps)}")
     server = viser.ViserServer(host="127.0.0.1", port=port)
     viewer = ReplayViewer(server, replay)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        viewer.close()
-        server.stop()
+    serve_until_interrupted(server, viewer)
 
 
 if __name__ == "__main__":

@@ -12,12 +12,11 @@ stay hidden until the episode ends.
 from __future__ import annotations
 
 import argparse
-import time
 
 import viser
 
 from vsearch_core.envs.specs import ENV_NAMES, TEST_LEVEL_START
-from webui.viewer.app import ReplayViewer
+from webui.viewer.app import ReplayViewer, serve_until_interrupted
 from webui.viewer.cli import play_live
 
 
@@ -28,12 +27,7 @@ def main(env: str = "terrain", level: int = TEST_LEVEL_START, port: int = 8080) 
     viewer = ReplayViewer(server, replay, autoplay=False)
     viewer.start_playing_yourself()
     print(f"open http://127.0.0.1:{server.get_port()} and use the arrow keys; Ctrl-C to stop")
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        viewer.close()
-        server.stop()
+    serve_until_interrupted(server, viewer)
 
 
 if __name__ == "__main__":
