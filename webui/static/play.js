@@ -150,6 +150,22 @@ class PlayPage {
     return withRetry(() => this.client.call(path, { method: "POST", body }), path);
   }
 
+  /** A button that moves the session on: pressed once, and pressable again if the server says no. */
+  onPress(button, request) {
+    button.addEventListener("click", async () => {
+      button.disabled = true;
+      let session;
+      try {
+        session = await request();
+      } catch (err) {
+        button.disabled = false;
+        showBanner(`Cannot go on yet: ${err.message}`);
+        return;
+      }
+      await this.show(session);
+    });
+  }
+
   async show(session) {
     showBanner("");
     if (this.screen) this.screen.unmount();
@@ -169,10 +185,8 @@ class PlayPage {
   }
 
   consent() {
-    const accept = h("button", { testid: "consent-accept", onclick: async () => {
-      accept.disabled = true;
-      this.show(await this.post("/api/session/consent"));
-    } }, "I agree to take part");
+    const accept = h("button", { testid: "consent-accept" }, "I agree to take part");
+    this.onPress(accept, () => this.post("/api/session/consent"));
     clear(root).append(h("div", { class: "card" },
       h("h1", {}, this.study.title),
       h("div", { class: "consent", html: this.study.consent_html || "" }),
@@ -187,10 +201,8 @@ class PlayPage {
         h("img", { src: `/api/studies/${encodeURIComponent(slug)}/examples/${k}.png`, alt: `example scene ${k + 1}`, testid: "example-scene" }),
         h("figcaption", {}, `Example ${k + 1}`)));
     }
-    const go = h("button", { testid: "instructions-continue", onclick: async () => {
-      go.disabled = true;
-      this.show(await this.post("/api/session/instructions"));
-    } }, s.n_practice ? "Start the practice" : "Start the first search");
+    const go = h("button", { testid: "instructions-continue" }, s.n_practice ? "Start the practice" : "Start the first search");
+    this.onPress(go, () => this.post("/api/session/instructions"));
     clear(root).append(h("div", { class: "card" },
       h("h1", {}, "How to search"),
       s.instructions_html

@@ -115,7 +115,7 @@ export class EpisodeScreen {
     this.queue.push(action);
   }
 
-  onAnswer(answer) {
+  onAnswer(answer, item) {
     const foundBefore = this.found;
     this.step = answer.step;
     this.found = answer.found;
@@ -125,6 +125,8 @@ export class EpisodeScreen {
     if (this.found > foundBefore) {
       this.foundCells.push(answer.position);
       this.flash("flash-hit");
+    } else if (item.action === "INDICATE") {
+      this.flash("flash-miss"); // Space where no unfound target is: a step spent
     }
     this.updateStats();
     this.refreshView();
@@ -215,14 +217,23 @@ export class EpisodeScreen {
     if (this.queue) this.queue.stop();
     window.removeEventListener("keydown", this.onKey);
     this.targets = state.target_cells || [];
-    this.updateStats();
     const total = this.episode.targets;
     const success = this.found >= total;
+    if (success) this.foundCells = this.targets; // after a reload the page knows only the count
+    this.updateStats();
     const isPractice = this.episode.kind === "practice";
     const summary = success
       ? `You found all ${total} targets in ${this.step} steps.`
       : `You found ${this.found} of ${total} targets in ${this.step} steps.`;
-    const next = h("button", { testid: "episode-continue", onclick: () => { next.disabled = true; this.onNext(); } }, "Continue");
+    const next = h("button", { testid: "episode-continue", onclick: async () => {
+      next.disabled = true;
+      try {
+        await this.onNext();
+      } catch (err) {
+        next.disabled = false;
+        this.setStatus(`Cannot go on yet: ${err.message}`, true);
+      }
+    } }, "Continue");
     const parts = [h("p", { testid: "episode-summary" }, h("strong", {}, isPractice ? "Practice over. " : "Search over. "), summary)];
     if (isPractice) {
       parts.push(h("p", { class: "muted" }, "Where the targets were: green squares you found, red ones you missed."));
@@ -231,9 +242,9 @@ export class EpisodeScreen {
         .then(() => revealScene({ client: this.client, grid: this.grid, seen: this.seen, path: this.path,
           targets: this.targets, found: this.foundCells }))
         .then((scene) => {
-        this.el.view.hidden = true;
-        this.el.frame.append(scene);
-      });
+          this.el.view.hidden = true;
+          this.el.frame.append(scene);
+        });
     }
     parts.push(h("p", {}, next));
     clear(this.el.feedback).append(...parts);
