@@ -39,7 +39,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         "generated now" if app.state.admin_token_generated else "stored in the database")
     print(f"vsearch: serving http://{args.host}:{args.port}/ on {settings.database_url}", file=sys.stderr)
     print(f"vsearch: admin token ({origin}): {app.state.admin_token}", file=sys.stderr, flush=True)
-    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log)
+    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
+                timeout_keep_alive=args.keep_alive)
     return 0
 
 
@@ -129,6 +130,7 @@ def register(subparsers) -> None:
     p.add_argument("--port", type=int, default=8000, help="TCP port")
     p.add_argument("--db", default=None, help=f"SQLAlchemy database URL (default $VSEARCH_DATABASE_URL or {DEFAULT_DB})")
     p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    p.add_argument("--keep-alive", type=int, default=30, help="seconds an idle HTTP connection is kept open")
     p.add_argument("--no-access-log", dest="access_log", action="store_false", help="do not log every request")
     p.set_defaults(func=cmd_serve)
 

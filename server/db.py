@@ -22,7 +22,7 @@ class Database:
     the tail flat. Other backends do their own locking and get a no-op.
     """
 
-    def __init__(self, url: str, *, sqlite_synchronous: str = "FULL"):
+    def __init__(self, url: str, *, sqlite_synchronous: str = "NORMAL"):
         self.url = url
         parsed = make_url(url)
         self.is_sqlite = parsed.get_backend_name() == "sqlite"

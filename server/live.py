@@ -16,7 +16,7 @@ from datetime import datetime, timezone
 
 import numpy as np
 from fastapi import HTTPException
-from sqlalchemy import select
+from sqlalchemy import insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -202,7 +202,10 @@ def replay_player(episode: models.Episode) -> tuple[str, str]:
 
 def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: str, seq: int,
                action: str, client_ts: float | None) -> tuple[models.Episode, models.Step]:
-    """Step an episode by one action, idempotently by `seq`; the step row is committed on return."""
+    """Step an episode by one action, idempotently by `seq`; the step row is committed on return.
+
+    The returned episode is detached from the session (a snapshot after this step).
+    """
     code = int(Action[action])
     entry = lives.entry(episode_id)
     with entry.lock:
@@ -216,25 +219,31 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
         if seq != episode.step + 1:
             raise HTTPException(409, f"expected seq {episode.step + 1} (or {episode.step} to retry the last step), got {seq}")
         engine = entry.engine_at(session, episode)
+        session.expunge(episode)  # written below with plain statements: the hot path skips the ORM flush
         result = engine.step(np.array([code], dtype=np.int64))
         pos = result.position[0]
-        found = int(engine.found[0].sum())
-        terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
-        step = models.Step(
+        values = dict(
             episode_id=episode.id, seq=seq, action=code, row=int(pos[0]), col=int(pos[1]),
-            reward=float(result.reward[0]), found_now=int(result.found_now[0]), found=found,
-            terminated=terminated, truncated=truncated, server_ts=models.utcnow(), client_ts=client_ts,
+            reward=float(result.reward[0]), found_now=int(result.found_now[0]), found=int(engine.found[0].sum()),
+            terminated=bool(result.terminated[0]), truncated=bool(result.truncated[0]), server_ts=models.utcnow(),
+            client_ts=client_ts,
         )
-        episode.step, episode.row, episode.col, episode.found = seq, step.row, step.col, found
-        episode.terminated, episode.truncated = terminated, truncated
+        step = models.Step(**values)
+        changes = dict(step=seq, row=step.row, col=step.col, found=step.found, terminated=step.terminated,
+                       truncated=step.truncated)
         replay = None
-        if terminated or truncated:
-            episode.finished_at = step.server_ts
+        if step.terminated or step.truncated:
+            changes["finished_at"] = step.server_ts
+            for key, value in changes.items():
+                setattr(episode, key, value)
             replay = replay_of(session, episode, *replay_player(episode), pending=[step])
-            episode.replay_id = replay.id
+            changes["replay_id"] = replay.id
+        for key, value in changes.items():
+            setattr(episode, key, value)
         try:
             with db.writing():
-                session.add(step)
+                session.execute(insert(models.Step), [values])
+                session.execute(update(models.Episode).where(models.Episode.id == episode.id).values(**changes))
                 if replay is not None:
                     session.add(replay)
                 session.commit()

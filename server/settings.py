@@ -27,8 +27,10 @@ class Settings(BaseSettings):
     """Largest accepted checkpoint upload, in bytes."""
     live_episodes: int = 128
     """How many live episode engines stay in memory (LRU); evicted ones are rebuilt from their steps."""
-    sqlite_synchronous: str = "FULL"
-    """SQLite `synchronous` pragma: FULL survives power loss, NORMAL only process crashes."""
+    sqlite_synchronous: str = "NORMAL"
+    """SQLite `synchronous` pragma. In WAL mode NORMAL keeps every committed step through a process
+    crash (kill -9) but may lose the last commits on power loss; FULL also survives power loss, at
+    an fsync per step (about 3x slower per step here)."""
     create_demo: bool = True
     """Create the `demo` study from studies/protocols/demo.toml on first start."""
     resume_jobs: bool = True

@@ -41,7 +41,7 @@ class ServerProcess:
     def start(self, timeout: float = 60.0) -> "ServerProcess":
         env = dict(os.environ, VSEARCH_ADMIN_TOKEN=self.admin_token, **self.extra_env)
         env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-        cmd = [sys.executable, "-c", "import sys; from vsearch_core.cli import main; sys.exit(main())",
+        cmd = [sys.executable, "-m", "server",
                "serve", "--port", str(self.port), "--db", self.db_url, "--log-level", "warning", "--no-access-log"]
         self._log = open(self.log_path, "ab") if self.log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=self._log, stderr=self._log)

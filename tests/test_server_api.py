@@ -219,3 +219,34 @@ def test_results_lists_learning_curves(app, client, tmp_path):
     assert curves == ["/api/results/curves/gaussian-spatial__curve.png"]
     assert client.get(curves[0]).content[:4] == b"\x89PNG"
     assert client.get("/api/results/curves/..__secret.png").status_code == 404
+
+
+def _orphan_job(url: str, job_id: str) -> None:
+    """A job row as a process killed mid-run leaves it: running, half done."""
+    from server import models
+
+    app = create_app(Settings(database_url=url, admin_token="x"))
+    with app.state.db.session() as s:
+        s.add(models.Evaluation(id=job_id, env="gaussian", grid_h=10, grid_w=10, agent="exhaustive", episodes=2,
+                                runs=1, status="running", done=1, total=2))
+        s.commit()
+    app.state.db.dispose()
+
+
+def test_unfinished_jobs_are_resumed_after_a_restart(tmp_path):
+    url = f"sqlite:///{tmp_path / 'jobs.db'}"
+    _orphan_job(url, "orphan")
+    with TestClient(create_app(Settings(database_url=url, admin_token="x"))) as c:
+        deadline = time.monotonic() + 60
+        while (job := c.get("/api/evaluations/orphan").json())["status"] != "done":
+            assert job["status"] in ("queued", "running") and time.monotonic() < deadline
+            time.sleep(0.1)
+        assert job["progress"] == {"done": 2, "total": 2} and len(c.get("/api/evaluations/orphan/replays").json()) == 2
+
+
+def test_unfinished_jobs_can_be_marked_failed_instead(tmp_path):
+    url = f"sqlite:///{tmp_path / 'jobs.db'}"
+    _orphan_job(url, "orphan")
+    with TestClient(create_app(Settings(database_url=url, admin_token="x", resume_jobs=False))) as c:
+        job = c.get("/api/evaluations/orphan").json()
+        assert job["status"] == "failed" and "stopped" in job["error"]

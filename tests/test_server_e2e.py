@@ -1,0 +1,65 @@
+"""Against a real uvicorn process: the HTTP round trip, and a kill -9 restart that loses no step."""
+
+from __future__ import annotations
+
+import httpx
+import numpy as np
+import pytest
+
+from server.live import rebuild
+from server.testing import ServerProcess
+from vsearch_core.envs.specs import make_spec
+
+ADMIN = {"Authorization": "Bearer e2e-admin"}
+ACTIONS = ["UP", "LEFT", "LEFT", "DOWN", "RIGHT", "UP", "UP"]
+CODES = {"UP": 0, "DOWN": 1, "LEFT": 2, "RIGHT": 3, "INDICATE": 4}
+
+
+@pytest.fixture
+def db_url(tmp_path):
+    return f"sqlite:///{tmp_path / 'e2e.db'}"
+
+
+def test_real_server_serves_api_pages_and_a_participant(db_url, tmp_path):
+    with ServerProcess(db_url, admin_token="e2e-admin", log_path=tmp_path / "server.log") as server, \
+            httpx.Client(base_url=server.url, timeout=30) as http:
+        assert http.get("/api/health").json()["status"] == "ok"
+        assert http.get("/openapi.json").status_code == 200
+        assert http.get("/").status_code in (200, 503)
+        assert http.get("/api/studies", headers=ADMIN).json()[0]["slug"] == "demo"
+        joined = http.post("/api/studies/demo/participants", json={"pid": "E2E-1"}).json()
+        h = {"X-Participant-Token": joined["token"]}
+        http.post("/api/session/consent", headers=h)
+        assert http.post("/api/session/instructions", headers=h).json()["phase"] == "practice"
+        episode = http.post("/api/session/episode", headers=h).json()
+        assert "level" not in episode and episode["target_cells"] is None
+        r = http.post("/api/session/steps", headers=h, json={"seq": 1, "action": "RIGHT", "client_ts": 1.0})
+        assert r.status_code == 200 and r.json()["step"] == 1
+        agent = http.post("/api/episodes", json={"env": "gaussian", "level": 1_000_000_003, "agent": "greedy"}).json()
+        assert agent["done"] and http.get(f"/api/replays/{agent['replay_id']}/scene.png").status_code == 200
+
+
+def test_kill_9_restart_loses_no_committed_step(db_url, tmp_path):
+    log = tmp_path / "server.log"
+    server = ServerProcess(db_url, admin_token="e2e-admin", log_path=log).start()
+    try:
+        with httpx.Client(base_url=server.url, timeout=30) as http:
+            episode = http.post("/api/episodes", json={"env": "gaussian", "level": 1_000_000_042}).json()
+            answers = [http.post(f"/api/episodes/{episode['id']}/steps", json={"seq": i + 1, "action": a}).json()
+                       for i, a in enumerate(ACTIONS[:-1])]
+        server.kill()
+        server = ServerProcess(db_url, admin_token="e2e-admin", port=server.port, log_path=log).start()
+        with httpx.Client(base_url=server.url, timeout=30) as http:
+            state = http.get(f"/api/episodes/{episode['id']}").json()
+            assert state["step"] == len(ACTIONS) - 1 and state["position"] == answers[-1]["position"]
+            retry = http.post(f"/api/episodes/{episode['id']}/steps", json={"seq": len(ACTIONS) - 1, "action": ACTIONS[-2]})
+            assert retry.json() == answers[-1]  # the stored answer survives the crash
+            nxt = http.post(f"/api/episodes/{episode['id']}/steps", json={"seq": len(ACTIONS), "action": ACTIONS[-1]})
+            assert nxt.status_code == 200
+            expected = rebuild(make_spec("gaussian"), 1_000_000_042, [CODES[a] for a in ACTIONS])
+            assert nxt.json()["position"] == expected.position[0].tolist()
+            assert nxt.json()["reward"] == pytest.approx(float(np.float32(-0.01 + 0.005 * 0 + 0.005 * 0)), abs=0.011)
+            view = http.get(f"/api/episodes/{episode['id']}/view.png")
+            assert view.status_code == 200
+    finally:
+        server.stop()
