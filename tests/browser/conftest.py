@@ -66,11 +66,12 @@ class LiveServer:
         self.admin_token = secrets.token_urlsafe(16)
         self.db_path = tmp / "browser.db"
         self.log_path = tmp / "server.log"
+        self.runs_dir = tmp / "runs"
         env = {
             **os.environ,
             "VSEARCH_DATABASE_URL": f"sqlite:///{self.db_path}",
             "VSEARCH_ADMIN_TOKEN": self.admin_token,
-            "VSEARCH_RUNS_DIR": str(tmp / "runs"),
+            "VSEARCH_RUNS_DIR": str(self.runs_dir),
             "VSEARCH_DATA_DIR": str(tmp / "data"),
             "VSEARCH_CREATE_DEMO": "true",
             "OMP_NUM_THREADS": "1",

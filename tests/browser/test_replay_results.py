@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import base64
+
 import pytest
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.browser
 
 LEVEL = 1_000_000_000  # the first held-out test level
+PNG_1x1 = base64.b64decode(
+    "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8DwHwAFBQIAX8jx0gAAAABJRU5ErkJggg=="
+)
 
 
 def agent_replay(live_server, agent: str, level: int = LEVEL) -> dict:
@@ -109,12 +114,16 @@ def test_compare_mode_and_memory_map(page, live_server, screenshot):
 
 def test_results_table_and_home_page(page, live_server, screenshot):
     agent_replay(live_server, "exhaustive")  # so that the home page has a replay to link
+    curve = live_server.runs_dir / "gaussian_spatial_seed1" / "learning_curve.png"
+    curve.parent.mkdir(parents=True, exist_ok=True)
+    curve.write_bytes(PNG_1x1)
     page.goto("/results")
     table = page.get_by_test_id("results-table")
     expect(table).to_be_visible()
     # the thesis's numbers sit beside ours: its exhaustive gaussian SPL is 0.21±0.00
     expect(page.locator("tr[data-env=gaussian][data-agent=exhaustive]").first).to_contain_text("0.21±0.00")
     expect(page.locator("tr[data-env=camera]").first).to_be_visible()
+    page.wait_for_function("() => [...document.querySelectorAll('#curves img')].some((img) => img.complete && img.naturalWidth > 0)")
     screenshot(page, "results")
 
     page.goto("/")

@@ -41,8 +41,11 @@ function runsText(row) {
 
 function sourceCell(source) {
   if (!source) return "";
-  if (typeof source === "string" && (source.startsWith("/") || source.startsWith("http"))) return h("a", { href: source }, source);
-  return String(source);
+  const text = String(source);
+  const evaluation = /^evaluation (\S+)$/.exec(text);
+  if (evaluation) return h("a", { href: `/api/evaluations/${encodeURIComponent(evaluation[1])}` }, text);
+  if (text.startsWith("/") || text.startsWith("http")) return h("a", { href: text }, text);
+  return text;
 }
 
 function buildTable(rows, thesis) {
