@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import socket
+import time
 
 import cv2
 import httpx
@@ -232,6 +233,24 @@ def test_memory_panel_follows_the_step(open_viewer, gaussian):
     assert not np.array_equal(first, viewer.gui_memory.image)
 
 
+def test_playback_clock_and_real_time(open_viewer, gaussian):
+    replay, scene = gaussian
+    timed = Replay.from_dict({**replay.to_dict(), "timestamps": [0.5 * (i + 1) for i in range(replay.steps)]})
+    viewer = open_viewer((timed, scene))
+    assert viewer.gui_real_time.visible
+    viewer.gui_speed.value = 60
+    viewer.play()
+    assert viewer.gui_play.label == "Pause"
+    deadline = time.time() + 10
+    while viewer.step < 3 and time.time() < deadline:
+        time.sleep(0.02)
+    viewer.pause()
+    assert viewer.step >= 3 and viewer.gui_play.label == "Play"
+    assert viewer.step_delay() == pytest.approx(1 / 60)
+    viewer.gui_real_time.value = True
+    assert viewer.step_delay() == pytest.approx(0.5)
+
+
 def test_researcher_plays_with_the_keyboard_actions(open_viewer, gaussian):
     replay, _ = gaussian
     viewer = open_viewer(gaussian)
@@ -333,7 +352,6 @@ CHROMIUM = "/usr/bin/chromium"
 @pytest.mark.browser
 def test_keyboard_play_in_chromium(server, open_viewer, gaussian):
     import os
-    import time
 
     if not os.path.exists(CHROMIUM):
         pytest.skip(f"{CHROMIUM} is missing")

@@ -29,6 +29,7 @@ from .scene3d import CameraLayer, FlatLayer, crisp, hide_targets
 MemoryFrames = Callable[[int], "np.ndarray | None"]  # step -> RGB memory map, or None
 RELIEF_PER_CELL = 0.15  # terrain relief, as a fraction of the grid's longer side
 MAX_SPEED = 60
+MAX_REAL_TIME_GAP = 10.0  # seconds; a participant's long pause is shortened to this
 # The arrow keys of the participant's page; I J K L too, since viser 1.1.1's viewport
 # camera also turns on held arrow keys (CameraControls.tsx) and cannot be told not to.
 PLAY_KEYS = {
@@ -112,6 +113,9 @@ class ReplayViewer:
             self.gui_step = gui.add_slider("Step", min=0, max=1, step=1, initial_value=0)
             self.gui_play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
             self.gui_speed = gui.add_slider("Steps / s", min=1, max=MAX_SPEED, step=1, initial_value=8)
+            self.gui_real_time = gui.add_checkbox(
+                "Real time", initial_value=False, visible=False, hint="wait between steps as long as the player did"
+            )
             self.gui_status = gui.add_markdown("")
         with gui.add_folder("Display"):
             self.gui_reveal = gui.add_checkbox("Reveal targets", initial_value=reveal, hint="otherwise at the end")
@@ -210,6 +214,7 @@ class ReplayViewer:
             if relief_possible:
                 self.layer.set_relief(self.gui_relief.value)
             self.gui_memory.visible = self.memory_frames is not None
+            self.gui_real_time.visible = bool(replay.timestamps) and len(replay.timestamps) == replay.steps
             self.gui_panorama.visible = replay.env == "camera"
             self.gui_title.content = (
                 f"**{replay.env}** {replay.grid[0]}×{replay.grid[1]} · level {replay.level} · "
@@ -268,8 +273,15 @@ class ReplayViewer:
         self._playing = False
         self.gui_play.label, self.gui_play.icon = "Play", viser.Icon.PLAYER_PLAY
 
+    def step_delay(self) -> float:
+        """Seconds from this step to the next while playing: the speed control's, or the recorded gap in real time."""
+        stamps, t = self.replay.timestamps, self.step
+        if self.gui_real_time.value and self.gui_real_time.visible and stamps and t < len(stamps):
+            return float(np.clip(stamps[t] - (stamps[t - 1] if t > 0 else 0.0), 0.0, MAX_REAL_TIME_GAP))
+        return 1.0 / float(self.gui_speed.value)
+
     def _run_clock(self) -> None:
-        while not self._stop.wait(1.0 / float(self.gui_speed.value) if self._playing else 0.05):
+        while not self._stop.wait(self.step_delay() if self._playing else 0.05):
             if not self._playing:
                 continue
             if self.step >= self.replay.steps:
