@@ -94,20 +94,37 @@ def test_replay_page_draws_the_path_step_by_step(page, live_server, screenshot):
     assert page.errors == []
 
 
-def test_compare_mode_and_memory_map(page, live_server, screenshot):
-    exhaustive = agent_replay(live_server, "exhaustive")
+def spatial_agent(live_server, tmp_path) -> str:
+    """The shipped spatial policy for gaussian, else an untrained one uploaded as a checkpoint."""
     policies = live_server.public.get("/api/policies").json()
-    spatial = next((p["name"] for p in policies if p.get("kind") == "shipped" and "spatial" in p["name"]
+    shipped = next((p["name"] for p in policies if p.get("kind") == "shipped" and p["name"] == "spatial"
                     and "gaussian" in p.get("envs", []) and p.get("available")), None)
-    other = agent_replay(live_server, spatial or "greedy")
-    page.goto(f"/replays/compare?a={exhaustive['id']}&b={other['id']}")
+    if shipped:
+        return shipped
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.checkpoint import save_checkpoint
+
+    path = save_checkpoint(tmp_path / "spatial-untrained.pt", make_agent("spatial", (10, 10)), env="gaussian",
+                           train_levels=None, config={}, global_step=0)
+    with path.open("rb") as f:
+        response = live_server.admin.post("/api/policies", files={"file": ("spatial-untrained.pt", f)})
+    assert response.status_code in (200, 201), response.text
+    return response.json()["id"]
+
+
+def test_compare_mode_and_memory_map(page, live_server, screenshot, tmp_path):
+    exhaustive = agent_replay(live_server, "exhaustive")
+    spatial = agent_replay(live_server, spatial_agent(live_server, tmp_path))
+    assert spatial["has_memory"], "a spatial agent's replay records its memory maps"
+    page.goto(f"/replays/compare?a={exhaustive['id']}&b={spatial['id']}")
     expect(page.get_by_test_id("replay-canvas")).to_have_count(2)
     wait_drawn(page, 0)
     scrub(page, 5)
-    if spatial:
-        page.wait_for_function(
-            "() => { const img = document.querySelector('[data-testid=memory-map]'); return img && img.complete && img.naturalWidth > 0; }"
-        )
+    memory = page.get_by_test_id("memory-map")
+    expect(memory).to_have_attribute("src", f"/api/replays/{spatial['id']}/memory/5.png")
+    page.wait_for_function(
+        "() => { const img = document.querySelector('[data-testid=memory-map]'); return img.complete && img.naturalWidth > 0; }"
+    )
     screenshot(page, "replay-compare")
     assert page.errors == []
 
