@@ -278,8 +278,14 @@ class FakePicker:
 def test_picker_switches_replays(open_viewer, gaussian, camera):
     viewer = open_viewer(gaussian, picker=FakePicker({"a": gaussian[0], "b": camera[0]}))
     assert viewer.gui_replay.options == ("a · gaussian", "b · camera")
-    viewer.load_from_picker("b")
+    viewer.gui_replay.value = "b · camera"
+    viewer.gui_load.value = True  # a click: buttons run their callbacks on every assignment
     assert isinstance(viewer.layer, scene3d.CameraLayer) and viewer.gui_step.max == camera[0].steps
+    del viewer.picker.replays["a"]  # listed, then gone from the server
+    viewer.gui_replay.value = "a · gaussian"
+    viewer.gui_load.value = True
+    assert "could not load" in viewer.gui_picker_status.content
+    assert isinstance(viewer.layer, scene3d.CameraLayer)  # the shown replay stays
 
 
 # ---- sources: HTTP and files --------------------------------------------------------------

@@ -131,17 +131,18 @@ class ReplayViewer:
                 self.gui_replay = gui.add_dropdown("Replay", ["(none)"])
                 self.gui_refresh = gui.add_button("Refresh list", icon=viser.Icon.REFRESH)
                 self.gui_load = gui.add_button("Load", icon=viser.Icon.DOWNLOAD)
+                self.gui_picker_status = gui.add_markdown("")
             self._refresh_picker()
 
             @self.gui_refresh.on_click
             def _(_) -> None:
-                self._refresh_picker()
+                self._picker_action(self._refresh_picker)
 
             @self.gui_load.on_click
             def _(_) -> None:
                 replay_id = self._picker_ids.get(self.gui_replay.value)
                 if replay_id is not None:
-                    self.load_from_picker(replay_id)
+                    self._picker_action(lambda: self.load_from_picker(replay_id))
 
         with gui.add_folder("Play yourself", expand_by_default=False):
             self.gui_new_episode = gui.add_button("New episode on this level", icon=viser.Icon.KEYBOARD)
@@ -177,6 +178,14 @@ class ReplayViewer:
         @self.gui_new_episode.on_click
         def _(_) -> None:
             self.start_playing_yourself()
+
+    def _picker_action(self, action: Callable[[], None]) -> None:
+        """Run a picker action from the GUI; a failure (server gone, bad replay) is shown, not raised."""
+        self.gui_picker_status.content = ""
+        try:
+            action()
+        except Exception as err:  # noqa: BLE001 - any failure belongs in the panel, not a thread's traceback
+            self.gui_picker_status.content = f"**could not load:** {err}"
 
     def _refresh_picker(self) -> None:
         entries = self.picker.list()
