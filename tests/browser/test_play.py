@@ -69,7 +69,13 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
         done = oracle_episode(live_server, participant)
         assert done["done"] and done["step"] == len(actions), done
         pressed[done["episode_id"]] = actions
-        page.get_by_test_id("episode-continue").click()
+        continue_button = page.get_by_test_id("episode-continue")
+        box = continue_button.bounding_box()
+        assert box["y"] + box["height"] <= 720, "going on must not need scrolling at 1280×720"
+        if k == 1:
+            page.keyboard.press("Enter")
+        else:
+            continue_button.click()
 
     expect(page.get_by_test_id("questionnaire-submit")).to_be_visible()
     page.locator("input[name=difficulty]").nth(2).check()

@@ -73,14 +73,14 @@ export class EpisodeScreen {
             h("dt", {}, "Steps"), h("dd", {}, this.el.steps),
             h("dt", {}, "Targets found"), h("dd", {}, this.el.found, " / ", this.el.targets),
             h("dt", {}, "Position"), h("dd", {}, this.el.position)),
+          this.el.feedback,
           this.el.gridCanvas,
-          h("p", { class: "keys" },
+          this.el.keys = h("p", { class: "keys" },
             "Move: ", h("kbd", {}, "←"), h("kbd", {}, "↑"), h("kbd", {}, "→"), h("kbd", {}, "↓"),
             " or ", h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
             h("br"), "Target in view: ", h("kbd", {}, "Space"),
             this.study.visited_aid ? [h("br"), "Shaded cells: where you have been"] : null),
-          this.el.status,
-          this.el.feedback)));
+          this.el.status)));
     this.updateStats();
     this.refreshView();
     if (ep.done) {
@@ -101,6 +101,7 @@ export class EpisodeScreen {
 
   unmount() {
     window.removeEventListener("keydown", this.onKey);
+    if (this.onEnter) window.removeEventListener("keydown", this.onEnter);
     if (this.queue) this.queue.stop();
     if (this.viewUrl) URL.revokeObjectURL(this.viewUrl);
     for (const url of this.seen.values()) URL.revokeObjectURL(url);
@@ -246,8 +247,17 @@ export class EpisodeScreen {
           this.el.frame.append(scene);
         });
     }
-    parts.push(h("p", {}, next));
+    parts.push(h("p", {}, next, " ", h("span", { class: "muted" }, "or press ", h("kbd", {}, "Enter"))));
+    this.el.keys.hidden = true;
     clear(this.el.feedback).append(...parts);
     this.el.status.textContent = "";
+    // Enter goes on; Space does not, so a burst of presses at the end cannot skip the feedback
+    this.onEnter = (event) => {
+      if (event.key === "Enter" && !event.repeat && !next.disabled) {
+        event.preventDefault();
+        next.click();
+      }
+    };
+    window.addEventListener("keydown", this.onEnter);
   }
 }
