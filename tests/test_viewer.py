@@ -167,6 +167,9 @@ def test_camera_frustum_follows_the_timeline(open_viewer, camera):
         viewer.gui_step.value = t
         r, c = replay.positions[t]
         np.testing.assert_allclose(layer.frustum.wxyz, scene3d.frustum_wxyz(pitches[r], yaws[c]), atol=1e-6)
+        start, end = layer.sight.points[0]  # the centre ray, traced in the scene's own frame
+        forward = vtf.SO3(layer.frustum.wxyz).as_matrix()[:, 2]
+        np.testing.assert_allclose((end - start) / np.linalg.norm(end - start), forward, atol=1e-5)
         assert np.array_equal(layer.frustum.image, scene3d.crisp(scene.views[r, c]))
         assert walked(layer.path.points) == min(t, sum(a != b for a, b in zip(replay.positions[:t], replay.positions[1:])))
     assert all(b.visible for b in layer.targets)  # the end reveals the cubes

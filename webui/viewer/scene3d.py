@@ -183,6 +183,20 @@ def sample_height(z: np.ndarray, xy_px: np.ndarray) -> np.ndarray:
     return out.reshape(-1).astype(np.float64)
 
 
+def ground_hit(height: np.ndarray, origin: np.ndarray, direction: np.ndarray, step: float = 2.0) -> np.ndarray:
+    """Where a ray from `origin` along `direction` (scene units, x = column, y = row)
+    first meets the height field, or where it leaves the field; [3]."""
+    n_rows, n_cols = height.shape
+    ts = np.arange(step, 2.0 * max(n_rows, n_cols), step)
+    points = origin[None, :] + ts[:, None] * direction[None, :]
+    inside = (points[:, 0] >= 0) & (points[:, 0] <= n_cols - 1) & (points[:, 1] >= 0) & (points[:, 1] <= n_rows - 1)
+    points = points[: int(np.argmin(inside)) if not inside.all() else len(points)]  # up to the field's edge
+    if len(points) == 0:
+        return origin.copy()
+    below = np.flatnonzero(points[:, 2] <= sample_height(height, points[:, :2]))
+    return points[below[0]] if below.size else points[-1]
+
+
 def hide_targets(image: np.ndarray) -> np.ndarray:
     """A copy of a scene image with the red target pixels painted over from their surroundings.
 
@@ -413,6 +427,8 @@ class CameraLayer(_PathLayer):
             position=self.camera,
         )
         self.base = scene_api.add_icosphere(f"{ROOT}/camera_base", 0.04, (40, 40, 40), position=self.camera)
+        self.height, self.camera_scene = height, cam
+        self.sight = scene_api.add_line_segments(f"{ROOT}/sight", self._sight_line(cell), OUTLINE_RGB, thickness=0.02)
         self.start = scene_api.add_icosphere(f"{ROOT}/start", 0.04, START_RGB)
         self.set_positions(positions, found_steps)
 
@@ -428,7 +444,15 @@ class CameraLayer(_PathLayer):
         r, c = self.cells[t]
         self.frustum.wxyz = frustum_wxyz(self.pitches[r], self.yaws[c])
         self.frustum.image = crisp(self.scene.views[r, c])
+        self.sight.points = self._sight_line((r, c))
         self._show_path(t)
+
+    def _sight_line(self, cell) -> np.ndarray:
+        """The view's centre ray, from the camera to the ground it looks at, [1, 2, 3]."""
+        pitch, yaw = self.pitches[cell[0]], self.yaws[cell[1]]
+        direction = np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+        hit = ground_hit(self.height, self.camera_scene, direction)
+        return self.frame.to_viewer(np.stack([self.camera_scene, hit]))[None]
 
     def show_targets(self, visible: bool) -> None:
         for box in self.targets:
