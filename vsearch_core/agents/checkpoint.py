@@ -105,3 +105,13 @@ def agent_from_checkpoint(ckpt: dict[str, Any], device: str | torch.device = "cp
     except RuntimeError as err:
         raise SpecError(f"checkpoint weights do not fit the {ckpt['kind']} architecture {ckpt['arch']}: {err}") from None
     return agent.to(device)
+
+
+def export_policy(src: str | Path, dst: str | Path, dtype: torch.dtype = torch.float16) -> Path:
+    """A small playing copy of a checkpoint: no optimiser or RNG state, weights in `dtype`."""
+    ckpt = load_checkpoint(src)
+    agent = agent_from_checkpoint(ckpt)
+    return save_checkpoint(
+        dst, agent, env=ckpt["env"], train_levels=ckpt["train_levels"], config=ckpt["config"],
+        global_step=ckpt["global_step"], dtype=dtype,
+    )

@@ -95,6 +95,17 @@ def warm_start(agent: ActorCritic, path: str | Path) -> list[str]:
     return sorted(fitting)
 
 
+def _truncate_progress(path: Path, iteration: int) -> None:
+    if not path.is_file():
+        return
+    with path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if int(r["iteration"]) <= iteration]
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 def _select(state: State, index: torch.Tensor | slice) -> State:
     return tuple(s[index] for s in state)
 
@@ -114,9 +125,7 @@ def train(
         torch.set_num_threads(config.threads)
     device = resolve_device(config.device)
     spec = make_spec(config.env, config.grid)
-    np_rng_seed, torch_seed = config.seed, config.seed
-    torch.manual_seed(torch_seed)
-    np.random.seed(np_rng_seed)  # nothing should use it, but a stray call stays reproducible
+    torch.manual_seed(config.seed)  # weights, action sampling, minibatch order; levels use the engine's own RNG
 
     agent = make_agent(config.agent, spec.grid, **config.arch()).to(device)
     optimizer = torch.optim.Adam(agent.parameters(), lr=config.learning_rate, eps=1e-5)
@@ -146,6 +155,8 @@ def train(
 
     writer = SummaryWriter(str(out / "tb"))
     writer.add_text("config", "\n".join(f"|{k}|{v}|" for k, v in asdict(config).items()))
+    if resume:  # rows written after the checkpoint by the interrupted part are replayed, so drop them
+        _truncate_progress(out / "progress.csv", start_iteration)
     csv_file = (out / "progress.csv").open("a" if resume else "w", newline="")
     csv_writer = csv.DictWriter(csv_file, fieldnames=CSV_FIELDS)
     if not resume or csv_file.tell() == 0:
