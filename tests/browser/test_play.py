@@ -107,6 +107,10 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
     expect(own.first).to_be_visible()
     own.first.click()
     page.wait_for_function("() => document.querySelector('[data-testid=replay-canvas]')?.dataset.step !== undefined")
+    page.get_by_test_id("replay-speed").select_option("real")  # a human replay plays at the participant's pace
+    page.get_by_test_id("replay-scrubber").fill("0")
+    page.get_by_test_id("replay-play").click()
+    page.wait_for_function("() => Number(document.querySelector('[data-testid=replay-canvas]').dataset.step) >= 2")
     page.goto("/results")
     expect(page.locator("tr[data-kind=human][data-env=gaussian]").first).to_be_visible()
 

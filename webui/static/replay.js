@@ -141,8 +141,13 @@ class Timeline {
       "aria-label": "step", oninput: () => this.seek(Number(this.slider.value)) });
     this.label = h("output", { testid: "replay-step" });
     this.button = h("button", { testid: "replay-play", onclick: () => this.toggle() }, "Play");
-    this.speed = h("select", { "aria-label": "speed" },
-      [["2", "slow"], ["8", "normal"], ["30", "fast"]].map(([v, text]) => h("option", { value: v, selected: v === "8" }, text)));
+    // a human replay carries the time of each step: it can play back at the participant's pace
+    const timed = panels.find((p) => Array.isArray(p.replay.timestamps) && p.replay.timestamps.length === p.steps);
+    this.clock = timed ? timed.replay.timestamps : null;
+    const speeds = [["2", "slow"], ["8", "normal"], ["30", "fast"]];
+    if (this.clock) speeds.push(["real", "real time"]);
+    this.speed = h("select", { "aria-label": "speed", testid: "replay-speed" },
+      speeds.map(([v, text]) => h("option", { value: v, selected: v === "8" }, text)));
     this.speed.addEventListener("change", () => { if (this.timer) { this.pause(); this.play(); } });
   }
 
@@ -176,17 +181,27 @@ class Timeline {
     else this.play();
   }
 
+  /** Milliseconds until step t + 1 is shown. */
+  delay(t) {
+    if (this.speed.value !== "real" || !this.clock) return 1000 / Number(this.speed.value);
+    if (t >= this.clock.length) return 125; // the other replay of a comparison goes on alone
+    const seconds = this.clock[t] - (t > 0 ? this.clock[t - 1] : 0);
+    return Math.min(Math.max(seconds * 1000, 16), 5000); // a long pause plays as five seconds
+  }
+
   play() {
     if (this.t >= this.max) this.seek(0);
     this.button.textContent = "Pause";
-    this.timer = setInterval(() => {
+    const tick = () => {
       if (this.t >= this.max) return this.pause();
       this.seek(this.t + 1);
-    }, 1000 / Number(this.speed.value));
+      this.timer = setTimeout(tick, this.delay(this.t));
+    };
+    this.timer = setTimeout(tick, this.delay(this.t));
   }
 
   pause() {
-    clearInterval(this.timer);
+    clearTimeout(this.timer);
     this.timer = null;
     this.button.textContent = "Play";
   }
