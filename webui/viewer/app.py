@@ -24,11 +24,12 @@ from vsearch_core.replay import Replay
 from vsearch_core.scenes.base import Scene
 from vsearch_core.viz import pca_colour_maps, upscale_map
 
-from .scene3d import CameraLayer, FlatLayer, crisp, hide_targets
+from .scene3d import CameraLayer, FlatLayer, crisp, fit_within, hide_targets
 
 MemoryFrames = Callable[[int], "np.ndarray | None"]  # step -> RGB memory map, or None
 RELIEF_PER_CELL = 0.15  # terrain relief, as a fraction of the grid's longer side
 MAX_SPEED = 60
+PANORAMA_PX = 640
 MAX_REAL_TIME_GAP = 10.0  # seconds; a participant's long pause is shortened to this
 # The arrow keys of the participant's page; I J K L too, since viser 1.1.1's viewport
 # camera also turns on held arrow keys (CameraControls.tsx) and cannot be told not to.
@@ -264,7 +265,8 @@ class ReplayViewer:
                 from vsearch_core.scenes.camera import panorama_outline
 
                 source = self.scene if (self.gui_reveal.value or at_end) else self._hidden_panorama
-                self.gui_panorama.image = panorama_outline(source, replay.positions[t])
+                # a panel is ~300 px wide: the full 1440 px panorama per step would flood the client
+                self.gui_panorama.image = fit_within(panorama_outline(source, replay.positions[t]), PANORAMA_PX)
             found = sum(1 for s in replay.found_steps if s <= t)
             self.gui_status.content = (
                 f"step {t} / {replay.steps} · cell {tuple(replay.positions[t])} · "

@@ -156,7 +156,7 @@ def textured_glb(mesh: HeightMesh, texture: np.ndarray) -> bytes:
     import trimesh
     from PIL import Image
 
-    texture = _fit_texture(texture)
+    texture = fit_within(texture)
     material = trimesh.visual.material.PBRMaterial(
         baseColorTexture=Image.fromarray(texture), metallicFactor=0.0, roughnessFactor=1.0, doubleSided=True
     )
@@ -167,12 +167,13 @@ def textured_glb(mesh: HeightMesh, texture: np.ndarray) -> bytes:
         return buf.getvalue()
 
 
-def _fit_texture(image: np.ndarray) -> np.ndarray:
+def fit_within(image: np.ndarray, px: int = TEXTURE_PX) -> np.ndarray:
+    """The RGB image area-averaged down so that its longer side is at most `px`."""
     image = np.ascontiguousarray(image[..., :3], dtype=np.uint8)
     side = max(image.shape[:2])
-    if side <= TEXTURE_PX:
+    if side <= px:
         return image
-    f = TEXTURE_PX / side
+    f = px / side
     return cv2.resize(image, (round(image.shape[1] * f), round(image.shape[0] * f)), interpolation=cv2.INTER_AREA)
 
 
