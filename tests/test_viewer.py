@@ -284,6 +284,8 @@ def test_picker_switches_replays(open_viewer, gaussian, camera):
     viewer.gui_replay.value = "b · camera"
     viewer.gui_load.value = True  # a click: buttons run their callbacks on every assignment
     assert isinstance(viewer.layer, scene3d.CameraLayer) and viewer.gui_step.max == camera[0].steps
+    assert viewer.server.scene.get_handle_by_name("/level/image") is None  # nothing of the last level stays
+    assert viewer.server.scene.get_handle_by_name("/level/terrain") is not None
     del viewer.picker.replays["a"]  # listed, then gone from the server
     viewer.gui_replay.value = "a · gaussian"
     viewer.gui_load.value = True

@@ -93,6 +93,7 @@ class ReplayViewer:
         self._stop = threading.Event()
         self._playing = False
         self._engine: SearchEngine | None = None  # set while a researcher plays
+        self._scenes: dict[tuple, Scene] = {}
         self.layer: FlatLayer | CameraLayer | None = None
         server.scene.set_up_direction("+z")
         self._build_gui(reveal)
@@ -200,12 +201,14 @@ class ReplayViewer:
         self.load(loaded.replay, memory_frames=loaded.memory_frames)
 
     def load(self, replay: Replay, *, scene: Scene | None = None, memory_frames: MemoryFrames | None = None) -> None:
-        """Show another replay (its level is regenerated unless `scene` is given)."""
+        """Show another replay; `scene`, if given, must be the replay's level (it saves generating it)."""
         with self._lock:
             self.pause()
             self._engine = None
-            if scene is None or scene.level != replay.level or scene.grid != tuple(replay.grid):
-                scene = generate_scene(replay)
+            key = (replay.env, tuple(replay.grid), replay.level)
+            if scene is None:
+                scene = self._scenes.get(key) or generate_scene(replay)
+            self._scenes = {key: scene}  # keep only the level on show: a camera level holds ~20 MB
             self.replay, self.scene = replay, scene
             self.memory_frames = memory_frames if memory_frames is not None else memory_frames_of(replay.memory)
             self.server.scene.remove_by_name("/level")
@@ -318,7 +321,7 @@ class ReplayViewer:
                 found_steps=[],
                 target_cells=[tuple(int(v) for v in c) for c in engine.targets[0]],
             )
-            self.load(replay, scene=self.scene)
+            self.load(replay)
             self._engine = engine
             self._show(0)
 
