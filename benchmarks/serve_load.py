@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import random
 import sqlite3
 import statistics
@@ -32,11 +33,21 @@ MOVES = ("UP", "DOWN", "LEFT", "RIGHT")  # no INDICATE, so no episode ends befor
 TEST_LEVEL_START = 1_000_000_000
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (Linux /proc), robust to other load on the machine."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 @dataclass
 class Timings:
     name: str
     seconds: list[float]
     wall: float
+    server_cpu: float = float("nan")  # CPU seconds the server process used during this phase
 
     def pct(self, q: float) -> float:
         xs = sorted(self.seconds)
@@ -46,6 +57,7 @@ class Timings:
         return {
             "name": self.name, "requests": len(self.seconds), "p50_ms": 1e3 * self.pct(50), "p95_ms": 1e3 * self.pct(95),
             "p99_ms": 1e3 * self.pct(99), "mean_ms": 1e3 * statistics.fmean(self.seconds), "per_s": len(self.seconds) / self.wall,
+            "server_cpu_ms_per_request": 1e3 * self.server_cpu / len(self.seconds),
         }
 
 
@@ -123,19 +135,24 @@ def verify(db_path: Path, episode_ids: list[str], steps: int) -> dict:
             and rows_ok == len(episode_ids)}
 
 
-async def run(url: str, players: int, steps: int, retry_rate: float, think_s: float):
+async def run(url: str, pid: int, players: int, steps: int, retry_rate: float, think_s: float):
     limits = httpx.Limits(max_connections=players + 8, max_keepalive_connections=players + 8)
     async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as http:
         await http.get("/api/health")
+        cpu0 = cpu_seconds(pid)
         floor = await health_floor(http, players, max(10, steps // 10))
+        floor.server_cpu = cpu_seconds(pid) - cpu0
         step_lat: list[float] = []
         retry_lat: list[float] = []
         problems: list[str] = []
         transport: list[str] = []
         t0 = time.perf_counter()
+        cpu0 = cpu_seconds(pid)
         ids = await asyncio.gather(*(play(http, i, steps, retry_rate, think_s, step_lat, retry_lat, problems, transport) for i in range(players)))
         wall = time.perf_counter() - t0
-    out = [floor, Timings("POST .../steps (new step)", step_lat, wall)]
+        cpu = cpu_seconds(pid) - cpu0
+    # the server CPU of the play phase covers the episode creations and the retries too
+    out = [floor, Timings("POST .../steps (new step)", step_lat, wall, cpu * len(step_lat) / (len(step_lat) + len(retry_lat)))]
     if retry_lat:
         out.append(Timings("POST .../steps (retried seq)", retry_lat, wall))
     return out, list(ids), problems, transport
@@ -154,7 +171,7 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="vsearch-load-"))
     db_path = tmp / "load.db"
     with ServerProcess(f"sqlite:///{db_path}", log_path=tmp / "server.log") as server:
-        timings, ids, problems, transport = asyncio.run(run(server.url, args.players, args.steps, args.retry_rate,
+        timings, ids, problems, transport = asyncio.run(run(server.url, server.proc.pid, args.players, args.steps, args.retry_rate,
                                                          args.think_ms / 1e3))
     check = verify(db_path, ids, args.steps)
     rows = [t.row() for t in timings]
@@ -162,6 +179,7 @@ def main() -> int:
     for r in rows:
         r["p50_x_floor"] = r["p50_ms"] / floor["p50_ms"]
         r["p95_x_floor"] = r["p95_ms"] / floor["p95_ms"]
+        r["cpu_x_floor"] = r["server_cpu_ms_per_request"] / floor["server_cpu_ms_per_request"]
     step = rows[1]
     result = {"players": args.players, "steps_per_player": args.steps, "think_ms": args.think_ms, "baseline": floor["name"], "rows": rows,
               "steps_per_s": step["per_s"], "step_p50_ms": step["p50_ms"], "step_p95_ms": step["p95_ms"],
@@ -172,10 +190,13 @@ def main() -> int:
     else:
         print(f"{args.players} players × {args.steps} steps, think time {args.think_ms:.0f} ms, against a real server "
               f"(SQLite WAL); baseline: {floor['name']}, same concurrency, no think time")
-        print(f"{'request':<30}{'n':>7}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'req/s':>9}{'p50 ×':>8}{'p95 ×':>8}")
+        print(f"{'request':<30}{'n':>7}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'req/s':>9}{'p50 ×':>8}{'p95 ×':>8}"
+              f"{'cpu ms':>8}{'cpu ×':>7}")
         for r in rows:
             print(f"{r['name']:<30}{r['requests']:>7}{r['p50_ms']:>9.2f}{r['p95_ms']:>9.2f}{r['p99_ms']:>9.2f}"
-                  f"{r['per_s']:>9.0f}{r['p50_x_floor']:>8.2f}{r['p95_x_floor']:>8.2f}")
+                  f"{r['per_s']:>9.0f}{r['p50_x_floor']:>8.2f}{r['p95_x_floor']:>8.2f}"
+                  f"{r['server_cpu_ms_per_request']:>8.2f}{r['cpu_x_floor']:>7.2f}")
+        print("cpu ms: server process CPU time per request (user + system), which other load on the machine does not inflate")
         print(f"steps/s {step['per_s']:.0f} · step p95 {step['p95_ms']:.1f} ms (bar: < 50 ms)")
         print(f"stored {check['stored']}/{check['expected']} steps, {check['duplicates']} duplicated, "
               f"{check['complete_episodes']}/{len(ids)} episodes complete: {'OK' if result['ok'] else 'FAILED'}")

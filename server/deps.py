@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import hmac
-from typing import Annotated, Iterator
+from typing import Annotated, AsyncIterator
 
 from fastapi import Depends, Header, HTTPException, Query, Request
 from sqlalchemy import select
@@ -16,24 +16,27 @@ from .live import LiveEpisodes
 from .settings import Settings
 
 
-def get_db(request: Request) -> Database:
+# These are `async def` although they do no I/O: FastAPI runs a sync dependency in the thread
+# pool, and four thread hops per request cost more than the step itself.
+async def get_db(request: Request) -> Database:
     return request.app.state.db
 
 
-def get_session(request: Request) -> Iterator[Session]:
+async def get_session(request: Request) -> AsyncIterator[Session]:
+    """A session per request; it opens a connection only when first used."""
     with request.app.state.db.session() as session:
         yield session
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_lives(request: Request) -> LiveEpisodes:
+async def get_lives(request: Request) -> LiveEpisodes:
     return request.app.state.lives
 
 
-def get_jobs(request: Request) -> JobRunner:
+async def get_jobs(request: Request) -> JobRunner:
     return request.app.state.jobs
 
 

@@ -16,7 +16,7 @@ from datetime import datetime, timezone
 
 import numpy as np
 from fastapi import HTTPException
-from sqlalchemy import insert, select, update
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -200,17 +200,37 @@ def replay_player(episode: models.Episode) -> tuple[str, str]:
     return "api", "api client"
 
 
+_EPISODES = models.Episode.__table__
+_STEPS = models.Step.__table__
+# built once: the step path runs these on every key press, and building a statement costs more than running it
+_SELECT_EPISODE = select(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
+_INSERT_STEP = insert(_STEPS)
+_UPDATE_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
+                   .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
+                           found=bindparam("u_found"), terminated=bindparam("u_terminated"),
+                           truncated=bindparam("u_truncated")))
+_FINISH_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
+                   .values(finished_at=bindparam("u_finished_at"), replay_id=bindparam("u_replay_id")))
+
+
+def load_episode(session: Session, episode_id: str) -> models.Episode | None:
+    """A snapshot of the episode row as a transient object (never flushed back)."""
+    row = session.execute(_SELECT_EPISODE, {"episode_id": episode_id}).mappings().one_or_none()
+    return None if row is None else models.Episode(**row)
+
+
 def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: str, seq: int,
-               action: str, client_ts: float | None) -> tuple[models.Episode, models.Step]:
+               action: str, client_ts: float | None, *, kinds: tuple[str, ...]) -> tuple[models.Episode, models.Step]:
     """Step an episode by one action, idempotently by `seq`; the step row is committed on return.
 
-    The returned episode is detached from the session (a snapshot after this step).
+    Only episodes of the given `kinds` are found (participants' episodes are not open to
+    the episodes API). The returned episode is a snapshot after this step.
     """
     code = int(Action[action])
     entry = lives.entry(episode_id)
     with entry.lock:
-        episode = session.get(models.Episode, episode_id, populate_existing=True)
-        if episode is None:
+        episode = load_episode(session, episode_id)
+        if episode is None or episode.kind not in kinds:
             raise HTTPException(404, "no such episode")
         if seq == episode.step:
             return episode, _stored_retry(session, episode, seq, code)
@@ -219,7 +239,6 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
         if seq != episode.step + 1:
             raise HTTPException(409, f"expected seq {episode.step + 1} (or {episode.step} to retry the last step), got {seq}")
         engine = entry.engine_at(session, episode)
-        session.expunge(episode)  # written below with plain statements: the hot path skips the ORM flush
         result = engine.step(np.array([code], dtype=np.int64))
         pos = result.position[0]
         values = dict(
@@ -229,29 +248,29 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             client_ts=client_ts,
         )
         step = models.Step(**values)
-        changes = dict(step=seq, row=step.row, col=step.col, found=step.found, terminated=step.terminated,
-                       truncated=step.truncated)
+        episode.step, episode.row, episode.col, episode.found = seq, step.row, step.col, step.found
+        episode.terminated, episode.truncated = step.terminated, step.truncated
         replay = None
-        if step.terminated or step.truncated:
-            changes["finished_at"] = step.server_ts
-            for key, value in changes.items():
-                setattr(episode, key, value)
+        if episode.done:
+            episode.finished_at = step.server_ts
             replay = replay_of(session, episode, *replay_player(episode), pending=[step])
-            changes["replay_id"] = replay.id
-        for key, value in changes.items():
-            setattr(episode, key, value)
+            episode.replay_id = replay.id
         try:
             with db.writing():
-                session.execute(insert(models.Step), [values])
-                session.execute(update(models.Episode).where(models.Episode.id == episode.id).values(**changes))
+                session.execute(_INSERT_STEP, [values])
+                session.execute(_UPDATE_EPISODE, {
+                    "episode_id": episode.id, "u_step": seq, "u_row": step.row, "u_col": step.col, "u_found": step.found,
+                    "u_terminated": step.terminated, "u_truncated": step.truncated})
                 if replay is not None:
+                    session.execute(_FINISH_EPISODE, {"episode_id": episode.id, "u_finished_at": episode.finished_at,
+                                                      "u_replay_id": replay.id})
                     session.add(replay)
                 session.commit()
         except IntegrityError:
             # another process committed this seq first: answer as a retry of it
             session.rollback()
             entry.engine = None
-            episode = session.get(models.Episode, episode_id, populate_existing=True)
+            episode = load_episode(session, episode_id)
             return episode, _stored_retry(session, episode, seq, code)
         except BaseException:
             session.rollback()

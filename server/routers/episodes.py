@@ -38,10 +38,12 @@ def episode_public(e: models.Episode) -> EpisodePublic:
     )
 
 
+API_KINDS = ("api", "agent")  # participants' episodes are reachable only through /api/session
+
+
 def api_episode(session, episode_id: str) -> models.Episode:
-    """An episode of the open API; participants' episodes are reachable only through /api/session."""
     e = session.get(models.Episode, episode_id)
-    if e is None or e.kind in ("practice", "trial"):
+    if e is None or e.kind not in API_KINDS:
         raise HTTPException(404, "no such episode")
     return e
 
@@ -86,8 +88,7 @@ def episode_view(episode_id: str, session: SessionDep, lives: LivesDep) -> Respo
 @router.post("/{episode_id}/steps", response_model=StepPublic)
 def step_episode(episode_id: str, body: StepCreate, db: DbDep, session: SessionDep, lives: LivesDep) -> StepPublic:
     """One action; `seq` must be the steps so far plus one. Re-sending the last seq returns its stored answer."""
-    api_episode(session, episode_id)
-    _, step = apply_step(db, session, lives, episode_id, body.seq, body.action, body.client_ts)
+    _, step = apply_step(db, session, lives, episode_id, body.seq, body.action, body.client_ts, kinds=API_KINDS)
     return StepPublic(seq=step.seq, position=[step.row, step.col], reward=step.reward, found=step.found,
                       step=step.seq, terminated=step.terminated, truncated=step.truncated)
 

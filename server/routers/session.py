@@ -168,7 +168,8 @@ def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, sessio
          lives: LivesDep) -> SessionStepPublic:
     """One key press as one step, idempotent by seq like /api/episodes/{id}/steps."""
     e = _playing(session, participant)
-    episode, s = apply_step(db, session, lives, e.id, body.seq, body.action, body.client_ts)
+    episode, s = apply_step(db, session, lives, e.id, body.seq, body.action, body.client_ts,
+                            kinds=("practice", "trial"))
     done = s.terminated or s.truncated
     return SessionStepPublic(seq=s.seq, position=[s.row, s.col], found=s.found, step=s.seq, terminated=s.terminated,
                              truncated=s.truncated, done=done, target_cells=episode.target_cells if done else None)
