@@ -27,6 +27,16 @@ def _check_url(url: str) -> None:
         raise CliError(f"--db is not a database URL ({err}); for example sqlite:///./vsearch.db") from None
 
 
+def _open_db(args: argparse.Namespace):
+    """(settings, database) for a study command; creates the tables on a new database."""
+    from .main import init_database
+
+    settings = _settings(args.db)
+    _check_url(settings.database_url)
+    db, _, _ = init_database(settings)
+    return settings, db
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -48,13 +58,10 @@ def cmd_study_create(args: argparse.Namespace) -> int:
     from studies.protocol import load_protocol
     from vsearch_core.cli import CliError
 
-    from .main import init_database
     from .study_store import StudyExists, create_study
 
-    settings = _settings(args.db)
-    _check_url(settings.database_url)
     protocol, text = load_protocol(args.file)
-    db, _, _ = init_database(settings)
+    settings, db = _open_db(args)
     with db.session() as session:
         try:
             create_study(db, session, text)
@@ -69,12 +76,9 @@ def cmd_study_list(args: argparse.Namespace) -> int:
     from sqlalchemy import select
 
     from . import models
-    from .main import init_database
     from .study_store import study_counts
 
-    settings = _settings(args.db)
-    _check_url(settings.database_url)
-    db, _, _ = init_database(settings)
+    _, db = _open_db(args)
     with db.session() as session:
         print(f"{'slug':<24}{'participants':>14}{'trials done':>13}{'completed':>11}")
         for study in session.scalars(select(models.Study).order_by(models.Study.slug)):
@@ -90,12 +94,9 @@ def cmd_study_export(args: argparse.Namespace) -> int:
     from vsearch_core.cli import CliError
 
     from . import models
-    from .main import init_database
     from .study_store import export_tables
 
-    settings = _settings(args.db)
-    _check_url(settings.database_url)
-    db, _, _ = init_database(settings)
+    settings, db = _open_db(args)
     with db.session() as session:
         study = session.scalar(select(models.Study).where(models.Study.slug == args.slug))
         if study is None:

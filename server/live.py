@@ -169,6 +169,7 @@ def replay_of(session: Session, episode: models.Episode, player: str, who: str, 
 def replay_row(replay: Replay, *, episode_id: str | None = None, evaluation_id: str | None = None,
                run: int | None = None, memory: bytes | None = None) -> models.Replay:
     data = replay.to_dict()
+    data["has_memory"] = memory is not None
     m = data["metrics"]
     return models.Replay(
         id=models.new_id(),

@@ -52,6 +52,8 @@ class EpisodeCreate(Strict):
 
 
 class EpisodeMetrics(BaseModel):
+    """One finished episode's score (the same fields as vsearch_core.replay.Replay.metrics())."""
+
     steps: int
     success: bool
     shortest: int
@@ -178,12 +180,7 @@ class EvaluationPublic(BaseModel):
 
 
 # ---- replays and results -------------------------------------------------------------
-class ReplayMetrics(BaseModel):
-    steps: int
-    success: bool
-    shortest: int
-    spl: float
-    found: int
+ReplayMetrics = EpisodeMetrics
 
 
 class ReplayPublic(BaseModel):

@@ -250,3 +250,29 @@ def test_unfinished_jobs_can_be_marked_failed_instead(tmp_path):
     with TestClient(create_app(Settings(database_url=url, admin_token="x", resume_jobs=False))) as c:
         job = c.get("/api/evaluations/orphan").json()
         assert job["status"] == "failed" and "stopped" in job["error"]
+
+
+def test_memory_maps_of_a_spatial_replay(app, client):
+    """A replay with memory maps (as the spatial agent records) serves a PCA colour map per step."""
+    import numpy as np
+    from server.live import replay_row
+    from vsearch_core.replay import Replay, memory_to_bytes
+
+    rng = np.random.default_rng(0)
+    memory = np.zeros((4, 8, 10, 10), np.float32)
+    for t in range(1, 4):
+        memory[t:, :, 0, t] = rng.normal(size=8)  # the cell written at step t keeps its vector
+    replay = Replay(env="gaussian", grid=(10, 10), level=LEVEL, player="agent", agent="spatial",
+                    actions=[3, 3, 3], positions=[(0, 0), (0, 1), (0, 2), (0, 3)], found_steps=[],
+                    target_cells=[(5, 5), (6, 6), (7, 7)])
+    row = replay_row(replay, memory=memory_to_bytes(memory))
+    with app.state.db.session() as s:
+        s.add(row)
+        s.commit()
+    data = client.get(f"/api/replays/{row.id}").json()
+    assert data["has_memory"] and data["agent"] == "spatial"
+    first = client.get(f"/api/replays/{row.id}/memory/0.png")
+    last = client.get(f"/api/replays/{row.id}/memory/3.png", params={"cell_px": 8})
+    assert first.status_code == last.status_code == 200 and first.content != last.content
+    assert client.get(f"/api/replays/{row.id}/memory/4.png").status_code == 404
+    assert client.get(f"/api/replays/{row.id}/memory/-1.png").status_code == 422
