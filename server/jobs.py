@@ -25,6 +25,7 @@ from .players import record_to_rows, resolve_agent
 
 log = logging.getLogger("vsearch.jobs")
 PROGRESS_EVERY_S = 0.5
+REPLAYS_PER_COMMIT = 20
 
 
 class JobRunner:
@@ -118,12 +119,14 @@ class JobRunner:
                 last_write = time.monotonic()
 
         def on_run(run: int, records) -> None:
+            rows = [record_to_rows(spec, r, agent, evaluation_id=job_id, run=run, with_episode=False)[2] for r in records]
             with self.db.session() as session:
-                rows = [record_to_rows(spec, r, agent, evaluation_id=job_id, run=run, with_episode=False)[2] for r in records]
-                with self.db.writing():
-                    session.add_all(rows)
-                    session.execute(update(models.Evaluation).where(models.Evaluation.id == job_id).values(done=done))
-                    session.commit()
+                # small transactions, so that live steps never wait long for SQLite's write lock
+                for i in range(0, len(rows), REPLAYS_PER_COMMIT):
+                    with self.db.writing():
+                        session.add_all(rows[i:i + REPLAYS_PER_COMMIT])
+                        session.commit()
+            self._set(job_id, done=done)
 
         try:
             result = evaluate(spec, policy, episodes=episodes, runs=runs, seed=seed,

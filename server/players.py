@@ -41,10 +41,9 @@ def resolve_agent(session: Session, data_dir: Path, name: str, spec: EnvSpec, *,
         raise SpecError(f"the file of uploaded checkpoint {name!r} is missing from the server's data dir")
     try:
         return make_policy(str(path), spec, seed=seed, deterministic=deterministic)
-    except SpecError:
-        raise
     except Exception as err:  # a checkpoint that does not load is the uploader's mistake, not a server bug
-        raise SpecError(f"uploaded checkpoint {name!r} cannot be loaded for {spec.name}: {err}") from None
+        reason = str(err).replace(str(path), f"checkpoint {name}")  # the server's paths stay private
+        raise SpecError(f"uploaded checkpoint {name!r} cannot be played on {spec.name}: {reason}") from None
 
 
 @functools.lru_cache(maxsize=None)

@@ -276,3 +276,27 @@ def test_memory_maps_of_a_spatial_replay(app, client):
     assert first.status_code == last.status_code == 200 and first.content != last.content
     assert client.get(f"/api/replays/{row.id}/memory/4.png").status_code == 404
     assert client.get(f"/api/replays/{row.id}/memory/-1.png").status_code == 422
+
+
+def test_uploaded_spatial_checkpoint_plays_with_memory_maps(client, tmp_path):
+    """Upload an (untrained) spatial agent, have it play on the server, and read its PCA memory maps."""
+    torch = pytest.importorskip("torch")
+    try:
+        from vsearch_core.agents.actor_critic import make_agent
+        from vsearch_core.agents.checkpoint import save_checkpoint
+    except ImportError:
+        pytest.skip("the agents package is not installed")
+    torch.manual_seed(0)
+    path = save_checkpoint(tmp_path / "tiny_spatial.pt", make_agent("spatial", (3, 3)), env="gaussian",
+                           train_levels=None, config={}, global_step=0)
+    r = client.post("/api/policies", headers=ADMIN, files={"file": ("tiny_spatial.pt", path.read_bytes())})
+    assert r.status_code == 201, r.text
+    policy_id = r.json()["id"]
+    wrong_grid = client.post("/api/episodes", json={"env": "gaussian", "level": LEVEL, "agent": policy_id})
+    assert wrong_grid.status_code == 422 and str(tmp_path) not in wrong_grid.text
+    e = new_episode(client, agent=policy_id, grid=3, seed=1)
+    assert e["done"] and e["replay_id"]
+    replay = client.get(f"/api/replays/{e['replay_id']}").json()
+    assert replay["has_memory"] and replay["agent"] == policy_id
+    png = client.get(f"/api/replays/{e['replay_id']}/memory/{e['step']}.png")
+    assert png.status_code == 200 and png.content[:4] == b"\x89PNG"

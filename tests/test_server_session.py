@@ -69,7 +69,9 @@ def complete_demo(client: TestClient, p: Recorder) -> dict:
     s = p.call("POST", "/api/session/instructions").json()
     assert s["phase"] == "practice" and s["n_practice"] == 2 and s["n_trials"] == 3
     while s["phase"] in ("practice", "trials"):
+        assert p.call("GET", "/api/session/episode/scene.png").status_code == 409  # not before the episode is over
         oracle_play(client, p)
+        assert p.call("GET", "/api/session/episode/scene.png").content[:4] == b"\x89PNG"
         s = p.call("POST", "/api/session/next").json()
     assert s["phase"] == "questionnaire"
     return s

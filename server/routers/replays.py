@@ -121,7 +121,11 @@ def read_replay(replay_id: str, session: SessionDep) -> ReplayPublic:
 def replay_scene(replay_id: str, session: SessionDep,
                  upto: Annotated[int | None, Query(ge=0, le=100_000, description="draw only the first t steps")] = None) -> Response:
     """The full scene with the path overlaid (up to step `upto`), found events and targets marked."""
-    r = get_replay(session, replay_id)
+    return scene_png(get_replay(session, replay_id), upto)
+
+
+def scene_png(r: models.Replay, upto: int | None = None) -> Response:
+    """The replay's scene as PNG with its path up to step `upto`, found events and targets."""
     d = r.data
     spec = make_spec(r.env, (r.grid_h, r.grid_w))
     image = draw_path(scene_image(r.env, spec.grid, r.level), d["positions"], spec.grid, upto=upto,

@@ -25,6 +25,7 @@ from ..live import apply_step, current_view, start_episode, visited_cells
 from ..schemas import (EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode, SessionState,
                        SessionStepCreate, SessionStepPublic)
 from ..study_store import protocol_of
+from .replays import scene_png
 
 router = APIRouter(prefix="/session", tags=["session"])
 PLAY_PHASES = {"practice": "practice", "trials": "trial"}
@@ -161,6 +162,18 @@ def view(participant: ParticipantImgDep, session: SessionDep, lives: LivesDep) -
     e = _playing(session, participant)
     return Response(encode_png(current_view(session, lives, e)), media_type="image/png",
                     headers={"Cache-Control": "no-store"})
+
+
+@router.get("/episode/scene.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
+def scene(participant: ParticipantImgDep, session: SessionDep) -> Response:
+    """Feedback once the current episode is over: the full scene with the path and the targets."""
+    e = _playing(session, participant)
+    if not e.done or e.replay_id is None:
+        raise HTTPException(409, "the full scene is shown only once the episode is over")
+    response = scene_png(session.get(models.Replay, e.replay_id))
+    response.headers["Cache-Control"] = "no-store"
+    return response
 
 
 @router.post("/steps", response_model=SessionStepPublic)
