@@ -56,18 +56,25 @@ class BodyLimit:
                     return await _send_json(send, 413, f"request body too large: {length} bytes, the limit is {limit}")
         received = 0
         started = False
+        refused = False
 
         async def limited_receive():
-            nonlocal received
+            nonlocal received, refused
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > limit:
+                    if not started and not refused:
+                        # answer now: the framework would turn the exception below into a vaguer 400
+                        refused = True
+                        await _send_json(send, 413, f"request body too large: the limit is {limit} bytes")
                     raise BodyTooLarge()
             return message
 
         async def tracking_send(message):
             nonlocal started
+            if refused:
+                return  # the 413 has been sent; drop whatever the app answers after the failed read
             if message["type"] == "http.response.start":
                 started = True
             await send(message)
@@ -75,7 +82,7 @@ class BodyLimit:
         try:
             await self.app(scope, limited_receive, tracking_send)
         except BodyTooLarge:
-            if not started:
+            if not started and not refused:
                 await _send_json(send, 413, f"request body too large: the limit is {limit} bytes")
 
 

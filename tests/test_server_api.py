@@ -300,3 +300,12 @@ def test_uploaded_spatial_checkpoint_plays_with_memory_maps(client, tmp_path):
     assert replay["has_memory"] and replay["agent"] == policy_id
     png = client.get(f"/api/replays/{e['replay_id']}/memory/{e['step']}.png")
     assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+
+
+def test_body_limit_without_content_length(client):
+    def chunks():
+        for _ in range(20):
+            yield b" " * 8192
+
+    r = client.post("/api/episodes", content=chunks(), headers={"Content-Type": "application/json"})
+    assert r.status_code == 413 and "too large" in r.json()["detail"]

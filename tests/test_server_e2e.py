@@ -35,6 +35,9 @@ def test_real_server_serves_api_pages_and_a_participant(db_url, tmp_path):
         assert "level" not in episode and episode["target_cells"] is None
         r = http.post("/api/session/steps", headers=h, json={"seq": 1, "action": "RIGHT", "client_ts": 1.0})
         assert r.status_code == 200 and r.json()["step"] == 1
+        chunked = http.post("/api/episodes", content=(b" " * 8192 for _ in range(20)),
+                            headers={"Content-Type": "application/json"})
+        assert chunked.status_code == 413  # no Content-Length, still refused at the limit
         agent = http.post("/api/episodes", json={"env": "gaussian", "level": 1_000_000_003, "agent": "greedy"}).json()
         assert agent["done"] and http.get(f"/api/replays/{agent['replay_id']}/scene.png").status_code == 200
 

@@ -18,8 +18,23 @@ app = create_app(Settings(database_url=f"sqlite:///{_DIR / 'schema.db'}", admin_
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
 
 
+def _participant_token() -> str:
+    """A participant of the demo study already in its trials, so the session endpoints get past the token check."""
+    from server import models
+
+    with app.state.db.session() as s:
+        study = s.query(models.Study).filter_by(slug="demo").one()
+        s.add(models.Participant(study_id=study.id, pid="schema", token="schema-participant", order_seed=7,
+                                 phase="trials"))
+        s.commit()
+    return "schema-participant"
+
+
+HEADERS = {"Authorization": "Bearer schema-admin", "X-Participant-Token": _participant_token()}
+
+
 @schema.parametrize()
 @settings(max_examples=8, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
 def test_no_server_errors(case):
-    case.call_and_validate(headers={"Authorization": "Bearer schema-admin"}, checks=[not_a_server_error])
+    case.call_and_validate(headers=HEADERS, checks=[not_a_server_error])
