@@ -148,14 +148,17 @@ async def run(url: str, pid: int, players: int, steps: int, retry_rate: float, t
         transport: list[str] = []
         t0 = time.perf_counter()
         cpu0 = cpu_seconds(pid)
+        client0 = time.process_time()
         ids = await asyncio.gather(*(play(http, i, steps, retry_rate, think_s, step_lat, retry_lat, problems, transport) for i in range(players)))
         wall = time.perf_counter() - t0
         cpu = cpu_seconds(pid) - cpu0
+        client_cpu = time.process_time() - client0
     # the server CPU of the play phase covers the episode creations and the retries too
     out = [floor, Timings("POST .../steps (new step)", step_lat, wall, cpu * len(step_lat) / (len(step_lat) + len(retry_lat)))]
     if retry_lat:
         out.append(Timings("POST .../steps (retried seq)", retry_lat, wall))
-    return out, list(ids), problems, transport
+    client_ms = 1e3 * client_cpu / (len(step_lat) + len(retry_lat))
+    return out, list(ids), problems, transport, client_ms
 
 
 def main() -> int:
@@ -171,7 +174,7 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="vsearch-load-"))
     db_path = tmp / "load.db"
     with ServerProcess(f"sqlite:///{db_path}", log_path=tmp / "server.log") as server:
-        timings, ids, problems, transport = asyncio.run(run(server.url, server.proc.pid, args.players, args.steps, args.retry_rate,
+        timings, ids, problems, transport, client_ms = asyncio.run(run(server.url, server.proc.pid, args.players, args.steps, args.retry_rate,
                                                          args.think_ms / 1e3))
     check = verify(db_path, ids, args.steps)
     rows = [t.row() for t in timings]
@@ -183,7 +186,8 @@ def main() -> int:
     step = rows[1]
     result = {"players": args.players, "steps_per_player": args.steps, "think_ms": args.think_ms, "baseline": floor["name"], "rows": rows,
               "steps_per_s": step["per_s"], "step_p50_ms": step["p50_ms"], "step_p95_ms": step["p95_ms"],
-              "storage": check, "problems": problems[:20], "transport_retries": len(transport), "bar_p95_ms": 50.0,
+              "storage": check, "problems": problems[:20], "transport_retries": len(transport),
+              "client_cpu_ms_per_step": client_ms, "bar_p95_ms": 50.0,
               "ok": check["ok"] and not problems}
     if args.json:
         print(json.dumps(result))
@@ -196,7 +200,8 @@ def main() -> int:
             print(f"{r['name']:<30}{r['requests']:>7}{r['p50_ms']:>9.2f}{r['p95_ms']:>9.2f}{r['p99_ms']:>9.2f}"
                   f"{r['per_s']:>9.0f}{r['p50_x_floor']:>8.2f}{r['p95_x_floor']:>8.2f}"
                   f"{r['server_cpu_ms_per_request']:>8.2f}{r['cpu_x_floor']:>7.2f}")
-        print("cpu ms: server process CPU time per request (user + system), which other load on the machine does not inflate")
+        print("cpu ms: server process CPU time per request (user + system), which other load on the machine does not inflate;")
+        print(f"the simulated players themselves used {client_ms:.2f} ms of CPU per step on the same machine")
         print(f"steps/s {step['per_s']:.0f} · step p95 {step['p95_ms']:.1f} ms (bar: < 50 ms)")
         print(f"stored {check['stored']}/{check['expected']} steps, {check['duplicates']} duplicated, "
               f"{check['complete_episodes']}/{len(ids)} episodes complete: {'OK' if result['ok'] else 'FAILED'}")

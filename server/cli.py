@@ -49,6 +49,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         "generated now" if app.state.admin_token_generated else "stored in the database")
     print(f"vsearch: serving http://{args.host}:{args.port}/ on {settings.database_url}", file=sys.stderr)
     print(f"vsearch: admin token ({origin}): {app.state.admin_token}", file=sys.stderr, flush=True)
+    app.state.token_announced = True
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
                 timeout_keep_alive=args.keep_alive)
     return 0

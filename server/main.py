@@ -155,7 +155,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
-        if generated:
+        if generated and not app.state.token_announced:
             print(f"vsearch: generated admin token {token} (stored in the database)", file=sys.stderr, flush=True)
         jobs.start()
         resumed = jobs.recover(settings.resume_jobs)
@@ -177,6 +177,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.db = db
     app.state.admin_token = token
     app.state.admin_token_generated = generated
+    app.state.token_announced = False  # `vsearch serve` prints the token itself
     app.state.lives = LiveEpisodes(settings.live_episodes)
     app.state.jobs = jobs
     app.state.data_dir = data_dir
