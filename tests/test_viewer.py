@@ -361,33 +361,32 @@ CHROMIUM = "/usr/bin/chromium"
 
 
 @pytest.mark.browser
-def test_keyboard_play_in_chromium(server, open_viewer, gaussian):
+def test_keyboard_play_in_chromium(server, open_viewer, gaussian, request):
     import os
 
     if not os.path.exists(CHROMIUM):
         pytest.skip(f"{CHROMIUM} is missing")
-    sync_api = pytest.importorskip("playwright.sync_api")
+    p = request.getfixturevalue("playwright_driver")  # shared: the sync API cannot run twice at once
     viewer = open_viewer(gaussian)
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM, args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
-        )
-        try:
-            page = browser.new_page(viewport={"width": 960, "height": 600})
-            page.goto(f"http://127.0.0.1:{server.get_port()}/")
-            page.get_by_text("Play yourself").click()
-            page.get_by_role("button", name="New episode on this level").click()
-            deadline = time.time() + 20
-            while not viewer.live and time.time() < deadline:
-                time.sleep(0.05)
-            assert viewer.live
-            start = viewer.replay.positions[0]
-            for key in ("K", "ArrowUp", "L", "Space"):
-                page.keyboard.press(key)
-            while viewer.replay.steps < 4 and time.time() < deadline:
-                time.sleep(0.05)
-        finally:
-            browser.close()
+    browser = p.chromium.launch(
+        executable_path=CHROMIUM, args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+    )
+    try:
+        page = browser.new_page(viewport={"width": 960, "height": 600})
+        page.goto(f"http://127.0.0.1:{server.get_port()}/")
+        page.get_by_text("Play yourself").click()
+        page.get_by_role("button", name="New episode on this level").click()
+        deadline = time.time() + 20
+        while not viewer.live and time.time() < deadline:
+            time.sleep(0.05)
+        assert viewer.live
+        start = viewer.replay.positions[0]
+        for key in ("K", "ArrowUp", "L", "Space"):
+            page.keyboard.press(key)
+        while viewer.replay.steps < 4 and time.time() < deadline:
+            time.sleep(0.05)
+    finally:
+        browser.close()
     assert viewer.replay.actions == [Action.DOWN, Action.UP, Action.RIGHT, Action.INDICATE]
     moved = viewer.replay.positions[1]
     assert moved[0] == min(start[0] + 1, gaussian[0].grid[0] - 1)
