@@ -192,6 +192,10 @@ class Policy(Base):
     __tablename__ = "policies"
     id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
     name: Mapped[str] = mapped_column(String(128))
+    kind: Mapped[str | None] = mapped_column(String(16))  # temporal | spatial, from the checkpoint
+    env: Mapped[str | None] = mapped_column(String(32))
+    grid_h: Mapped[int | None]
+    grid_w: Mapped[int | None]
     size: Mapped[int]
     sha256: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)

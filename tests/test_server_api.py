@@ -176,17 +176,13 @@ def test_policy_upload_is_stored_and_listed(client, tmp_path):
     with zipfile.ZipFile(buf, "w") as z:
         z.writestr("archive/data.pkl", b"not really a policy")
     r = client.post("/api/policies", headers=ADMIN, files={"file": ("mine.pt", buf.getvalue())})
-    assert r.status_code == 201, r.text
-    pid = r.json()["id"]
+    assert r.status_code == 422 and str(tmp_path) not in r.text  # a zip, but not a vsearch checkpoint
+    assert client.post("/api/policies", headers=ADMIN, files={"file": ("x.pt", b"hello")}).status_code == 422
+    assert client.post("/api/policies", headers=ADMIN, files={"file": ("x.txt", b"PK\x03\x04")}).status_code == 422
     listed = {p["name"]: p for p in client.get("/api/policies").json()}
-    assert listed[pid]["kind"] == "uploaded" and listed["exhaustive"]["kind"] == "baseline"
-    assert {"temporal", "spatial"} <= set(listed)
-    assert (tmp_path / "test.db.data" / "policies" / f"{pid}.pt").is_file()
-    bad = client.post("/api/policies", headers=ADMIN, files={"file": ("x.pt", b"hello")})
-    assert bad.status_code == 422
-    # a checkpoint that does not load is a 422 with the reason, not a 5xx
-    r = client.post("/api/evaluations", json={"env": "gaussian", "agent": pid, "episodes": 1, "runs": 1})
-    assert r.status_code in (202, 422), r.text
+    assert listed["exhaustive"]["kind"] == "baseline" and listed["handcrafted"]["envs"] == ["gaussian"]
+    assert {"temporal", "spatial"} <= set(listed) and listed["spatial"]["kind"] == "shipped"
+    assert not list((tmp_path / "test.db.data" / "policies").glob("*"))  # refused uploads leave nothing behind
 
 
 def test_generated_admin_token_persists(tmp_path):
@@ -292,6 +288,20 @@ def test_uploaded_spatial_checkpoint_plays_with_memory_maps(client, tmp_path):
     r = client.post("/api/policies", headers=ADMIN, files={"file": ("tiny_spatial.pt", path.read_bytes())})
     assert r.status_code == 201, r.text
     policy_id = r.json()["id"]
+    assert (tmp_path / "test.db.data" / "policies" / f"{policy_id}.pt").is_file()
+    listed = {p["name"]: p for p in client.get("/api/policies").json()}
+    assert listed[policy_id]["kind"] == "uploaded" and listed[policy_id]["envs"] == ["gaussian"]
+    assert "spatial agent for gaussian 3x3" in listed[policy_id]["detail"]
+    job = client.post("/api/evaluations", json={"env": "gaussian", "grid": 3, "agent": policy_id, "episodes": 2, "runs": 1})
+    assert job.status_code == 202
+    deadline = time.monotonic() + 60
+    while client.get(f"/api/evaluations/{job.json()['id']}").json()["status"] in ("queued", "running"):
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    done = client.get(f"/api/evaluations/{job.json()['id']}").json()
+    assert done["status"] == "done", done
+    first = client.get(f"/api/evaluations/{job.json()['id']}/replays").json()[0]["id"]
+    assert client.get(f"/api/replays/{first}").json()["has_memory"]
     wrong_grid = client.post("/api/episodes", json={"env": "gaussian", "level": LEVEL, "agent": policy_id})
     assert wrong_grid.status_code == 422 and str(tmp_path) not in wrong_grid.text
     e = new_episode(client, agent=policy_id, grid=3, seed=1)

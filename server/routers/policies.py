@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import hashlib
 import re
+from pathlib import Path
 
 from fastapi import APIRouter, File, HTTPException, UploadFile
 from sqlalchemy import select
 
 from vsearch_core.baselines import BASELINES
-from vsearch_core.envs.specs import ENV_NAMES
+from vsearch_core.envs.specs import ENV_NAMES, SpecError
 from vsearch_core.policies import TRAINED_KINDS
 
 from .. import models
@@ -31,9 +32,20 @@ def list_policies(session: SessionDep) -> list[PolicyPublic]:
         detail = None if envs else shipped_status(kind, ENV_NAMES[0])[1]
         out.append(PolicyPublic(name=kind, kind="shipped", envs=envs, available=bool(envs), detail=detail))
     for p in session.scalars(select(models.Policy).order_by(models.Policy.created_at)):
-        out.append(PolicyPublic(name=p.id, kind="uploaded", envs=list(ENV_NAMES), available=True, id=p.id,
-                                size=p.size, created_at=p.created_at, detail=f"uploaded as {p.name}"))
+        trained = f"{p.kind} agent for {p.env} {p.grid_h}x{p.grid_w}, " if p.kind else ""
+        out.append(PolicyPublic(name=p.id, kind="uploaded", envs=[p.env] if p.env else list(ENV_NAMES), available=True,
+                                id=p.id, size=p.size, created_at=p.created_at, detail=f"{trained}uploaded as {p.name}"))
     return out
+
+
+def checkpoint_facts(path: Path) -> dict:
+    """kind, env and grid from a checkpoint file; SpecError if it is not a vsearch agent checkpoint."""
+    try:
+        from vsearch_core.agents.checkpoint import load_checkpoint
+    except ImportError:  # without the agents package the file is kept unchecked, and checked when played
+        return {}
+    ckpt = load_checkpoint(path)  # weights_only: loading never runs code from the file
+    return {"kind": ckpt["kind"], "env": ckpt["env"], "grid_h": int(ckpt["grid"][0]), "grid_w": int(ckpt["grid"][1])}
 
 
 @router.post("", status_code=201, response_model=PolicyUploaded)
@@ -54,6 +66,13 @@ async def upload_policy(_: AdminDep, db: DbDep, session: SessionDep, settings: S
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".part")
     tmp.write_bytes(blob)
+    try:
+        facts = checkpoint_facts(tmp)
+    except SpecError as err:
+        tmp.unlink(missing_ok=True)
+        raise HTTPException(422, str(err).replace(str(tmp), name)) from None
+    for key, value in facts.items():
+        setattr(policy, key, value)
     tmp.replace(path)
     with db.writing():
         session.add(policy)

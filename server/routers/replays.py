@@ -15,6 +15,7 @@ from sqlalchemy import func, select
 
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.replay import memory_from_bytes
+from vsearch_core.scenes.base import Scene
 from vsearch_core.viz import draw_path, encode_png, pca_colour_maps, upscale_map
 
 from .. import models
@@ -26,9 +27,13 @@ PNG = {200: {"content": {"image/png": {}}, "description": "a PNG image"}}
 
 
 @functools.lru_cache(maxsize=16)
+def cached_scene(env: str, grid: tuple[int, int], level: int) -> Scene:
+    """A level's scene (cached: the camera panorama takes a while to render)."""
+    return make_spec(env, grid).generate(level)
+
+
 def scene_image(env: str, grid: tuple[int, int], level: int) -> np.ndarray:
-    """The full scene picture of a level (cached: the camera panorama takes a while to render)."""
-    return make_spec(env, grid).generate(level).image
+    return cached_scene(env, tuple(grid), level).image
 
 
 class _MapCache:

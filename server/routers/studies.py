@@ -19,7 +19,7 @@ from .. import models
 from ..deps import AdminDep, DbDep, SessionDep
 from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
 from ..study_store import StudyExists, create_study, export_tables, protocol_of, study_by_slug, study_counts
-from .replays import scene_image
+from .replays import cached_scene
 
 router = APIRouter(prefix="/studies", tags=["studies"])
 Slug = Annotated[str, Path(max_length=64)]
@@ -70,9 +70,8 @@ def example_scene(slug: Slug, k: Annotated[int, Path(ge=0, le=100)], session: Se
     if k >= p.n_examples:
         raise HTTPException(404, f"this study has {p.n_examples} example scenes (0..{p.n_examples - 1})")
     spec = make_spec(p.env, p.grid)
-    level = p.example_levels[k]
-    scene = spec.generate(level)
-    image = draw_path(scene_image(p.env, p.grid, level), [], p.grid,
+    scene = cached_scene(p.env, tuple(p.grid), p.example_levels[k])
+    image = draw_path(scene.image, [], p.grid,
                       target_cells=[tuple(c) for c in scene.target_cells.tolist()], wrap_cols=spec.wrap_cols)
     return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=86400"})
 
