@@ -91,13 +91,22 @@ class JobRunner:
             session.execute(update(models.Evaluation).where(models.Evaluation.id == job_id).values(**values))
             session.commit()
 
+    def _claim(self, session, job: models.Evaluation) -> bool:
+        """queued -> running in one conditional UPDATE, so that a job never runs twice at once."""
+        with self.db.writing():
+            claimed = session.execute(
+                update(models.Evaluation).where(models.Evaluation.id == job.id, models.Evaluation.status == "queued")
+                .values(status="running", started_at=models.utcnow(), attempts=job.attempts + 1, done=0)
+            ).rowcount == 1
+            session.commit()
+        return claimed
+
     def run(self, job_id: str) -> None:
         """Run one evaluation to the end, writing progress, replays and the metrics."""
         with self.db.session() as session:
             job = session.get(models.Evaluation, job_id)
-            if job is None or job.status not in ("queued", "running"):
-                return
-            self._set(job_id, status="running", started_at=models.utcnow(), attempts=job.attempts + 1, done=0)
+            if job is None or not self._claim(session, job):
+                return  # gone, finished, or taken by another worker process
             try:
                 spec = make_spec(job.env, (job.grid_h, job.grid_w))
                 seed = job.seed

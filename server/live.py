@@ -44,9 +44,12 @@ def as_utc(dt: datetime) -> datetime:
     return dt if dt.tzinfo is not None else dt.replace(tzinfo=timezone.utc)
 
 
-def episode_actions(session: Session, episode_id: str, upto: int) -> list[int]:
+def episode_actions(session: Session, episode_id: str, upto: int, after: int = 0) -> list[int]:
+    """The committed actions with after < seq <= upto, in order."""
     rows = session.scalars(
-        select(models.Step.action).where(models.Step.episode_id == episode_id, models.Step.seq <= upto).order_by(models.Step.seq)
+        select(models.Step.action)
+        .where(models.Step.episode_id == episode_id, models.Step.seq > after, models.Step.seq <= upto)
+        .order_by(models.Step.seq)
     )
     return list(rows)
 
@@ -65,13 +68,25 @@ class LiveEntry:
     engine: SearchEngine | None = None
 
     def engine_at(self, session: Session, episode: models.Episode) -> SearchEngine:
-        """The cached engine if it is exactly at the episode's committed step, else a rebuilt one."""
+        """An engine exactly at the episode's committed step.
+
+        The cached one as it is, or caught up on the steps another worker process
+        committed meanwhile, or (after an eviction or a restart) rebuilt from the start.
+        """
         e = self.engine
-        if e is None or int(e.steps[0]) != episode.step or int(e.level[0]) != episode.level:
-            actions = episode_actions(session, episode.id, episode.step)
-            if len(actions) != episode.step:
-                raise RuntimeError(f"episode {episode.id} has {len(actions)} stored steps but claims {episode.step}")
-            self.engine = e = rebuild(spec_of(episode), episode.level, actions)
+        at = -1 if e is None or int(e.level[0]) != episode.level else int(e.steps[0])
+        if at == episode.step:
+            return e
+        if 0 <= at < episode.step:
+            missing = episode_actions(session, episode.id, episode.step, after=at)
+            if len(missing) == episode.step - at:
+                for a in missing:
+                    e.step(np.array([a], dtype=np.int64))
+                return e
+        actions = episode_actions(session, episode.id, episode.step)
+        if len(actions) != episode.step:
+            raise RuntimeError(f"episode {episode.id} has {len(actions)} stored steps but claims {episode.step}")
+        self.engine = e = rebuild(spec_of(episode), episode.level, actions)
         return e
 
 

@@ -319,3 +319,21 @@ def test_body_limit_without_content_length(client):
 
     r = client.post("/api/episodes", content=chunks(), headers={"Content-Type": "application/json"})
     assert r.status_code == 413 and "too large" in r.json()["detail"]
+
+
+def test_two_server_processes_share_an_episode(tmp_path):
+    """Two apps on one database (as several workers): alternate steps stay consistent and exactly once."""
+    from server.live import rebuild
+    from vsearch_core.envs.specs import make_spec
+
+    url = f"sqlite:///{tmp_path / 'shared.db'}"
+    a, b = (TestClient(create_app(Settings(database_url=url, admin_token="x"))) for _ in range(2))
+    with a, b:
+        e = a.post("/api/episodes", json={"env": "gaussian", "level": LEVEL}).json()
+        actions = ["UP", "LEFT", "LEFT", "DOWN", "RIGHT", "RIGHT", "UP", "INDICATE"]
+        answers = [(a if i % 2 == 0 else b).post(f"/api/episodes/{e['id']}/steps", json={"seq": i + 1, "action": act}).json()
+                   for i, act in enumerate(actions)]
+        expected = rebuild(make_spec("gaussian"), LEVEL, [["UP", "DOWN", "LEFT", "RIGHT", "INDICATE"].index(x) for x in actions])
+        assert answers[-1]["position"] == expected.position[0].tolist()
+        assert b.post(f"/api/episodes/{e['id']}/steps", json={"seq": 8, "action": "INDICATE"}).json() == answers[-1]
+        assert len(a.get(f"/api/episodes/{e['id']}/steps").json()) == len(actions)
