@@ -3,10 +3,17 @@
 Each player starts an episode and steps it with its own seq, re-sending some steps as a
 flaky client would. The script reports p50/p95/p99 step latency and steps/s, with
 ratios against a floor measured in the same run under the same concurrency
-(GET /api/health: the cost of an HTTP round trip through the app with no work), then
-checks in the database that every step was stored exactly once.
+(GET /api/health: an HTTP round trip through the app that does no work), the server's
+CPU time per request, and then checks in the database that every step was stored
+exactly once.
 
-    python benchmarks/serve_load.py [--players 50] [--steps 200] [--json]
+By default the players talk over plain asyncio sockets (HTTP/1.1 keep-alive, one
+connection per player): httpx.AsyncClient (`--client httpx`) costs more CPU per request
+than the server itself, and on a two-core machine the load generator would then take
+the server's CPU. The server runs `--workers 2` by default; a player's connection stays
+with one worker, so its live engine stays warm there.
+
+    python benchmarks/serve_load.py [--players 50] [--steps 200] [--think-ms 200] [--workers 2] [--client raw|httpx] [--json]
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import httpx
 
@@ -31,15 +39,113 @@ from server.testing import ServerProcess  # noqa: E402
 
 MOVES = ("UP", "DOWN", "LEFT", "RIGHT")  # no INDICATE, so no episode ends before its last step
 TEST_LEVEL_START = 1_000_000_000
+RETRIES = 5
+
+
+def _stat(pid: int) -> list[str] | None:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
 
 
 def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process (Linux /proc), robust to other load on the machine."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
+    """User + system CPU time of a process and its children (Linux /proc), robust to other load."""
+    if _stat(pid) is None:
         return float("nan")
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and (fields := _stat(int(entry.name))) is not None:
+            children.setdefault(int(fields[1]), []).append(int(entry.name))
+    total, todo = 0, [pid]
+    while todo:
+        p = todo.pop()
+        if (fields := _stat(p)) is not None:
+            total += int(fields[11]) + int(fields[12])
+        todo += children.get(p, [])
+    return total / os.sysconf("SC_CLK_TCK")
+
+
+class HttpxClient:
+    """One shared httpx.AsyncClient connection pool for every player."""
+
+    def __init__(self, url: str, players: int):
+        limits = httpx.Limits(max_connections=players + 8, max_keepalive_connections=players + 8)
+        self.http = httpx.AsyncClient(base_url=url, timeout=60, limits=limits)
+
+    def player(self) -> "HttpxClient":
+        return self
+
+    async def request(self, method: str, path: str, body: dict | None = None) -> tuple[int, dict]:
+        r = await self.http.request(method, path, json=body)
+        return r.status_code, r.json()
+
+    async def close(self) -> None:
+        await self.http.aclose()
+
+
+class RawConnection:
+    """A minimal HTTP/1.1 keep-alive client on asyncio streams: one connection, one request at a time."""
+
+    def __init__(self, host: str, port: int):
+        self.host, self.port = host, port
+        self.reader: asyncio.StreamReader | None = None
+        self.writer: asyncio.StreamWriter | None = None
+
+    async def request(self, method: str, path: str, body: dict | None = None) -> tuple[int, dict]:
+        if self.writer is None:
+            self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+        payload = b"" if body is None else json.dumps(body).encode()
+        head = f"{method} {path} HTTP/1.1\r\nHost: {self.host}\r\nContent-Length: {len(payload)}\r\n"
+        if body is not None:
+            head += "Content-Type: application/json\r\n"
+        try:
+            self.writer.write(head.encode() + b"\r\n" + payload)
+            status_line = await self.reader.readline()
+            if not status_line:
+                raise ConnectionError("the server closed the connection")
+            length = 0
+            while (line := await self.reader.readline()) not in (b"\r\n", b""):
+                name, _, value = line.decode("latin-1").partition(":")
+                if name.lower() == "content-length":
+                    length = int(value)
+            data = await self.reader.readexactly(length)
+        except (OSError, asyncio.IncompleteReadError, ConnectionError):
+            await self.close()
+            raise ConnectionError(f"{method} {path}: connection lost") from None
+        return int(status_line.split()[1]), json.loads(data)
+
+    async def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+
+class RawClient:
+    def __init__(self, url: str, players: int):
+        parts = urlsplit(url)
+        self.host, self.port = parts.hostname, parts.port
+        self.connections: list[RawConnection] = []
+
+    def player(self) -> RawConnection:
+        conn = RawConnection(self.host, self.port)
+        self.connections.append(conn)
+        return conn
+
+    async def close(self) -> None:
+        for conn in self.connections:
+            await conn.close()
+
+
+async def call(conn, method: str, path: str, body: dict | None, dropped: list[str]) -> tuple[int, dict]:
+    """One request, re-sent as is when the connection drops (what seq idempotency is for)."""
+    for attempt in range(RETRIES):
+        try:
+            return await conn.request(method, path, body)
+        except (httpx.TransportError, ConnectionError) as err:
+            dropped.append(f"{path}: {type(err).__name__}")
+            await asyncio.sleep(0.05 * (attempt + 1))
+    return await conn.request(method, path, body)
 
 
 @dataclass
@@ -47,7 +153,7 @@ class Timings:
     name: str
     seconds: list[float]
     wall: float
-    server_cpu: float = float("nan")  # CPU seconds the server process used during this phase
+    server_cpu: float = float("nan")  # CPU seconds of the server process attributed to these requests
 
     def pct(self, q: float) -> float:
         xs = sorted(self.seconds)
@@ -61,56 +167,70 @@ class Timings:
         }
 
 
-async def health_floor(http: httpx.AsyncClient, players: int, per_player: int) -> Timings:
+async def health_floor(client, players: int, per_player: int, dropped: list[str]) -> Timings:
     lat: list[float] = []
 
-    async def one():
+    async def one(conn):
         for _ in range(per_player):
             t = time.perf_counter()
-            r = await http.get("/api/health")
+            status, _ = await call(conn, "GET", "/api/health", None, dropped)
             lat.append(time.perf_counter() - t)
-            r.raise_for_status()
+            assert status == 200
 
+    conns = [client.player() for _ in range(players)]
     t0 = time.perf_counter()
-    await asyncio.gather(*(one() for _ in range(players)))
+    await asyncio.gather(*(one(c) for c in conns))
     return Timings("GET /api/health (floor)", lat, time.perf_counter() - t0)
 
 
-async def post(http: httpx.AsyncClient, url: str, body: dict, transport_retries: list[str]) -> httpx.Response:
-    """POST, re-sending the same body when the connection drops (what seq idempotency is for)."""
-    for attempt in range(5):
-        try:
-            return await http.post(url, json=body)
-        except httpx.TransportError as err:
-            transport_retries.append(f"{url}: {type(err).__name__}")
-            await asyncio.sleep(0.05 * (attempt + 1))
-    return await http.post(url, json=body)
-
-
-async def play(http: httpx.AsyncClient, i: int, steps: int, retry_rate: float, think_s: float, step_lat: list[float],
-               retry_lat: list[float], mismatches: list[str], transport_retries: list[str]) -> str:
-    r = await post(http, "/api/episodes", {"env": "gaussian", "level": TEST_LEVEL_START + i}, transport_retries)
-    r.raise_for_status()
-    eid = r.json()["id"]
+async def play(conn, i: int, steps: int, retry_rate: float, think_s: float, step_lat: list[float],
+               retry_lat: list[float], problems: list[str], dropped: list[str]) -> str:
+    status, episode = await call(conn, "POST", "/api/episodes", {"env": "gaussian", "level": TEST_LEVEL_START + i}, dropped)
+    assert status == 201, episode
+    eid = episode["id"]
     rng = random.Random(i)
     for seq in range(1, steps + 1):
         if think_s > 0:  # a person looks at the view before the next key press
             await asyncio.sleep(rng.uniform(0.5, 1.5) * think_s)
         body = {"seq": seq, "action": rng.choice(MOVES), "client_ts": time.time()}
         t = time.perf_counter()
-        r = await post(http, f"/api/episodes/{eid}/steps", body, transport_retries)
+        status, first = await call(conn, "POST", f"/api/episodes/{eid}/steps", body, dropped)
         step_lat.append(time.perf_counter() - t)
-        if r.status_code != 200:
-            mismatches.append(f"{eid} seq {seq}: HTTP {r.status_code} {r.text[:200]}")
+        if status != 200:
+            problems.append(f"{eid} seq {seq}: HTTP {status} {first}")
             return eid
-        first = r.json()
         if rng.random() < retry_rate:  # the answer was "lost": send the same step again
             t = time.perf_counter()
-            again = await post(http, f"/api/episodes/{eid}/steps", body, transport_retries)
+            status, again = await call(conn, "POST", f"/api/episodes/{eid}/steps", body, dropped)
             retry_lat.append(time.perf_counter() - t)
-            if again.status_code != 200 or again.json() != first:
-                mismatches.append(f"{eid} seq {seq}: retry answered {again.status_code} {again.text[:200]}")
+            if status != 200 or again != first:
+                problems.append(f"{eid} seq {seq}: the retry answered {status} {again}, not {first}")
     return eid
+
+
+async def run(url: str, pid: int, args: argparse.Namespace):
+    client = (RawClient if args.client == "raw" else HttpxClient)(url, args.players)
+    dropped: list[str] = []
+    try:
+        await call(client.player(), "GET", "/api/health", None, dropped)
+        cpu0 = cpu_seconds(pid)
+        floor = await health_floor(client, args.players, max(10, args.steps // 10), dropped)
+        floor.server_cpu = cpu_seconds(pid) - cpu0
+        step_lat: list[float] = []
+        retry_lat: list[float] = []
+        problems: list[str] = []
+        conns = [client.player() for _ in range(args.players)]
+        t0, cpu0, client0 = time.perf_counter(), cpu_seconds(pid), time.process_time()
+        ids = await asyncio.gather(*(play(conns[i], i, args.steps, args.retry_rate, args.think_ms / 1e3, step_lat,
+                                          retry_lat, problems, dropped) for i in range(args.players)))
+        wall, cpu, client_cpu = time.perf_counter() - t0, cpu_seconds(pid) - cpu0, time.process_time() - client0
+    finally:
+        await client.close()
+    n = len(step_lat) + len(retry_lat)  # the play phase's server CPU also covers episode creation and retries
+    out = [floor, Timings("POST .../steps (new step)", step_lat, wall, cpu * len(step_lat) / n)]
+    if retry_lat:
+        out.append(Timings("POST .../steps (retried seq)", retry_lat, wall, cpu * len(retry_lat) / n))
+    return out, list(ids), problems, dropped, 1e3 * client_cpu / n
 
 
 def verify(db_path: Path, episode_ids: list[str], steps: int) -> dict:
@@ -131,84 +251,63 @@ def verify(db_path: Path, episode_ids: list[str], steps: int) -> dict:
         con.close()
     expected = len(episode_ids) * steps
     return {"expected": expected, "stored": total, "duplicates": dupes, "complete_episodes": complete,
-            "episode_rows_at_final_step": rows_ok, "ok": total == expected and dupes == 0 and complete == len(episode_ids)
-            and rows_ok == len(episode_ids)}
-
-
-async def run(url: str, pid: int, players: int, steps: int, retry_rate: float, think_s: float):
-    limits = httpx.Limits(max_connections=players + 8, max_keepalive_connections=players + 8)
-    async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as http:
-        await http.get("/api/health")
-        cpu0 = cpu_seconds(pid)
-        floor = await health_floor(http, players, max(10, steps // 10))
-        floor.server_cpu = cpu_seconds(pid) - cpu0
-        step_lat: list[float] = []
-        retry_lat: list[float] = []
-        problems: list[str] = []
-        transport: list[str] = []
-        t0 = time.perf_counter()
-        cpu0 = cpu_seconds(pid)
-        client0 = time.process_time()
-        ids = await asyncio.gather(*(play(http, i, steps, retry_rate, think_s, step_lat, retry_lat, problems, transport) for i in range(players)))
-        wall = time.perf_counter() - t0
-        cpu = cpu_seconds(pid) - cpu0
-        client_cpu = time.process_time() - client0
-    # the server CPU of the play phase covers the episode creations and the retries too
-    out = [floor, Timings("POST .../steps (new step)", step_lat, wall, cpu * len(step_lat) / (len(step_lat) + len(retry_lat)))]
-    if retry_lat:
-        out.append(Timings("POST .../steps (retried seq)", retry_lat, wall))
-    client_ms = 1e3 * client_cpu / (len(step_lat) + len(retry_lat))
-    return out, list(ids), problems, transport, client_ms
+            "episode_rows_at_final_step": rows_ok,
+            "ok": total == expected and dupes == 0 and complete == rows_ok == len(episode_ids)}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--players", type=int, default=50, help="concurrent simulated players")
     ap.add_argument("--steps", type=int, default=200, help="steps per player")
-    ap.add_argument("--retry-rate", type=float, default=0.05, help="fraction of steps re-sent with the same seq")
     ap.add_argument("--think-ms", type=float, default=200.0,
                     help="mean pause before each key press (uniform 0.5-1.5x); 0 hammers the server as fast as it answers")
+    ap.add_argument("--retry-rate", type=float, default=0.05, help="fraction of steps re-sent with the same seq")
+    ap.add_argument("--client", choices=["httpx", "raw"], default="raw",
+                    help="how the players talk HTTP: raw asyncio sockets (cheap), or httpx.AsyncClient (about 4 ms of "
+                         "CPU per request here, more than the server spends, on the same two cores)")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                    help="server worker processes (vsearch serve --workers; default: up to 2, the cores here)")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = ap.parse_args()
 
     tmp = Path(tempfile.mkdtemp(prefix="vsearch-load-"))
     db_path = tmp / "load.db"
-    with ServerProcess(f"sqlite:///{db_path}", log_path=tmp / "server.log") as server:
-        timings, ids, problems, transport, client_ms = asyncio.run(run(server.url, server.proc.pid, args.players, args.steps, args.retry_rate,
-                                                         args.think_ms / 1e3))
+    with ServerProcess(f"sqlite:///{db_path}", log_path=tmp / "server.log", workers=args.workers) as server:
+        timings, ids, problems, dropped, client_ms = asyncio.run(run(server.url, server.proc.pid, args))
     check = verify(db_path, ids, args.steps)
     rows = [t.row() for t in timings]
-    floor = rows[0]
+    floor, step = rows[0], rows[1]
     for r in rows:
         r["p50_x_floor"] = r["p50_ms"] / floor["p50_ms"]
         r["p95_x_floor"] = r["p95_ms"] / floor["p95_ms"]
         r["cpu_x_floor"] = r["server_cpu_ms_per_request"] / floor["server_cpu_ms_per_request"]
-    step = rows[1]
-    result = {"players": args.players, "steps_per_player": args.steps, "think_ms": args.think_ms, "baseline": floor["name"], "rows": rows,
-              "steps_per_s": step["per_s"], "step_p50_ms": step["p50_ms"], "step_p95_ms": step["p95_ms"],
-              "storage": check, "problems": problems[:20], "transport_retries": len(transport),
-              "client_cpu_ms_per_step": client_ms, "bar_p95_ms": 50.0,
-              "ok": check["ok"] and not problems}
+    result = {"players": args.players, "steps_per_player": args.steps, "think_ms": args.think_ms, "client": args.client, "workers": args.workers,
+              "baseline": floor["name"], "rows": rows, "steps_per_s": step["per_s"], "step_p50_ms": step["p50_ms"],
+              "step_p95_ms": step["p95_ms"], "bar_p95_ms": 50.0, "storage": check, "problems": problems[:20],
+              "resent_after_dropped_connection": len(dropped), "client_cpu_ms_per_step": client_ms,
+              "cpus": os.cpu_count(), "load_average": os.getloadavg(), "ok": check["ok"] and not problems}
     if args.json:
         print(json.dumps(result))
-    else:
-        print(f"{args.players} players × {args.steps} steps, think time {args.think_ms:.0f} ms, against a real server "
-              f"(SQLite WAL); baseline: {floor['name']}, same concurrency, no think time")
-        print(f"{'request':<30}{'n':>7}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'req/s':>9}{'p50 ×':>8}{'p95 ×':>8}"
-              f"{'cpu ms':>8}{'cpu ×':>7}")
-        for r in rows:
-            print(f"{r['name']:<30}{r['requests']:>7}{r['p50_ms']:>9.2f}{r['p95_ms']:>9.2f}{r['p99_ms']:>9.2f}"
-                  f"{r['per_s']:>9.0f}{r['p50_x_floor']:>8.2f}{r['p95_x_floor']:>8.2f}"
-                  f"{r['server_cpu_ms_per_request']:>8.2f}{r['cpu_x_floor']:>7.2f}")
-        print("cpu ms: server process CPU time per request (user + system), which other load on the machine does not inflate;")
-        print(f"the simulated players themselves used {client_ms:.2f} ms of CPU per step on the same machine")
-        print(f"steps/s {step['per_s']:.0f} · step p95 {step['p95_ms']:.1f} ms (bar: < 50 ms)")
-        print(f"stored {check['stored']}/{check['expected']} steps, {check['duplicates']} duplicated, "
-              f"{check['complete_episodes']}/{len(ids)} episodes complete: {'OK' if result['ok'] else 'FAILED'}")
-        if transport:
-            print(f"{len(transport)} requests re-sent after a dropped connection (e.g. {transport[0]})")
-        for p in problems[:5]:
-            print("problem:", p)
+        return 0 if result["ok"] else 1
+    print(f"{args.players} players × {args.steps} steps, think time {args.think_ms:.0f} ms, {args.client} clients, "
+          f"against vsearch serve --workers {args.workers} (SQLite WAL) on {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.1f}")
+    print(f"baseline: {floor['name']}, same players, no think time")
+    print(f"{'request':<30}{'n':>7}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'req/s':>9}{'p50 ×':>8}{'p95 ×':>8}"
+          f"{'cpu ms':>8}{'cpu ×':>7}")
+    for r in rows:
+        print(f"{r['name']:<30}{r['requests']:>7}{r['p50_ms']:>9.2f}{r['p95_ms']:>9.2f}{r['p99_ms']:>9.2f}"
+              f"{r['per_s']:>9.0f}{r['p50_x_floor']:>8.2f}{r['p95_x_floor']:>8.2f}"
+              f"{r['server_cpu_ms_per_request']:>8.2f}{r['cpu_x_floor']:>7.2f}")
+    print("cpu ms: the server process's CPU time per request (user + system), which other load does not inflate;")
+    print(f"the simulated players themselves used {client_ms:.2f} ms of CPU per step on the same machine")
+    print(f"steps/s {step['per_s']:.0f} · step p95 {step['p95_ms']:.1f} ms (bar: < 50 ms)")
+    print(f"stored {check['stored']}/{check['expected']} steps, {check['duplicates']} duplicated, "
+          f"{check['complete_episodes']}/{len(ids)} episodes complete: {'OK' if result['ok'] else 'FAILED'}")
+    if dropped:
+        print(f"{len(dropped)} requests re-sent after a dropped connection (e.g. {dropped[0]})")
+    for p in problems[:5]:
+        print("problem:", p)
     return 0 if result["ok"] else 1
 
 

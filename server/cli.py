@@ -38,20 +38,40 @@ def _open_db(args: argparse.Namespace):
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
+    import os
+
     import uvicorn
 
-    from .main import create_app
+    from vsearch_core.cli import CliError
 
+    from .jobs import JobRunner
+    from .main import create_app, init_database
+
+    if not 1 <= args.workers <= 64:
+        raise CliError("--workers must be between 1 and 64")
     settings = _settings(args.db)
     _check_url(settings.database_url)
-    app = create_app(settings)
-    origin = "set by VSEARCH_ADMIN_TOKEN" if settings.admin_token else (
-        "generated now" if app.state.admin_token_generated else "stored in the database")
-    print(f"vsearch: serving http://{args.host}:{args.port}/ on {settings.database_url}", file=sys.stderr)
-    print(f"vsearch: admin token ({origin}): {app.state.admin_token}", file=sys.stderr, flush=True)
-    app.state.token_announced = True
-    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
-                timeout_keep_alive=args.keep_alive)
+    serve = dict(host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
+                 timeout_keep_alive=args.keep_alive)
+    if args.workers == 1:
+        app = create_app(settings)
+        token, generated = app.state.admin_token, app.state.admin_token_generated
+        app.state.token_announced = True
+    else:
+        # the state lives in the database, so worker processes share it; the parent sets it up once
+        db, token, generated = init_database(settings)
+        JobRunner(db, settings.resolved_data_dir()).recover(settings.resume_jobs, submit=False)
+        db.dispose()
+        os.environ.update(VSEARCH_DATABASE_URL=settings.database_url, VSEARCH_JOBS_RECOVERED="true",
+                          VSEARCH_CREATE_DEMO="false")
+    origin = "set by VSEARCH_ADMIN_TOKEN" if settings.admin_token else ("generated now" if generated else "stored in the database")
+    print(f"vsearch: serving http://{args.host}:{args.port}/ on {settings.database_url}"
+          + (f" with {args.workers} worker processes" if args.workers > 1 else ""), file=sys.stderr)
+    print(f"vsearch: admin token ({origin}): {token}", file=sys.stderr, flush=True)
+    if args.workers == 1:
+        uvicorn.run(app, **serve)
+    else:
+        uvicorn.run("server.main:create_app", factory=True, workers=args.workers, **serve)
     return 0
 
 
@@ -132,6 +152,8 @@ def register(subparsers) -> None:
     p.add_argument("--port", type=int, default=8000, help="TCP port")
     p.add_argument("--db", default=None, help=f"SQLAlchemy database URL (default $VSEARCH_DATABASE_URL or {DEFAULT_DB})")
     p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes (a player's connection stays with one worker, whose engines stay warm)")
     p.add_argument("--keep-alive", type=int, default=30, help="seconds an idle HTTP connection is kept open")
     p.add_argument("--no-access-log", dest="access_log", action="store_false", help="do not log every request")
     p.set_defaults(func=cmd_serve)

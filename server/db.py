@@ -8,6 +8,7 @@ from typing import Iterator
 
 from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine, make_url
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from .models import Base
@@ -51,7 +52,10 @@ class Database:
         self._write_lock = threading.Lock() if self.is_sqlite else None
 
     def create_all(self) -> None:
-        Base.metadata.create_all(self.engine)
+        try:
+            Base.metadata.create_all(self.engine)
+        except OperationalError:  # another worker created a table between our check and our CREATE
+            Base.metadata.create_all(self.engine)
 
     @contextlib.contextmanager
     def writing(self) -> Iterator[None]:

@@ -53,7 +53,16 @@ class JobRunner:
     def submit(self, evaluation_id: str) -> None:
         self._queue.put(evaluation_id)
 
-    def recover(self, resume: bool) -> list[str]:
+    def pickup(self) -> list[str]:
+        """Queue every job waiting in the database (another worker may claim some first)."""
+        with self.db.session() as session:
+            ids = list(session.scalars(select(models.Evaluation.id).where(models.Evaluation.status == "queued")
+                                       .order_by(models.Evaluation.created_at)))
+        for i in ids:
+            self.submit(i)
+        return ids
+
+    def recover(self, resume: bool, *, submit: bool = True) -> list[str]:
         """Deal with jobs a previous process left unfinished; returns their ids."""
         with self.db.session() as session:
             ids = list(session.scalars(
@@ -71,7 +80,7 @@ class JobRunner:
                     session.execute(update(models.Evaluation).where(models.Evaluation.id.in_(ids)).values(
                         status="failed", error="the server stopped before this job finished", finished_at=models.utcnow()))
                 session.commit()
-        if resume:
+        if resume and submit:
             for i in ids:
                 self.submit(i)
         return ids

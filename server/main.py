@@ -158,8 +158,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if generated and not app.state.token_announced:
             print(f"vsearch: generated admin token {token} (stored in the database)", file=sys.stderr, flush=True)
         jobs.start()
-        resumed = jobs.recover(settings.resume_jobs)
-        if resumed:
+        resumed = jobs.pickup() if settings.jobs_recovered else jobs.recover(settings.resume_jobs)
+        if resumed and not settings.jobs_recovered:
             log.warning("%s %d unfinished evaluation job(s) from a previous run",
                         "resuming" if settings.resume_jobs else "marked failed", len(resumed))
         yield

@@ -35,6 +35,9 @@ class Settings(BaseSettings):
     """Create the `demo` study from studies/protocols/demo.toml on first start."""
     resume_jobs: bool = True
     """On start, re-run evaluation jobs a previous process left unfinished (else mark them failed)."""
+    jobs_recovered: bool = False
+    """Set by `vsearch serve --workers N`: the parent already dealt with unfinished jobs, so a worker
+    only picks up queued ones (each job is claimed by exactly one worker)."""
 
     @property
     def is_sqlite(self) -> bool:

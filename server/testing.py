@@ -25,12 +25,13 @@ class ServerProcess:
     """`vsearch serve` in a subprocess on `db_url`; start() waits for /api/health."""
 
     def __init__(self, db_url: str, *, admin_token: str = "test-admin-token", port: int | None = None,
-                 log_path: Path | None = None, extra_env: dict[str, str] | None = None):
+                 log_path: Path | None = None, extra_env: dict[str, str] | None = None, workers: int = 1):
         self.db_url = db_url
         self.admin_token = admin_token
         self.port = port or free_port()
         self.log_path = log_path
         self.extra_env = extra_env or {}
+        self.workers = workers
         self.proc: subprocess.Popen | None = None
         self._log = None
 
@@ -42,7 +43,8 @@ class ServerProcess:
         env = dict(os.environ, VSEARCH_ADMIN_TOKEN=self.admin_token, **self.extra_env)
         env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
         cmd = [sys.executable, "-m", "server",
-               "serve", "--port", str(self.port), "--db", self.db_url, "--log-level", "warning", "--no-access-log"]
+               "serve", "--port", str(self.port), "--db", self.db_url, "--log-level", "warning", "--no-access-log",
+               "--workers", str(self.workers)]
         self._log = open(self.log_path, "ab") if self.log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=self._log, stderr=self._log)
         deadline = time.monotonic() + timeout

@@ -59,10 +59,35 @@ def test_kill_9_restart_loses_no_committed_step(db_url, tmp_path):
             assert retry.json() == answers[-1]  # the stored answer survives the crash
             nxt = http.post(f"/api/episodes/{episode['id']}/steps", json={"seq": len(ACTIONS), "action": ACTIONS[-1]})
             assert nxt.status_code == 200
-            expected = rebuild(make_spec("gaussian"), 1_000_000_042, [CODES[a] for a in ACTIONS])
-            assert nxt.json()["position"] == expected.position[0].tolist()
-            assert nxt.json()["reward"] == pytest.approx(float(np.float32(-0.01 + 0.005 * 0 + 0.005 * 0)), abs=0.011)
+            # the same step through a local engine that replays the committed actions
+            local = rebuild(make_spec("gaussian"), 1_000_000_042, [CODES[a] for a in ACTIONS[:-1]])
+            last = local.step(np.array([CODES[ACTIONS[-1]]]))
+            assert nxt.json()["position"] == last.position[0].tolist() and nxt.json()["step"] == len(ACTIONS)
+            assert nxt.json()["reward"] == pytest.approx(float(last.reward[0]))
             view = http.get(f"/api/episodes/{episode['id']}/view.png")
             assert view.status_code == 200
     finally:
         server.stop()
+
+
+def test_two_worker_processes_share_episodes_and_jobs(db_url, tmp_path):
+    """`vsearch serve --workers 2`: fresh connections land on either worker; steps and jobs stay exactly-once."""
+    import time
+
+    with ServerProcess(db_url, admin_token="e2e-admin", log_path=tmp_path / "server.log", workers=2) as server:
+        episode = httpx.post(server.url + "/api/episodes", json={"env": "gaussian", "level": 1_000_000_007}).json()
+        answers = []
+        for i, action in enumerate(ACTIONS):  # a new connection per step, so both workers take steps
+            r = httpx.post(f"{server.url}/api/episodes/{episode['id']}/steps", json={"seq": i + 1, "action": action})
+            assert r.status_code == 200, r.text
+            answers.append(r.json())
+        expected = rebuild(make_spec("gaussian"), 1_000_000_007, [CODES[a] for a in ACTIONS])
+        assert answers[-1]["position"] == expected.position[0].tolist()
+        job = httpx.post(server.url + "/api/evaluations", json={"env": "gaussian", "agent": "exhaustive",
+                                                                "episodes": 3, "runs": 2}).json()
+        deadline = time.monotonic() + 60
+        while (state := httpx.get(f"{server.url}/api/evaluations/{job['id']}").json())["status"] != "done":
+            assert state["status"] in ("queued", "running") and time.monotonic() < deadline
+            time.sleep(0.2)
+        assert len(httpx.get(f"{server.url}/api/evaluations/{job['id']}/replays").json()) == 6
+        assert len(httpx.get(f"{server.url}/api/studies", headers=ADMIN).json()) == 1  # one demo study, not two
