@@ -167,11 +167,14 @@ class Timings:
         }
 
 
-async def health_floor(client, players: int, per_player: int, dropped: list[str]) -> Timings:
+async def health_floor(client, players: int, per_player: int, think_s: float, dropped: list[str]) -> Timings:
+    """GET /api/health by the same players at the same pace: the round trip a step costs on top of."""
     lat: list[float] = []
 
-    async def one(conn):
+    async def one(conn, rng):
         for _ in range(per_player):
+            if think_s > 0:
+                await asyncio.sleep(rng.uniform(0.5, 1.5) * think_s)
             t = time.perf_counter()
             status, _ = await call(conn, "GET", "/api/health", None, dropped)
             lat.append(time.perf_counter() - t)
@@ -179,7 +182,7 @@ async def health_floor(client, players: int, per_player: int, dropped: list[str]
 
     conns = [client.player() for _ in range(players)]
     t0 = time.perf_counter()
-    await asyncio.gather(*(one(c) for c in conns))
+    await asyncio.gather(*(one(c, random.Random(-i)) for i, c in enumerate(conns)))
     return Timings("GET /api/health (floor)", lat, time.perf_counter() - t0)
 
 
@@ -214,7 +217,7 @@ async def run(url: str, pid: int, args: argparse.Namespace):
     try:
         await call(client.player(), "GET", "/api/health", None, dropped)
         cpu0 = cpu_seconds(pid)
-        floor = await health_floor(client, args.players, max(10, args.steps // 10), dropped)
+        floor = await health_floor(client, args.players, max(10, args.steps // 4), args.think_ms / 1e3, dropped)
         floor.server_cpu = cpu_seconds(pid) - cpu0
         step_lat: list[float] = []
         retry_lat: list[float] = []
@@ -292,7 +295,7 @@ def main() -> int:
     print(f"{args.players} players × {args.steps} steps, think time {args.think_ms:.0f} ms, {args.client} clients, "
           f"against vsearch serve --workers {args.workers} (SQLite WAL) on {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.1f}")
-    print(f"baseline: {floor['name']}, same players, no think time")
+    print(f"baseline: {floor['name']}, the same players at the same pace")
     print(f"{'request':<30}{'n':>7}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'req/s':>9}{'p50 ×':>8}{'p95 ×':>8}"
           f"{'cpu ms':>8}{'cpu ×':>7}")
     for r in rows:
