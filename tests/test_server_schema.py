@@ -6,6 +6,7 @@ import tempfile
 from pathlib import Path
 
 import schemathesis
+from schemathesis import GenerationMode
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import not_a_server_error
 
@@ -16,6 +17,7 @@ _DIR = Path(tempfile.mkdtemp(prefix="vsearch-schema-"))
 app = create_app(Settings(database_url=f"sqlite:///{_DIR / 'schema.db'}", admin_token="schema-admin",
                           runs_dir=_DIR / "runs"))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+schema.config.generation.update(modes=[GenerationMode.POSITIVE, GenerationMode.NEGATIVE])  # valid and invalid input
 
 
 def _participant_token() -> str:
