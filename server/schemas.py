@@ -40,15 +40,21 @@ class EnvPublic(BaseModel):
 
 
 # ---- episodes -----------------------------------------------------------------------
-class EpisodeCreate(Strict):
+class PlayOptions(Strict):
+    """What an agent plays on: the env and grid, and how the agent draws its actions."""
+
     env: Annotated[str, Field(max_length=32)]
-    level: Annotated[int, Field(ge=0, le=MAX_LEVEL)]
     grid: GridIn | None = None
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0
+    """Random seed of the agent's policy (run r of an evaluation uses seed + r)."""
+    deterministic: bool = False
+    """Trained agents take their most likely action instead of sampling."""
+
+
+class EpisodeCreate(PlayOptions):
+    level: Annotated[int, Field(ge=0, le=MAX_LEVEL)]
     agent: Name | None = None
     """A baseline, shipped policy or uploaded checkpoint id that plays the whole episode now."""
-    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0
-    """Random seed of the agent's policy."""
-    deterministic: bool = False
 
 
 class EpisodeMetrics(BaseModel):
@@ -126,15 +132,11 @@ class PolicyUploaded(BaseModel):
     sha256: str
 
 
-class EvaluationCreate(Strict):
-    env: Annotated[str, Field(max_length=32)]
+class EvaluationCreate(PlayOptions):
     agent: Name
     episodes: Annotated[int, Field(ge=1, le=100)] = 100
     """The first N levels of the fixed held-out test set."""
     runs: Annotated[int, Field(ge=1, le=5)] = 3
-    grid: GridIn | None = None
-    seed: Annotated[int, Field(ge=0, le=2**32 - 1)] = 0
-    deterministic: bool = False
 
 
 class EvaluationAccepted(BaseModel):

@@ -19,29 +19,25 @@ def _page(name: str):
     return FileResponse(path, media_type="text/html", headers={"Cache-Control": "no-cache"})
 
 
-@router.get("/")
-def home():
-    return _page("home.html")
+# /replays/compare comes before /replays/{replay_id}, which would match it too
+PAGES = {
+    "/": "home.html",
+    "/play/{slug}": "play.html",
+    "/replays/compare": "replay.html",
+    "/replays/{replay_id}": "replay.html",
+    "/results": "results.html",
+}
 
 
-@router.get("/play/{slug}")
-def play(slug: str):
-    return _page("play.html")
+def _page_route(name: str):
+    def page():
+        return _page(name)
+
+    return page
 
 
-@router.get("/replays/compare")
-def compare():
-    return _page("replay.html")
-
-
-@router.get("/replays/{replay_id}")
-def replay(replay_id: str):
-    return _page("replay.html")
-
-
-@router.get("/results")
-def results():
-    return _page("results.html")
+for _path, _name in PAGES.items():
+    router.add_api_route(_path, _page_route(_name), methods=["GET"], name=_name.removesuffix(".html"))
 
 
 @router.get("/static/{path:path}")
