@@ -36,15 +36,22 @@ def engine_sps(spec, batch: int, pool: ScenePool, levels: np.ndarray, seconds: f
     return steps / (time.perf_counter() - t0)
 
 
+class PinnedLevels(gym.Wrapper):
+    """Resets (autoresets included) play one of the pre-generated levels, as the engine side does."""
+
+    def __init__(self, env: gym.Env, levels: np.ndarray, rng: np.random.Generator):
+        super().__init__(env)
+        self.levels, self.rng = levels, rng
+
+    def reset(self, *, seed=None, options=None):
+        return self.env.reset(seed=seed, options={"level": int(self.rng.choice(self.levels))})
+
+
 def sync_sps(spec, batch: int, pool: ScenePool, levels: np.ndarray, seconds: float) -> float:
     rng = np.random.default_rng(0)
-    fns = [lambda: SearchEnv(spec.name, spec.grid, train_levels=None, pool=pool) for _ in range(batch)]
+    fns = [lambda: PinnedLevels(SearchEnv(spec.name, spec.grid, pool=pool), levels, rng) for _ in range(batch)]
     venv = gym.vector.SyncVectorEnv(fns)
-    # start every sub-env on a pre-generated level; autoreset then draws training levels, so
-    # pin the sampler to the same pre-generated set to keep scene generation out of the timing
-    for env in venv.envs:
-        env.unwrapped.engine.sampler.draw = lambda k, pool, _l=levels, _r=rng: _r.choice(_l, k)
-    venv.reset(options={"level": int(levels[0])})
+    venv.reset()
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         venv.step(rng.integers(0, 5, batch))
