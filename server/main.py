@@ -157,6 +157,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         if generated and not app.state.token_announced:
             print(f"vsearch: generated admin token {token} (stored in the database)", file=sys.stderr, flush=True)
+        if settings.threads:
+            import anyio.to_thread
+
+            anyio.to_thread.current_default_thread_limiter().total_tokens = settings.threads
         jobs.start()
         resumed = jobs.pickup() if settings.jobs_recovered else jobs.recover(settings.resume_jobs)
         if resumed and not settings.jobs_recovered:

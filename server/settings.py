@@ -31,6 +31,9 @@ class Settings(BaseSettings):
     """SQLite `synchronous` pragma. In WAL mode NORMAL keeps every committed step through a process
     crash (kill -9) but may lose the last commits on power loss; FULL also survives power loss, at
     an fsync per step (about 3x slower per step here)."""
+    threads: int = 8
+    """Threads per worker that run request handlers (0: the framework's default of 40). Fewer
+    threads contend less for the GIL: p95 step latency under load fell by about 3x with 8."""
     create_demo: bool = True
     """Create the `demo` study from studies/protocols/demo.toml on first start."""
     resume_jobs: bool = True
