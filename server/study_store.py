@@ -120,3 +120,20 @@ def export_tables(session: Session, study: models.Study) -> dict[str, list[dict[
                 "client_ts": ev.client_ts, "server_ts": ev.server_ts, "detail": ev.detail,
             })
     return {"participants": participants, "episodes": episodes, "steps": steps, "events": events}
+
+
+def human_rows_for_url(db_url: str) -> list[dict]:
+    """Human Table-4.1 rows of every study in a database (the `vsearch.human_results` plugin).
+
+    `vsearch reproduce table --db URL` calls this through an entry point, so the core
+    reads study results without importing the server.
+    """
+    db = Database(db_url)
+    rows = []
+    with db.session() as session:
+        for study in session.scalars(select(models.Study).order_by(models.Study.slug)):
+            row = human_row(session, study)
+            if row is not None:
+                rows.append({**row, "agent": "human", "study": study.slug})
+    db.engine.dispose()
+    return rows

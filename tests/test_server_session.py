@@ -236,3 +236,18 @@ levels = [1000000005]
     s = p.call("POST", "/api/session/next").json()
     assert s["phase"] == "complete" and len(s["completion_code"]) == 10  # no questionnaire, random code
     assert last["done"]
+
+
+def test_reproduce_table_reads_human_rows_from_the_study_database(tmp_path):
+    """`vsearch reproduce table --db` gets the human row through the `vsearch.human_results` plugin."""
+    from vsearch_core.experiments.table import compare, human_rows
+
+    url = f"sqlite:///{tmp_path / 'humans.db'}"
+    with TestClient(create_app(Settings(database_url=url, admin_token="test-admin"))) as c:
+        p = Recorder(c, "P042")
+        complete_demo(c, p)
+        p.call("POST", "/api/session/questionnaire", json={"answers": {"difficulty": "3"}})
+    rows = human_rows(url)
+    assert [(r["env"], r["agent"], r["study"], r["runs"]) for r in rows] == [("gaussian", "human", "demo", 1)]
+    row = compare({**rows[0], "kind": "human"}, "gaussian", "human")
+    assert row["kind"] == "human" and row["spl"]["thesis"]["mean"] == 0.23 and row["success"]["ours"]["mean"] == 1.0

@@ -11,6 +11,7 @@ from sqlalchemy import select
 
 from vsearch_core.baselines import BASELINES
 from vsearch_core.envs.specs import DEFAULT_GRIDS
+from vsearch_core.experiments import thesis
 
 from .. import models
 from ..deps import SessionDep, SettingsDep
@@ -20,40 +21,31 @@ from ..study_store import human_row
 router = APIRouter(prefix="/results", tags=["results"])
 CURVE_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,200}$")
 
-# SPEC §6 (thesis Table 4.1): env, agent, (SPL mean, std), (success mean, std), (length mean, std)
-THESIS_TABLE = [
-    ("gaussian", "random", (0.06, 0.01), (0.92, 0.06), (369.07, 24.93)),
-    ("gaussian", "greedy", (0.17, 0.00), (1.00, 0.0), (147.12, 2.38)),
-    ("gaussian", "exhaustive", (0.21, 0.00), (1.00, 0.0), (83.37, 2.88)),
-    ("gaussian", "handcrafted", (0.33, 0.00), (1.00, 0.0), (65.20, 1.41)),
-    ("gaussian", "human", (0.23, 0.03), (1.00, 0.0), (80.97, 13.49)),
-    ("gaussian", "temporal", (0.24, 0.03), (0.99, 0.01), (101.25, 13.32)),
-    ("gaussian", "spatial", (0.29, 0.02), (0.99, 0.01), (72.16, 5.97)),
-    ("terrain", "random", (0.06, 0.01), (0.89, 0.04), (366.05, 26.96)),
-    ("terrain", "greedy", (0.17, 0.01), (1.00, 0.0), (141.01, 2.31)),
-    ("terrain", "exhaustive", (0.22, 0.00), (1.00, 0.0), (84.11, 0.84)),
-    ("terrain", "human", (0.26, 0.02), (1.00, 0.0), (76.73, 5.33)),
-    ("terrain", "temporal", (0.25, 0.02), (1.00, 0.01), (103.76, 11.69)),
-    ("terrain", "spatial", (0.27, 0.01), (1.00, 0.0), (79.60, 6.88)),
-    ("camera", "random", (0.04, 0.00), (0.62, 0.03), (545.09, 56.25)),
-    ("camera", "greedy", (0.12, 0.01), (0.97, 0.01), (255.60, 10.44)),
-    ("camera", "exhaustive", (0.37, 0.00), (1.00, 0.0), (67.03, 0.00)),
-    ("camera", "human", (0.68, 0.08), (1.00, 0.0), (38.10, 5.72)),
-    ("camera", "temporal", (0.70, 0.02), (1.00, 0.0), (42.36, 2.05)),
-    ("camera", "spatial", (0.66, 0.03), (1.00, 0.0), (42.90, 1.73)),
-]
-
-
 def kind_of(agent: str) -> str:
     return "human" if agent == "human" else "baseline" if agent in BASELINES else "agent"
 
 
+def _row(metrics: dict, *, source: str, runs: int, episodes: int) -> ResultRow:
+    agent = metrics["agent"]
+    return ResultRow(env=metrics["env"], agent=agent, kind=kind_of(agent), spl=Stat(**metrics["spl"]),
+                     success=Stat(**metrics["success"]), length=Stat(**metrics["length"]), runs=runs,
+                     episodes=episodes, source=source)
+
+
 def thesis_rows() -> list[ResultRow]:
+    return [_row(r, source="thesis Table 4.1", runs=3, episodes=100) for r in thesis.thesis_rows()]
+
+
+def shipped_rows() -> list[ResultRow]:
+    """Rows measured by `vsearch reproduce table` and shipped in the package, so a fresh install has them."""
+    table = thesis.shipped_table()
+    if table is None:
+        return []
+    source = f"vsearch reproduce table ({table.get('measured', 'shipped')})"
     return [
-        ResultRow(env=env, agent=agent, kind=kind_of(agent), spl=Stat(mean=s[0], std=s[1]),
-                  success=Stat(mean=k[0], std=k[1]), length=Stat(mean=l[0], std=l[1]), runs=3, episodes=100,
-                  source="thesis Table 4.1")
-        for env, agent, s, k, l in THESIS_TABLE
+        _row({"env": r["env"], "agent": r["agent"], **{m: r[m]["ours"] for m in ("spl", "success", "length")}},
+             source=source, runs=table["runs"], episodes=table["episodes"])
+        for r in table["rows"] if r.get("kind") != "human"
     ]
 
 
@@ -84,6 +76,8 @@ def results(session: SessionDep, settings: SettingsDep) -> Results:
         if old is None or e.episodes * e.runs >= old.episodes * old.runs:
             best[key] = e
     rows = []
+    measured_here = set(best)
+    rows += [r for r in shipped_rows() if (r.env, r.agent) not in measured_here]
     for (env, agent), e in sorted(best.items()):
         m = e.metrics or {}
         rows.append(ResultRow(env=env, agent=agent, kind=kind_of(agent), spl=Stat(**m["spl"]),

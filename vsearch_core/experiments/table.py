@@ -132,7 +132,14 @@ def reproduce_table(
         for human in human_rows(db_url):
             if human["env"] in envs:
                 rows.append(compare({**human, "kind": "human"}, human["env"], human.get("agent", "human")))
-    (out_dir / "table-4-1.json").write_text(json.dumps({"episodes": episodes, "runs": runs, "rows": rows}, indent=2))
+    import datetime
+    import platform
+
+    from .. import __version__
+
+    measured = f"{datetime.date.today().isoformat()}, vsearch {__version__}, {platform.machine()} {platform.processor() or ''}".strip()
+    table = {"episodes": episodes, "runs": runs, "measured": measured, "rows": rows}
+    (out_dir / "table-4-1.json").write_text(json.dumps(table, indent=2))
     (out_dir / "table-4-1.md").write_text(to_markdown(rows, episodes, runs))
     return rows
 

@@ -6,6 +6,13 @@ steps); the numbers are kept exactly as published.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
+# `vsearch reproduce table` output measured on the shipped policies, kept in the package so a
+# fresh install can show our rows before it has run any evaluation
+SHIPPED_TABLE = Path(__file__).with_name("results") / "table-4-1.json"
+
 # env -> agent -> (spl, spl_std, success, success_std, length, length_std)
 TABLE_4_1: dict[str, dict[str, tuple[float, float, float, float, float, float]]] = {
     "gaussian": {
@@ -56,3 +63,11 @@ def thesis_row(env: str, agent: str) -> dict | None:
 
 def thesis_rows() -> list[dict]:
     return [thesis_row(env, agent) for env, rows in TABLE_4_1.items() for agent in rows]
+
+
+def shipped_table() -> dict | None:
+    """The measured table shipped with the package, or None if it is missing or unreadable."""
+    try:
+        return json.loads(SHIPPED_TABLE.read_text())
+    except (OSError, ValueError):
+        return None
