@@ -56,6 +56,7 @@ def test_reproduce_figures_rejects_non_run_dirs(tmp_path):
     assert out.returncode == 2 and "progress.csv" in out.stderr
 
 
+@pytest.mark.slow
 def test_scaling_sweep_on_local_ray_resumes_after_interruption(tmp_path):
     args = ["experiment", "scaling", "--seeds", "1", "--steps", "256", "--grids", "5", "6", "--agents", "temporal",
             "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2", "--checkpoint-every", "1",
