@@ -23,11 +23,11 @@ import torch
 from vsearch_core.agents.ppo import PPOConfig, train
 
 
-def ours(agent: str, args: argparse.Namespace) -> dict:
+def ours(agent: str, args: argparse.Namespace, bf16: bool = False) -> dict:
     config = PPOConfig(
         env="gaussian", agent=agent, seed=0, num_envs=args.num_envs, num_steps=args.num_steps,
         num_minibatches=args.num_minibatches, update_epochs=args.epochs, total_timesteps=args.iterations * args.num_envs * args.num_steps,
-        threads=args.threads, device="cpu", checkpoint_every=10**9,
+        threads=args.threads, device="cpu", checkpoint_every=10**9, bf16=bf16,
     )
     rollout = update = 0.0
 
@@ -104,14 +104,16 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=3)
     p.add_argument("--threads", type=int, default=1, help="torch threads for both sides")
     p.add_argument("--no-sb3", action="store_true", help="skip the sb3-contrib peer")
+    p.add_argument("--bf16", action="store_true", help="also measure ours with the encoder under bfloat16 autocast")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
     rows = []
-    temporal = ours("temporal", args)
     peer = None if args.no_sb3 else sb3(args)
-    spatial = ours("spatial", args)
-    for agent, mine, theirs in (("temporal", temporal, peer), ("spatial", spatial, None)):
+    measured = [("temporal", ours("temporal", args), peer), ("spatial", ours("spatial", args), None)]
+    if args.bf16:  # the same trainer with the encoder under bfloat16 autocast, against the same fp32 peer
+        measured += [("temporal-bf16", ours("temporal", args, bf16=True), peer), ("spatial-bf16", ours("spatial", args, bf16=True), None)]
+    for agent, mine, theirs in measured:
         rows.append({
             "agent": agent,
             "ours_sps": round(mine["sps"], 1),

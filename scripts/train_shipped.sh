@@ -14,30 +14,33 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs}
 SHIPPED=vsearch_core/agents/shipped
-# small rollouts, one minibatch of whole sequences, 2 epochs and γ=0.99 learn fastest per CPU second
-COMMON=(--num-envs 32 --num-steps 32 --num-minibatches 1 --update-epochs 2 --gamma 0.99 --threads 1
+# short rollouts over many envs, 4 minibatches of 16 whole env sequences, 2 epochs and γ=0.99:
+# the most PPO updates per CPU second we found on 2 shared cores
+COMMON=(--num-envs 64 --num-steps 16 --num-minibatches 4 --update-epochs 2 --gamma 0.99 --threads 1
         --checkpoint-every 10 --eval-episodes 0 --quiet)
 
-# name env agent "steps of each part" extra-args...
+# name env agent "steps of each part, comma-separated" extra-args...
 POLICIES=(
-  "gaussian_spatial gaussian spatial 400000"
-  "gaussian_temporal gaussian temporal 600000"
-  "terrain_spatial terrain spatial 200000 --init-from $SHIPPED/gaussian_spatial.pt"
-  "terrain_temporal terrain temporal 300000 --init-from $SHIPPED/gaussian_temporal.pt"
-  "camera_spatial camera spatial 100000 --init-from $SHIPPED/terrain_spatial.pt --scene-reuse 0.9 --pool-capacity 256"
-  "camera_temporal camera temporal 150000 --init-from $SHIPPED/terrain_temporal.pt --scene-reuse 0.9 --pool-capacity 256"
+  "gaussian_spatial gaussian spatial 163840"
+  "gaussian_temporal gaussian temporal 307200"
+  "terrain_spatial terrain spatial 245760 --bf16 true --init-from $SHIPPED/gaussian_spatial.pt"
+  "terrain_temporal terrain temporal 491520 --bf16 true --init-from $SHIPPED/gaussian_temporal.pt"
+  "camera_spatial camera spatial 153600 --bf16 true --init-from $SHIPPED/terrain_spatial.pt --scene-reuse 0.9 --pool-capacity 128"
+  "camera_temporal camera temporal 307200 --bf16 true --init-from $SHIPPED/terrain_temporal.pt --scene-reuse 0.9 --pool-capacity 128"
 )
 
 ship() {
   local name=$1 env=$2 agent=$3 parts=$4; shift 4
   local run=$RUNS/$name
-  for steps in ${parts//,/ }; do
-    local resume=()
-    [[ -f $run/checkpoint.pt ]] && resume=(--resume)
-    vsearch train --env "$env" --agent "$agent" --steps "$steps" --out "$run" "${COMMON[@]}" "${resume[@]}" "$@" \
-      | tee -a "$run.parts.jsonl"
-  done
-  python -c "from vsearch_core.agents.checkpoint import export_policy; export_policy('$run/agent.pt', '$SHIPPED/$name.pt')"
+  if [[ -z ${RECORD_ONLY:-} ]]; then  # RECORD_ONLY=1: only evaluate and record an exported policy
+    for steps in ${parts//,/ }; do
+      local resume=()
+      [[ -f $run/checkpoint.pt ]] && resume=(--resume)
+      vsearch train --env "$env" --agent "$agent" --steps "$steps" --out "$run" "${COMMON[@]}" "${resume[@]}" "$@" \
+        | tee -a "$run.parts.jsonl"
+    done
+    python -c "from vsearch_core.agents.checkpoint import export_policy; export_policy('$run/agent.pt', '$SHIPPED/$name.pt')"
+  fi
   vsearch evaluate --env "$env" --agent "$SHIPPED/$name.pt" --episodes 100 --runs 3 --json --quiet > "$run.eval.json"
   record "$name" "$run"
 }
@@ -65,8 +68,8 @@ metrics[name] = {
     "env_steps": parts[-1]["global_step"],
     "wall_seconds": round(sum(p["train_seconds"] for p in parts), 1),
     "init_from": config.get("init_from"),
-    "hyper_parameters": {k: config[k] for k in ("num_envs", "num_steps", "num_minibatches", "update_epochs", "gamma",
-                                                 "learning_rate", "ent_coef", "scene_reuse", "map_channels", "read_position")},
+    "hyper_parameters": {k: config.get(k) for k in ("num_envs", "num_steps", "num_minibatches", "update_epochs", "gamma",
+                                                 "learning_rate", "ent_coef", "bf16", "scene_reuse", "map_channels", "read_position")},
     "test": {k: test[k] for k in ("episodes", "runs", "spl", "success", "length")},
     "thesis": dict(zip(("spl", "success", "length"), THESIS[name])),
 }

@@ -171,11 +171,24 @@ def test_shipped_policy_evaluates(env, kind):
         pytest.skip(f"no shipped {env} {kind} policy in this checkout")
     from vsearch_core.policies import make_policy
 
-    spec = make_spec(env)
+    spec = dataclasses.replace(make_spec(env), max_steps=100)  # a weak policy may wander for all 1000 steps
     policy = make_policy(kind, spec)
     ckpt = load_checkpoint(shipped_path(env, kind))
     assert "training" not in ckpt and shipped_path(env, kind).stat().st_size < 5_000_000
     levels = [1_000_000_000, 1_000_000_001]
     result = evaluate(spec, policy, levels=levels, runs=1)
     assert result.summary()["episodes"] == 2
-    assert all(r.steps <= 1000 for r in result.records[0])
+    assert all(r.steps <= 100 for r in result.records[0])
+
+
+@pytest.mark.parametrize("kind", ["temporal", "spatial"])
+def test_bf16_autocast_keeps_float32_outputs_close(kind):
+    torch.manual_seed(0)
+    full = make_agent(kind, GRID)
+    torch.manual_seed(0)
+    half = make_agent(kind, GRID, bf16=True)
+    obs, start = _obs(4, 5), torch.ones(4, dtype=torch.bool)
+    logits, value, state = full(obs, full.initial_state(4), start)
+    logits16, value16, state16 = half(obs, half.initial_state(4), start)
+    assert logits16.dtype == value16.dtype == state16[0].dtype == torch.float32
+    assert torch.allclose(logits, logits16, atol=1e-3) and torch.allclose(value, value16, atol=0.1)

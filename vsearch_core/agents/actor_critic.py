@@ -30,9 +30,10 @@ class ActorCritic(nn.Module):
         self.kind = kind
         self.grid = (int(grid[0]), int(grid[1]))
         self.arch = dict(arch or {})
-        self.encoder = NatureCNN(self.arch.get("feature_dim", 512))
+        encoder_keys = ("feature_dim",) if kind == "spatial" else ("feature_dim", "bf16")
+        self.encoder = NatureCNN(self.arch.get("feature_dim", 512), bf16=bool(self.arch.get("bf16", False)))
         core_cls = TemporalCore if kind == "temporal" else SpatialCore
-        self.core = core_cls(self.grid, self.encoder.out_dim, **{k: v for k, v in self.arch.items() if k != "feature_dim"})
+        self.core = core_cls(self.grid, self.encoder.out_dim, **{k: v for k, v in self.arch.items() if k not in encoder_keys})
         self.actor = layer_init(nn.Linear(self.core.out_dim, NUM_ACTIONS), std=0.01)
         self.critic = layer_init(nn.Linear(self.core.out_dim, 1), std=1.0)
 

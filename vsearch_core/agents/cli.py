@@ -115,7 +115,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_plot_curves(args: argparse.Namespace) -> int:
     from .curves import plot_curves
 
-    path = plot_curves([Path(d) for d in args.run_dirs], Path(args.out), metric=args.metric, points=args.points)
+    path = plot_curves([Path(d) for d in args.run_dirs], Path(args.out), metric=args.metric, points=args.points, smooth=args.smooth)
     print(path)
     return 0
 
@@ -139,4 +139,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--out", required=True, help="PNG path to write")
     c.add_argument("--metric", default="episode_return", choices=("episode_return", "episode_length", "success"), help="what to plot")
     c.add_argument("--points", type=int, default=100, help="steps on the common x grid")
+    c.add_argument("--smooth", type=int, default=10, help="trailing mean over this many iterations of each run (1: raw)")
     c.set_defaults(func=cmd_plot_curves)

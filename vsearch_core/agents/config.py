@@ -63,6 +63,8 @@ class PPOConfig:
     """spatial agent: channels C of the feature map (thesis text 64, reference code 32)"""
     read_position: bool = True
     """spatial agent: give the read CNN the current cell as an extra input plane"""
+    bf16: bool = False
+    """run the image encoder under bfloat16 autocast (about 2× faster on AMX CPUs and GPUs)"""
     scene_reuse: float = 0.0
     """probability that a reset reuses a cached scene instead of generating one"""
     pool_capacity: int | None = None
@@ -101,9 +103,10 @@ class PPOConfig:
         make_spec(self.env, self.grid)
 
     def arch(self) -> dict[str, Any]:
+        arch: dict[str, Any] = {"bf16": True} if self.bf16 else {}
         if self.agent == "spatial":
-            return {"channels": self.map_channels, "read_position": self.read_position}
-        return {}
+            arch.update(channels=self.map_channels, read_position=self.read_position)
+        return arch
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> "PPOConfig":

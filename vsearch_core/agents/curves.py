@@ -34,7 +34,16 @@ def _label(run_dir: Path) -> str:
     return run_dir.name
 
 
-def plot_curves(run_dirs: list[Path], out: Path, *, metric: str = "episode_return", points: int = 100) -> Path:
+def smoothed(values: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean over `window` rows (fewer at the start), so that sparse episodes read as a curve."""
+    if window <= 1:
+        return values
+    sums = np.cumsum(np.insert(values, 0, 0.0))
+    counts = np.minimum(np.arange(1, len(values) + 1), window)
+    return (sums[1:] - sums[np.maximum(np.arange(1, len(values) + 1) - window, 0)]) / counts
+
+
+def plot_curves(run_dirs: list[Path], out: Path, *, metric: str = "episode_return", points: int = 100, smooth: int = 10) -> Path:
     """Group runs by env × agent, put them on a common step grid, draw mean ± std bands."""
     import matplotlib
 
@@ -43,7 +52,8 @@ def plot_curves(run_dirs: list[Path], out: Path, *, metric: str = "episode_retur
 
     groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
     for run_dir in run_dirs:
-        groups[_label(run_dir)].append(read_curve(run_dir, metric))
+        steps, values = read_curve(run_dir, metric)
+        groups[_label(run_dir)].append((steps, smoothed(values, smooth)))
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, curves in sorted(groups.items()):
         end = min(steps[-1] for steps, _ in curves)

@@ -17,10 +17,15 @@ def layer_init(layer: nn.Module, std: float = float(np.sqrt(2)), bias: float = 0
 
 
 class NatureCNN(nn.Module):
-    """uint8 image [N, 64, 64, 3] → features [N, out_dim]; scaled by 1/255, ReLU after every layer."""
+    """uint8 image [N, 64, 64, 3] → features [N, out_dim]; scaled by 1/255, ReLU after every layer.
 
-    def __init__(self, out_dim: int = 512):
+    `bf16=True` runs the layers under bfloat16 autocast (weights stay float32, features come
+    back float32): about twice as fast on CPUs with AMX/AVX-512 BF16 and on GPUs.
+    """
+
+    def __init__(self, out_dim: int = 512, bf16: bool = False):
         super().__init__()
+        self.bf16 = bf16
         self.convs = nn.Sequential(
             layer_init(nn.Conv2d(3, 32, 8, stride=4)),
             nn.ReLU(),
@@ -37,4 +42,8 @@ class NatureCNN(nn.Module):
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         x = image.permute(0, 3, 1, 2).float() / 255.0
-        return self.fc(self.convs(x))
+        if not self.bf16:
+            return self.fc(self.convs(x))
+        with torch.autocast(device_type=x.device.type, dtype=torch.bfloat16):
+            y = self.fc(self.convs(x))
+        return y.float()

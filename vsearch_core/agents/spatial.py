@@ -38,8 +38,10 @@ class SpatialCore(nn.Module):
         position_dim: int = 64,
         write_hidden: int = 256,
         read_position: bool = True,
+        bf16: bool = False,
     ):
         super().__init__()
+        self.bf16 = bf16  # the read CNN under bfloat16 autocast; the map itself stays float32
         self.grid = h, w = (int(grid[0]), int(grid[1]))
         self.channels = channels
         self.read_position = read_position
@@ -84,7 +86,8 @@ class SpatialCore(nn.Module):
         here = F.one_hot(cell, h * w).float()  # [N, H*W]
         here_plane = here.view(n, 1, h, w)
         read_in = torch.cat([z, here_plane], dim=1) if self.read_position else z
-        rho = self.read(read_in)
+        with torch.autocast(device_type=z.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+            rho = self.read(read_in).float()
         z_here = torch.einsum("nck,nk->nc", z.flatten(2), here)
         omega = self.write(torch.cat([y, rho, z_here], dim=1))
         q = self.position(here)
