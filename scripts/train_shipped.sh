@@ -6,7 +6,7 @@
 #
 # Each policy is trained in parts (`--resume` continues a run to a larger --steps), exactly
 # as the shipped ones were on a shared 2-core CPU. Terrain starts from the gaussian
-# weights and camera from the terrain weights (`--init-from`: every tensor of matching
+# weights after their first part and camera from the terrain weights (`--init-from`: every tensor of matching
 # shape; for camera's 10×20 grid that is the encoder, and for the temporal agent the
 # recurrent weights too). The shipped file is the final weights in float16 with no
 # optimiser state; its test metrics (100 held-out levels × 3 runs) go to metrics.json.
@@ -21,10 +21,10 @@ COMMON=(--num-envs 64 --num-steps 16 --num-minibatches 4 --update-epochs 2 --gam
 
 # name env agent "steps of each part, comma-separated" extra-args...
 POLICIES=(
-  "gaussian_spatial gaussian spatial 163840,327680"
-  "gaussian_temporal gaussian temporal 307200,614400"
-  "terrain_spatial terrain spatial 245760 --bf16 true --init-from $SHIPPED/gaussian_spatial.pt"
-  "terrain_temporal terrain temporal 491520 --bf16 true --init-from $SHIPPED/gaussian_temporal.pt"
+  "gaussian_spatial gaussian spatial 163840,327680,430080"
+  "gaussian_temporal gaussian temporal 307200,614400,819200"
+  "terrain_spatial terrain spatial 245760 --bf16 true --init-from $RUNS/gaussian_spatial.part1.pt"
+  "terrain_temporal terrain temporal 491520 --bf16 true --init-from $RUNS/gaussian_temporal.part1.pt"
   "camera_spatial camera spatial 153600 --bf16 true --init-from $SHIPPED/terrain_spatial.pt --scene-reuse 0.9 --pool-capacity 128"
   "camera_temporal camera temporal 307200 --bf16 true --init-from $SHIPPED/terrain_temporal.pt --scene-reuse 0.9 --pool-capacity 128"
 )
@@ -33,11 +33,14 @@ ship() {
   local name=$1 env=$2 agent=$3 parts=$4; shift 4
   local run=$RUNS/$name
   if [[ -z ${RECORD_ONLY:-} ]]; then  # RECORD_ONLY=1: only evaluate and record an exported policy
+    local part=0
     for steps in ${parts//,/ }; do
       local resume=()
       [[ -f $run/checkpoint.pt ]] && resume=(--resume)
       vsearch train --env "$env" --agent "$agent" --steps "$steps" --out "$run" "${COMMON[@]}" "${resume[@]}" "$@" \
         | tee -a "$run.parts.jsonl"
+      part=$((part + 1))
+      python -c "from vsearch_core.agents.checkpoint import export_policy; export_policy('$run/agent.pt', '$run.part$part.pt')"
     done
     python -c "from vsearch_core.agents.checkpoint import export_policy; export_policy('$run/agent.pt', '$SHIPPED/$name.pt')"
   fi
