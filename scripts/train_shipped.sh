@@ -21,8 +21,8 @@ COMMON=(--num-envs 64 --num-steps 16 --num-minibatches 4 --update-epochs 2 --gam
 
 # name env agent "steps of each part, comma-separated" extra-args...
 POLICIES=(
-  "gaussian_spatial gaussian spatial 163840,327680,430080"
-  "gaussian_temporal gaussian temporal 307200,614400,819200"
+  "gaussian_spatial gaussian spatial 163840,327680,430080,634880"
+  "gaussian_temporal gaussian temporal 307200,614400,819200,1228800"
   "terrain_spatial terrain spatial 245760 --bf16 true --init-from $RUNS/gaussian_spatial.part1.pt"
   "terrain_temporal terrain temporal 491520 --bf16 true --init-from $RUNS/gaussian_temporal.part1.pt"
   "camera_spatial camera spatial 153600 --bf16 true --init-from $SHIPPED/terrain_spatial.pt --scene-reuse 0.9 --pool-capacity 128"
