@@ -140,6 +140,7 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     # the thesis's numbers sit beside ours: its exhaustive gaussian SPL is 0.21±0.00
     expect(page.locator("tr[data-env=gaussian][data-agent=exhaustive]").first).to_contain_text("0.21±0.00")
     expect(page.locator("tr[data-env=camera]").first).to_be_visible()
+    page.locator("#curves").scroll_into_view_if_needed()  # the curve images load lazily, below the table
     page.wait_for_function("() => [...document.querySelectorAll('#curves img')].some((img) => img.complete && img.naturalWidth > 0)")
     screenshot(page, "results")
 
