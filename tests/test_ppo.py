@@ -16,7 +16,7 @@ from vsearch_core.agents.checkpoint import load_checkpoint
 from vsearch_core.agents.ppo import PPOConfig, RewardNormalizer, train, warm_start
 from vsearch_core.cli import main
 
-TIMING = {"sps", "rollout_sps", "rollout_s", "update_s"}
+TIMING = {"sps", "rollout_sps", "rollout_s", "update_s", "wall_s"}
 
 
 def _vsearch(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -67,13 +67,13 @@ def _tiny(agent: str) -> PPOConfig:
 
 @pytest.mark.parametrize("agent", ["temporal", "spatial"])
 def test_same_seed_same_training(tmp_path, agent):
-    a, _ = train(_tiny(agent), tmp_path / "a")
-    b, _ = train(_tiny(agent), tmp_path / "b")
+    a, *_ = train(_tiny(agent), tmp_path / "a")
+    b, *_ = train(_tiny(agent), tmp_path / "b")
     for key, value in a.state_dict().items():
         assert torch.equal(value, b.state_dict()[key]), key
     strip = lambda rows: [{k: v for k, v in r.items() if k not in TIMING} for r in rows]  # noqa: E731
     assert strip(_rows(tmp_path / "a")) == strip(_rows(tmp_path / "b"))
-    c, _ = train(PPOConfig(**{**_tiny(agent).__dict__, "seed": 4}), tmp_path / "c")
+    c, *_ = train(PPOConfig(**{**_tiny(agent).__dict__, "seed": 4}), tmp_path / "c")
     assert not torch.equal(a.actor.weight, c.actor.weight)
 
 
@@ -118,3 +118,93 @@ def test_plot_curves_mean_and_std(tmp_path):
     assert out.stat().st_size > 1000
     assert main(["plot", "curves", *map(str, runs), "--out", str(tmp_path / "cli.png"), "--metric", "episode_length"]) == 0
     assert (tmp_path / "cli.png").is_file()
+
+
+def _strip(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+
+
+def _csv(path) -> list[dict]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("agent", ["temporal", "spatial"])
+def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, agent):
+    """Episodes in flight, recurrent state, optimiser, normaliser, RNGs and the pool all carry over."""
+    import os
+    import signal
+
+    config = PPOConfig(env="gaussian", agent=agent, num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
+                       total_timesteps=6 * 32, train_levels=6, scene_reuse=0.5, pool_capacity=8, seed=5,
+                       validate_every=64, validation_episodes=2)
+    straight = train(config, tmp_path / "straight")
+    assert not straight.interrupted
+
+    def stop_at_third(stats: dict) -> None:
+        if stats["iteration"] == 3:
+            os.kill(os.getpid(), signal.SIGTERM)  # caught: the run stops after its next iteration
+
+    first = train(config, tmp_path / "parts", on_iteration=stop_at_third)
+    assert first.interrupted and not (tmp_path / "parts" / "agent.pt").exists()
+    ckpt = load_checkpoint(tmp_path / "parts" / "checkpoint.pt")
+    assert ckpt["training"]["iteration"] == 4
+    assert ckpt["training"]["engine"]["steps"].max() > 0, "episodes were in flight at the checkpoint"
+    second = train(config, tmp_path / "parts", resume=True)
+    assert not second.interrupted
+
+    for key, value in straight.agent.state_dict().items():
+        assert torch.equal(value, second.agent.state_dict()[key]), key
+    for name in ("progress.csv", "validation.csv"):
+        assert _strip(_csv(tmp_path / "straight" / name)) == _strip(_csv(tmp_path / "parts" / name)), name
+    assert len(_csv(tmp_path / "parts" / "validation.csv")) == 3
+    assert (tmp_path / "parts" / "best.pt").is_file()
+
+
+def test_learning_rate_schedule_is_fixed_by_the_first_budget(tmp_path):
+    constant = train(PPOConfig(**{**_tiny("temporal").__dict__}), tmp_path / "c")
+    assert {float(r["learning_rate"]) for r in _rows(tmp_path / "c")} == {5e-4}
+    assert constant.stats["learning_rate"] == 5e-4
+
+    annealed = PPOConfig(**{**_tiny("temporal").__dict__, "anneal_lr": True, "total_timesteps": 4 * 32})
+    train(annealed, tmp_path / "a")
+    train(PPOConfig(**{**annealed.__dict__, "total_timesteps": 6 * 32}), tmp_path / "a", resume=True)
+    lrs = [float(r["learning_rate"]) for r in _rows(tmp_path / "a")]
+    # 1 - i/4 for i = 0..5, clamped at 0: the resume to a larger budget does not restart it
+    assert lrs == pytest.approx([5e-4 * max(0.0, 1 - i / 4) for i in range(6)])
+
+
+def test_validation_levels_are_apart_from_training_and_test_levels():
+    from vsearch_core.engine import LevelSampler
+    from vsearch_core.envs.specs import TEST_LEVEL_START, VALIDATION_LEVEL_START, test_levels, validation_levels
+
+    val = validation_levels()
+    assert len(val) == 100 and not set(val) & set(test_levels())
+    assert min(val) == VALIDATION_LEVEL_START and max(val) < TEST_LEVEL_START
+    assert LevelSampler(None, np.random.default_rng(0)).num_levels == VALIDATION_LEVEL_START
+    with pytest.raises(Exception, match="training-set size"):
+        LevelSampler(VALIDATION_LEVEL_START + 1, np.random.default_rng(0))
+
+
+def test_sigterm_checkpoints_and_the_cli_resumes(tmp_path):
+    import signal
+    import time
+
+    run = tmp_path / "run"
+    common = ["train", "--env", "gaussian", "--agent", "temporal", "--num-envs", "4", "--num-steps", "16",
+              "--num-minibatches", "2", "--update-epochs", "1", "--out", str(run), "--quiet", "--eval-episodes", "0"]
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    proc = subprocess.Popen([sys.executable, "-m", "vsearch_core.cli", *common, "--steps", "10000000"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.time() + 90
+    while time.time() < deadline and not ((run / "progress.csv").is_file() and len(_rows(run)) >= 2):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "--resume" in err and json.loads(out.strip().splitlines()[-1])["interrupted"] is True
+    step = load_checkpoint(run / "checkpoint.pt")["global_step"]
+    assert step == int(_rows(run)[-1]["global_step"])
+    more = _vsearch(*common, "--steps", str(step + 64), "--resume")
+    assert more.returncode == 0, more.stderr
+    assert int(_rows(run)[-1]["global_step"]) == step + 64

@@ -11,7 +11,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from .envs.specs import EnvSpec, SpecError, check_level, TEST_LEVEL_START
+from .envs.specs import VALIDATION_LEVEL_START, EnvSpec, SpecError, check_level
 from .scenes.base import VIEW, Scene
 
 
@@ -29,6 +29,13 @@ STEP_PENALTY = -0.01
 CLOSER_BONUS = 0.005
 EXPLORE_BONUS = 0.005
 _FAR = np.iinfo(np.int64).max // 4
+
+
+def torch_tensor(array: np.ndarray):
+    """A numpy array as a CPU tensor copy, so that checkpoints load with `weights_only=True`."""
+    import torch  # only the save path needs torch; the engine itself is numpy
+
+    return torch.from_numpy(np.array(array, copy=True))
 
 
 class StepResult(NamedTuple):
@@ -111,6 +118,27 @@ class ScenePool:
         del self._scenes[old]
         return slot
 
+    def state_dict(self) -> dict:
+        """Which level sits in which slot, and the LRU clock: enough to rebuild the pool exactly."""
+        return {
+            "levels": torch_tensor(self.levels), "in_use": torch_tensor(self.in_use),
+            "stamp": torch_tensor(self._stamp), "clock": int(self._clock),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Regenerate every cached level into its old slot (generation is deterministic per level)."""
+        levels = np.asarray(state["levels"], dtype=np.int64)
+        if levels.shape != (self.capacity,):
+            raise SpecError(f"pool state has {levels.size} slots, this pool {self.capacity}")
+        self.levels[:] = -1
+        self._slot_of.clear()
+        self._scenes.clear()
+        for slot in np.flatnonzero(levels >= 0):
+            self._install(int(slot), int(levels[slot]), self.spec.generate(int(levels[slot])))
+        self.in_use[:] = np.asarray(state["in_use"])
+        self._stamp[:] = np.asarray(state["stamp"])
+        self._clock = int(state["clock"])
+
     def _install(self, slot: int, level: int, scene: Scene) -> None:
         self.views[slot] = scene.views
         self.target_cells[slot] = scene.target_cells
@@ -128,9 +156,9 @@ class LevelSampler:
     """
 
     def __init__(self, num_levels: int | None, rng: np.random.Generator, reuse: float = 0.0):
-        n = TEST_LEVEL_START if num_levels is None else int(num_levels)
-        if not 1 <= n <= TEST_LEVEL_START:
-            raise SpecError(f"the training-set size must be in [1, {TEST_LEVEL_START}], got {n}")
+        n = VALIDATION_LEVEL_START if num_levels is None else int(num_levels)
+        if not 1 <= n <= VALIDATION_LEVEL_START:
+            raise SpecError(f"the training-set size must be in [1, {VALIDATION_LEVEL_START}], got {n}")
         self.num_levels = n
         self.rng = rng
         self.reuse = float(reuse)
@@ -185,6 +213,26 @@ class SearchEngine:
         self.done = np.ones(b, dtype=bool)
         self._rows = np.arange(b)
         self._flat_views = self.pool.views.reshape(-1, VIEW, VIEW, 3)
+
+    # ---- save and restore, so that a resumed training run carries its episodes on -------
+    _EPISODE_ARRAYS = ("slot", "level", "position", "start", "visited", "targets", "found", "steps", "done")
+
+    def state_dict(self) -> dict:
+        """Every episode in flight, the scene pool and the level RNG (plain tensors and ints)."""
+        state = {name: torch_tensor(getattr(self, name)) for name in self._EPISODE_ARRAYS}
+        state["rng"] = self.rng.bit_generator.state
+        state["pool"] = self.pool.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in self._EPISODE_ARRAYS:
+            value = np.asarray(state[name])
+            own = getattr(self, name)
+            if value.shape != own.shape:
+                raise SpecError(f"engine state {name} has shape {value.shape}, this engine {own.shape}")
+            own[...] = value
+        self.pool.load_state_dict(state["pool"])
+        self.rng.bit_generator.state = state["rng"]
 
     # ---- episode starts -------------------------------------------------------------
     def reset(

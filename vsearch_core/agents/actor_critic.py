@@ -48,16 +48,31 @@ class ActorCritic(nn.Module):
         return self.actor(h), self.critic(h).squeeze(-1), state
 
     def forward_sequence(
-        self, images: torch.Tensor, positions: torch.Tensor, episode_starts: torch.Tensor, state: State
+        self,
+        images: torch.Tensor,
+        positions: torch.Tensor,
+        episode_starts: torch.Tensor,
+        state: State,
+        view_keys: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, State]:
-        """images [T, N, 64, 64, 3], positions [T, N, 2], starts [T, N] → logits [T, N, 5], values [T, N]."""
+        """images [T, N, 64, 64, 3], positions [T, N, 2], starts [T, N] → logits [T, N, 5], values [T, N].
+
+        The same numbers as calling `forward` step by step, computed faster:
+        - `view_keys` [T, N] (one id per distinct view, e.g. level × cells + cell) runs the
+          encoder once per distinct view and gathers the features back, so a revisited cell
+          costs nothing; autograd sums the gathered copies' gradients;
+        - the core does every map-independent part for all T at once (`core.sequence`).
+        """
         t, n = episode_starts.shape
-        features = self.encoder(images.reshape(t * n, *images.shape[2:])).view(t, n, -1)
-        hidden = []
-        for i in range(t):
-            h, state = self.core.step(features[i], positions[i], state, episode_starts[i])
-            hidden.append(h)
-        h = torch.stack(hidden)
+        flat = images.reshape(t * n, *images.shape[2:])
+        if view_keys is None:
+            features = self.encoder(flat)
+        else:
+            _, inverse = torch.unique(view_keys.reshape(-1), return_inverse=True)
+            first = torch.full((int(inverse.max()) + 1,), t * n, dtype=torch.long, device=inverse.device)
+            first.scatter_reduce_(0, inverse, torch.arange(t * n, device=inverse.device), reduce="amin")
+            features = self.encoder(flat[first])[inverse]
+        h, state = self.core.sequence(features.view(t, n, -1), positions, episode_starts, state)
         return self.actor(h), self.critic(h).squeeze(-1), state
 
 

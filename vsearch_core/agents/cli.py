@@ -18,6 +18,8 @@ from .config import PPOConfig
 # flags that read better than the field name; everything else is --field-name
 _ALIASES = {"total_timesteps": "--steps"}
 _SKIP = {"env", "grid", "agent"}  # given by add_env_args / --agent
+# what may change between parts of one run: the budget, the machine and the bookkeeping
+_RESUMABLE = ("total_timesteps", "device", "threads", "checkpoint_every", "checkpoint_minutes", "validate_every")
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -83,7 +85,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         if saved["env"] != spec.name or saved["agent"] != args.agent or saved.get("grid") != grid:
             raise CliError(f"{out} trained {saved['agent']} on {saved['env']} (grid {saved.get('grid')}); resume it with the same --env/--agent/--grid")
         # only the budget and the machine may change between parts of one run
-        overrides = {k: v for k, v in given.items() if k in ("total_timesteps", "device", "threads", "checkpoint_every")}
+        overrides = {k: v for k, v in given.items() if k in _RESUMABLE}
         config = PPOConfig.from_dict({**saved, **overrides})
     else:
         config = PPOConfig(env=spec.name, grid=grid, agent=args.agent, **given)
@@ -98,9 +100,19 @@ def cmd_train(args: argparse.Namespace) -> int:
         bar.set_postfix(sps=f"{stats['sps']:.0f}", length=f"{stats['episode_length']:.1f}", success=f"{stats['success']:.2f}", refresh=False)
         bar.refresh()
 
-    agent, _ = train(config, out, resume=args.resume, on_iteration=show)
+    if args.resume:
+        from .checkpoint import load_checkpoint
+
+        bar.n = bar.last_print_n = int(load_checkpoint(out / "checkpoint.pt")["global_step"])
+    agent, _, interrupted = train(config, out, resume=args.resume, on_iteration=show)
     bar.close()
     train_seconds = time.time() - started
+    if interrupted:
+        step = bar.n
+        print(f"stopped at step {step:,}; checkpoint saved. Continue with: vsearch train --env {spec.name} --agent {args.agent}"
+              f" --out {out} --resume", file=sys.stderr)
+        print(json.dumps({"run_dir": str(out), "global_step": step, "interrupted": True}))
+        return 130
 
     summary: dict = {"run_dir": str(out), "global_step": config.num_iterations * config.batch_size, "train_seconds": round(train_seconds, 1)}
     if args.eval_episodes > 0:
@@ -125,7 +137,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_env_args(p)
     p.add_argument("--agent", required=True, choices=("temporal", "spatial"), help="memory core")
     p.add_argument("--out", default=None, help="run directory (default runs/ENV_AGENT_sSEED_TIME)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint.pt (only --steps may grow)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --out exactly where its checkpoint.pt stopped (--steps may grow; the LR schedule keeps its first budget)")
     p.add_argument("--eval-episodes", type=int, default=100, help="test levels to evaluate on at the end (0 skips)")
     p.add_argument("--eval-runs", type=int, default=1, help="evaluation runs at the end")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -32,9 +32,9 @@ class PPOConfig:
     num_steps: int = 256
     """steps per env per rollout"""
     learning_rate: float = 5e-4
-    """Adam learning rate at the start"""
-    anneal_lr: bool = True
-    """decay the learning rate linearly to 0"""
+    """Adam learning rate (at the start, when annealed)"""
+    anneal_lr: bool = False
+    """decay the learning rate linearly to 0 over the budget given at the start (the reference run kept it constant)"""
     gamma: float = 0.999
     """discount factor"""
     gae_lambda: float = 0.95
@@ -73,6 +73,12 @@ class PPOConfig:
     """warm-start from this checkpoint's weights (every tensor whose name and shape match)"""
     checkpoint_every: int = 10
     """iterations between checkpoints"""
+    checkpoint_minutes: float = 5.0
+    """also checkpoint whenever this many minutes have passed since the last one"""
+    validate_every: int = 0
+    """env steps between scores on the validation levels (0: never); the best one is kept as best.pt"""
+    validation_episodes: int = 100
+    """validation levels scored each time (a fixed range, apart from training and test levels)"""
     device: str = "auto"
     """torch device; auto picks CUDA when present"""
     threads: int = 0

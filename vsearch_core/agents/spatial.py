@@ -75,21 +75,43 @@ class SpatialCore(nn.Module):
         h, w = self.grid
         return (torch.zeros(batch, self.channels, h, w, device=device),)
 
+    def sequence(
+        self, y: torch.Tensor, positions: torch.Tensor, episode_starts: torch.Tensor, state: MapState
+    ) -> tuple[torch.Tensor, MapState]:
+        """y [T, N, F], positions [T, N, 2], starts [T, N] → h [T, N, out_dim] and the final map.
+
+        Only the read CNN and the write depend on the map, so they alone run step by step;
+        the position MLP and the image's share of the write MLP's first layer (a linear map
+        of y) run once for all T. `step` is the same code with T = 1.
+        """
+        h, w = self.grid
+        t_steps, n = episode_starts.shape
+        cells = positions[..., 0] * w + positions[..., 1]  # [T, N]
+        here = F.one_hot(cells, h * w).to(y.dtype)  # [T, N, H*W]
+        q = self.position(here)
+        first, feature_dim = self.write[0], y.shape[-1]
+        read_dim = first.in_features - feature_dim - self.channels
+        w_rho = first.weight[:, feature_dim : feature_dim + read_dim]
+        w_z = first.weight[:, feature_dim + read_dim :]
+        pre_y = F.linear(y, first.weight[:, :feature_dim], first.bias)  # [T, N, hidden]
+        z = state[0]
+        rows = torch.arange(n, device=z.device)
+        out = []
+        for t in range(t_steps):
+            z = z * (~episode_starts[t]).to(z.dtype)[:, None, None, None]
+            plane = here[t].view(n, 1, h, w)
+            read_in = torch.cat([z, plane], dim=1) if self.read_position else z
+            with torch.autocast(device_type=z.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+                rho = self.read(read_in).float()
+            z_here = z.flatten(2)[rows, :, cells[t]]  # [N, C]
+            omega = self.write[3](self.write[2](F.relu(pre_y[t] + F.linear(rho, w_rho) + F.linear(z_here, w_z))))
+            z = z * (1.0 - plane) + omega[:, :, None, None] * plane
+            out.append(torch.cat([rho, omega], dim=1))
+        return torch.cat([torch.stack(out), q], dim=2), (z,)
+
     def step(
         self, y: torch.Tensor, position: torch.Tensor, state: MapState, episode_start: torch.Tensor
     ) -> tuple[torch.Tensor, MapState]:
         """One env step: zero the map where an episode starts, read, write ω at p only."""
-        h, w = self.grid
-        z = state[0] * (~episode_start).float()[:, None, None, None]
-        n = z.shape[0]
-        cell = position[:, 0] * w + position[:, 1]
-        here = F.one_hot(cell, h * w).float()  # [N, H*W]
-        here_plane = here.view(n, 1, h, w)
-        read_in = torch.cat([z, here_plane], dim=1) if self.read_position else z
-        with torch.autocast(device_type=z.device.type, dtype=torch.bfloat16, enabled=self.bf16):
-            rho = self.read(read_in).float()
-        z_here = torch.einsum("nck,nk->nc", z.flatten(2), here)
-        omega = self.write(torch.cat([y, rho, z_here], dim=1))
-        q = self.position(here)
-        z = z * (1.0 - here_plane) + omega[:, :, None, None] * here_plane
-        return torch.cat([rho, omega, q], dim=1), (z,)
+        out, state = self.sequence(y[None], position[None], episode_start[None], state)
+        return out[0], state

@@ -10,8 +10,12 @@ from ..scenes.base import Scene
 
 MAX_STEPS = 1000
 NUM_TARGETS = 3
-TEST_LEVEL_START = 1_000_000_000  # the held-out range; training levels live in [0, N) with N <= this
+TEST_LEVEL_START = 1_000_000_000  # the held-out range; used only for the final table
 NUM_TEST_LEVELS = 100
+# Checkpoints are chosen on a validation range of their own, below the test range and
+# above every training level: training levels live in [0, N) with N <= VALIDATION_LEVEL_START.
+VALIDATION_LEVEL_START = 999_000_000
+NUM_VALIDATION_LEVELS = 100
 
 
 class SpecError(ValueError):
@@ -21,6 +25,13 @@ class SpecError(ValueError):
 def test_levels(n: int = NUM_TEST_LEVELS) -> list[int]:
     """The fixed held-out test set: the first n levels of the test range."""
     return [TEST_LEVEL_START + i for i in range(n)]
+
+
+def validation_levels(n: int = NUM_VALIDATION_LEVELS) -> list[int]:
+    """The fixed validation set that picks checkpoints: never trained on, never the test set."""
+    if not 1 <= n <= TEST_LEVEL_START - VALIDATION_LEVEL_START:
+        raise SpecError(f"validation sets hold 1..{TEST_LEVEL_START - VALIDATION_LEVEL_START} levels, got {n}")
+    return [VALIDATION_LEVEL_START + i for i in range(n)]
 
 
 @dataclass(frozen=True)

@@ -80,7 +80,7 @@ def run_trial(cfg: dict[str, Any], out_dir: str, heldout_episodes: int = 20) -> 
             })
             f.flush()
 
-        _, final = train(config, out, resume=resume, on_iteration=on_iteration)
+        _, final, _ = train(config, out, resume=resume, on_iteration=on_iteration)
     result = {"config": asdict(config), "final": {k: final.get(k) for k in ("global_step", "episode_length", "success")}}
     (out / "result.json").write_text(json.dumps(result))
     return {"trial": out.name, "status": "resumed" if resume else "trained", **result}

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The training campaign behind the shipped policies (issue 10), one piece per call.
+#
+#   scripts/campaign.sh gaussian_spatial_s1      # start the run, or resume it exactly where it stopped
+#
+# Each run lives in campaign/NAME/ (config.json, progress.csv, validation.csv, checkpoint.pt,
+# best.pt). Commit those at the end of a piece; the next piece, on any machine, resumes from
+# them. SIGTERM/SIGINT checkpoint before exiting. One process per core, one torch thread each.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+name=${1:?usage: scripts/campaign.sh ENV_AGENT_sSEED}
+IFS=_ read -r env agent seed <<<"$name"
+seed=${seed#s}
+run=campaign/$name
+# The thesis's architectures (C = 32 as in the reference code, the thesis's own read);
+# PPO as Table 3.1 except short rollouts for more updates per CPU second and a constant
+# learning rate as in the reference run.
+args=(--env "$env" --agent "$agent" --seed "$seed" --out "$run" --steps 25000000
+      --num-envs 64 --num-steps 16 --num-minibatches 4 --update-epochs 2 --gamma 0.99
+      --bf16 true --threads 1 --checkpoint-every 100000 --checkpoint-minutes 5
+      --validate-every 100000 --validation-episodes 100 --eval-episodes 0)
+[[ $agent == spatial ]] && args+=(--read-position false)
+[[ $env == camera ]] && args+=(--scene-reuse 0.9 --pool-capacity 128)
+[[ -f $run/checkpoint.pt ]] && args+=(--resume)
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+exec vsearch train "${args[@]}" "${@:2}"
