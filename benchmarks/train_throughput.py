@@ -6,9 +6,15 @@ hyper-parameters and the same number of PPO iterations, on the same threads. Our
 steps the batched engine; sb3 steps our gymnasium env through its DummyVecEnv. A step
 is one env step; SPS counts rollout and update together, from the first rollout on
 (set-up such as building the model and the first scenes is left out on both sides). Ours is also split into
-rollout and update, and the spatial agent (which has no sb3 peer) is measured too.
+rollout and update. The spatial agent has no sb3 peer, so its ratio is against sb3's
+temporal agent, the cheapest recurrent PPO that sb3-contrib offers. Every row is measured
+twice, in fp32 and with the encoder (and the spatial read CNN) under bfloat16 autocast,
+the setting the shipped policies train with; the sb3 peer stays fp32.
 
-    python benchmarks/train_throughput.py [--json] [--iterations 3] [--num-envs 16] [--num-steps 128]
+    python benchmarks/train_throughput.py [--json] [--iterations 6] [--num-envs 64] [--num-steps 16]
+
+The defaults are the rollout shape the shipped policies train with (scripts/campaign.sh):
+64 envs × 16 steps, 4 minibatches of 16 whole env sequences, 2 epochs.
 """
 
 from __future__ import annotations
@@ -97,22 +103,23 @@ def sb3(args: argparse.Namespace) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", action="store_true", help="print only a JSON list of {agent, ours_sps, sb3_sps, ratio}")
-    p.add_argument("--iterations", type=int, default=3, help="PPO iterations per side")
-    p.add_argument("--num-envs", type=int, default=16)
-    p.add_argument("--num-steps", type=int, default=128)
-    p.add_argument("--num-minibatches", type=int, default=2, help="minibatches per epoch (ours: whole env sequences)")
-    p.add_argument("--epochs", type=int, default=3)
+    p.add_argument("--iterations", type=int, default=6, help="PPO iterations per side")
+    p.add_argument("--num-envs", type=int, default=64)
+    p.add_argument("--num-steps", type=int, default=16)
+    p.add_argument("--num-minibatches", type=int, default=4, help="minibatches per epoch (ours: whole env sequences)")
+    p.add_argument("--epochs", type=int, default=2)
     p.add_argument("--threads", type=int, default=1, help="torch threads for both sides")
     p.add_argument("--no-sb3", action="store_true", help="skip the sb3-contrib peer")
-    p.add_argument("--bf16", action="store_true", help="also measure ours with the encoder under bfloat16 autocast")
+    p.add_argument("--no-bf16", action="store_true", help="skip the rows with the encoder under bfloat16 autocast")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
     rows = []
     peer = None if args.no_sb3 else sb3(args)
-    measured = [("temporal", ours("temporal", args), peer), ("spatial", ours("spatial", args), None)]
-    if args.bf16:  # the same trainer with the encoder under bfloat16 autocast, against the same fp32 peer
-        measured += [("temporal-bf16", ours("temporal", args, bf16=True), peer), ("spatial-bf16", ours("spatial", args, bf16=True), None)]
+    # every row against the same fp32 sb3 temporal peer, measured in this run
+    measured = [("temporal", ours("temporal", args), peer), ("spatial", ours("spatial", args), peer)]
+    if not args.no_bf16:
+        measured += [("temporal-bf16", ours("temporal", args, bf16=True), peer), ("spatial-bf16", ours("spatial", args, bf16=True), peer)]
     for agent, mine, theirs in measured:
         rows.append({
             "agent": agent,
@@ -129,10 +136,11 @@ def main() -> None:
         return
     cfg = f"gaussian, {args.num_envs} envs × {args.num_steps} steps, {args.epochs} epochs, {args.num_minibatches} minibatches, {args.iterations} iterations, {args.threads} thread(s)"
     print(f"training throughput ({cfg}); env steps per second")
-    print(f"{'agent':<10}{'ours':>9}{'rollout':>9}{'update':>9}{'sb3':>9}{'rollout':>9}{'update':>9}{'ratio':>8}")
+    print("ratio = ours / sb3-contrib RecurrentPPO (temporal, fp32); bars: temporal >= 3, spatial >= 2")
+    print(f"{'agent':<14}{'ours':>9}{'rollout':>9}{'update':>9}{'sb3':>9}{'rollout':>9}{'update':>9}{'ratio':>8}")
     for r in rows:
         fmt = lambda v: "-" if v is None else f"{v:.0f}"  # noqa: E731
-        print(f"{r['agent']:<10}{r['ours_sps']:>9.0f}{r['ours_rollout_sps']:>9.0f}{r['ours_update_sps']:>9.0f}"
+        print(f"{r['agent']:<14}{r['ours_sps']:>9.0f}{r['ours_rollout_sps']:>9.0f}{r['ours_update_sps']:>9.0f}"
               f"{fmt(r['sb3_sps']):>9}{fmt(r['sb3_rollout_sps']):>9}{fmt(r['sb3_update_sps']):>9}"
               f"{'-' if r['ratio'] is None else format(r['ratio'], '.2f'):>8}")
 

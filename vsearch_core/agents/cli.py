@@ -132,6 +132,44 @@ def cmd_plot_curves(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_campaign_status(args: argparse.Namespace) -> int:
+    from .campaign import bar_for, run_status
+
+    statuses = [run_status(d) for d in args.run_dirs]
+    if args.json:
+        print(json.dumps([s.as_dict() for s in statuses]))
+        return 0
+    print(f"{'run':<28}{'steps':>10}{'hours':>7}{'train len':>10}{'val len (succ)':>16}{'argmax len (succ)':>19}"
+          f"{'best SPL':>9}  bar")
+    for s in statuses:
+        v = s.validation
+        val = "-" if not v else f"{v['sampled_length']:.1f} ({v['sampled_success']:.2f})"
+        arg = "-" if not v else f"{v['argmax_length']:.1f} ({v['argmax_success']:.2f})"
+        baseline, bar, success = bar_for(s.env, s.agent)
+        bar_text = f"length < {baseline} {bar:.1f}, success >= {success}" if bar is not None else f"beat {baseline}"
+        best = f"{s.best['sampled_spl']:.3f}" if s.best else "-"
+        print(f"{s.run_dir.name:<28}{s.global_step:>10,}{s.wall_hours:>7.2f}{s.train_length:>10.1f}{val:>16}{arg:>19}"
+              f"{best:>9}  {bar_text}")
+    return 0
+
+
+def cmd_campaign_plot(args: argparse.Namespace) -> int:
+    from .campaign import plot_run
+
+    out = Path(args.out)
+    for run in args.run_dirs:
+        print(plot_run(run, out / f"{Path(run).name}.png" if len(args.run_dirs) > 1 or out.suffix != ".png" else out))
+    return 0
+
+
+def cmd_campaign_ship(args: argparse.Namespace) -> int:
+    from .campaign import ship
+
+    result = ship(args.run_dir, force=args.force, runs=args.runs)
+    print(json.dumps(result))
+    return 0 if result["shipped"] else 1
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("train", help="train a temporal or spatial agent with recurrent PPO")
     add_env_args(p)
@@ -144,6 +182,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_config_args(p)
     p.set_defaults(func=cmd_train)
+
+    camp = subparsers.add_parser("campaign", help="the training campaign behind the shipped policies (scripts/campaign.sh)")
+    camp_sub = camp.add_subparsers(dest="campaign_command", required=True, metavar="COMMAND")
+    st = camp_sub.add_parser("status", help="steps, hours, training and validation lengths of each run, and its bar")
+    st.add_argument("run_dirs", nargs="+", help="campaign run directories, e.g. campaign/*")
+    st.add_argument("--json", action="store_true", help="print JSON")
+    st.set_defaults(func=cmd_campaign_status)
+    pl = camp_sub.add_parser("plot", help="length and success against env steps, beside the thesis's reference run")
+    pl.add_argument("run_dirs", nargs="+", help="campaign run directories")
+    pl.add_argument("--out", required=True, help="a PNG path (one run) or a folder (one PNG per run)")
+    pl.set_defaults(func=cmd_campaign_plot)
+    sh = camp_sub.add_parser("ship", help="ship a run's best.pt (chosen on validation levels) and measure it on the test levels")
+    sh.add_argument("run_dir", help="a campaign run directory with best.pt")
+    sh.add_argument("--force", action="store_true", help="ship even if the shipped policy scores better on validation")
+    sh.add_argument("--runs", type=int, default=3, help="sampled test runs (argmax play gets one)")
+    sh.set_defaults(func=cmd_campaign_ship)
 
     plot = subparsers.add_parser("plot", help="figures from training runs")
     plot_sub = plot.add_subparsers(dest="plot_command", required=True, metavar="FIGURE")

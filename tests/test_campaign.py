@@ -1,0 +1,47 @@
+"""The campaign tools: status, the figure beside the reference run, and shipping on validation."""
+
+from __future__ import annotations
+
+import json
+
+from vsearch_core.agents.campaign import plot_run, reference_curve, run_status, ship
+from vsearch_core.agents.checkpoint import load_checkpoint
+from vsearch_core.agents.ppo import PPOConfig, train
+from vsearch_core.cli import main
+
+
+def test_reference_curves_ship_with_the_package():
+    ref = reference_curve("gaussian", "spatial")
+    assert ref["step"].size > 50 and (ref["length_min"] <= ref["length_mean"]).all()
+    # the thesis's text: the spatial agent's training length is about 232 at 2.5M steps and 62 at 25M
+    at = lambda step: ref["length_mean"][abs(ref["step"] - step).argmin()]  # noqa: E731
+    assert 180 < at(2.5e6) < 280 and 55 < at(25e6) < 80
+
+
+def test_status_plot_and_ship(tmp_path, capsys):
+    run = tmp_path / "gaussian_temporal_s2"
+    config = PPOConfig(env="gaussian", agent="temporal", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
+                       total_timesteps=64, seed=2, validate_every=32, validation_episodes=2)
+    train(config, run)
+    status = run_status(run)
+    assert status.global_step == 64 and status.seed == 2 and status.best and status.validation
+    assert main(["campaign", "status", str(run)]) == 0
+    out = capsys.readouterr().out
+    assert "gaussian_temporal_s2" in out and "greedy" in out
+
+    png = plot_run(run, tmp_path / "fig.png")
+    assert png.stat().st_size > 10_000
+
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    first = ship(run, shipped_dir=shipped, episodes=2, runs=1)
+    assert first["shipped"] and (shipped / "gaussian_temporal.pt").is_file()
+    assert load_checkpoint(shipped / "gaussian_temporal.pt")["state_dict"]["actor.weight"].dtype.is_floating_point
+    metrics = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
+    assert metrics["test"]["episodes"] == 2 and metrics["test_argmax"]["runs"] == 1 and metrics["env_steps"] <= 64
+    assert "validation levels" in metrics["chosen_on"]
+    assert "gaussian_temporal" in (shipped / "README.md").read_text()
+    assert (shipped / "curves_gaussian_temporal.png").is_file()
+    # the same weights again do not beat themselves on validation, so nothing is replaced
+    again = ship(run, shipped_dir=shipped, episodes=2, runs=1)
+    assert again["shipped"] is False and "validation SPL" in again["reason"]

@@ -1,0 +1,240 @@
+"""The training campaign behind the shipped policies: status, curves beside the reference run, shipping.
+
+A campaign run is a training run directory (see `scripts/campaign.sh`), trained in pieces
+that each resume exactly where the last one stopped. Checkpoints are chosen on the
+validation levels (`best.pt`, written by the trainer); the test levels are touched only
+when a policy ships, to measure the row that stands for it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..envs.specs import SpecError, make_spec
+from .curves import smoothed
+
+REFERENCE_CURVES = Path(__file__).with_name("reference_curves.csv")
+SHIPPED_DIR = Path(__file__).with_name("shipped")
+# Table 4.1, the thesis's rows for the learned agents (SPL, success, length)
+THESIS = {
+    ("gaussian", "temporal"): ("0.24±0.03", "0.99±0.01", "101.25±13.32"),
+    ("gaussian", "spatial"): ("0.29±0.02", "0.99±0.01", "72.16±5.97"),
+    ("terrain", "temporal"): ("0.25±0.02", "1.00±0.01", "103.76±11.69"),
+    ("terrain", "spatial"): ("0.27±0.01", "1.00", "79.60±6.88"),
+    ("camera", "temporal"): ("0.70±0.02", "1.00", "42.36±2.05"),
+    ("camera", "spatial"): ("0.66±0.03", "1.00", "42.90±1.73"),
+}
+# which measured baseline each agent must beat on length (issue 10's bars), and the success it needs
+BAR_BASELINE = {
+    ("gaussian", "spatial"): ("exhaustive", 0.98), ("terrain", "spatial"): ("exhaustive", 0.98),
+    ("camera", "temporal"): ("exhaustive", 0.98), ("camera", "spatial"): ("exhaustive", 0.98),
+    ("gaussian", "temporal"): ("greedy", 0.95), ("terrain", "temporal"): ("greedy", 0.95),
+}
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _float(value: str | None) -> float:
+    try:
+        return float(value) if value not in (None, "") else math.nan
+    except ValueError:
+        return math.nan
+
+
+def reference_curve(env: str, agent: str) -> dict[str, np.ndarray]:
+    """The thesis authors' training curve (Table 4.1 runs): mean, min and max over their seeds."""
+    rows = [r for r in _rows(REFERENCE_CURVES) if r["env"] == env and r["agent"] == agent]
+    return {k: np.array([float(r[k]) for r in rows]) for k in ("step", "length_mean", "length_min", "length_max", "success_mean")}
+
+
+def bar_for(env: str, agent: str) -> tuple[str, float | None, float]:
+    """(baseline name, its measured length on the test levels or None, the success needed)."""
+    from ..experiments import thesis
+
+    baseline, success = BAR_BASELINE[(env, agent)]
+    table = thesis.shipped_table() or {"rows": []}
+    for row in table["rows"]:
+        if row["env"] == env and row["agent"] == baseline:
+            return baseline, row["length"]["ours"]["mean"], success
+    return baseline, None, success
+
+
+@dataclass
+class RunStatus:
+    run_dir: Path
+    env: str
+    agent: str
+    seed: int
+    global_step: int
+    wall_hours: float
+    train_length: float  # mean of the last 50 iterations' finished episodes, failures at max_steps
+    validation: dict[str, float]  # the latest validation row
+    best: dict[str, float]  # the validation row of best.pt
+
+    def as_dict(self) -> dict:
+        return {k: (str(v) if isinstance(v, Path) else v) for k, v in self.__dict__.items()}
+
+
+def run_status(run_dir: str | Path) -> RunStatus:
+    run = Path(run_dir)
+    config_path = run / "config.json"
+    if not config_path.is_file():
+        raise SpecError(f"{run} has no config.json; is it a training run directory?")
+    config = json.loads(config_path.read_text())
+    progress = _rows(run / "progress.csv")
+    validation = _rows(run / "validation.csv")
+    lengths = [_float(r["episode_length"]) for r in progress[-50:]]
+    lengths = [v for v in lengths if not math.isnan(v)]
+    best = max(validation, key=lambda r: _float(r["sampled_spl"]), default={})
+    return RunStatus(
+        run_dir=run, env=config["env"], agent=config["agent"], seed=int(config["seed"]),
+        global_step=int(progress[-1]["global_step"]) if progress else 0,
+        wall_hours=_float(progress[-1]["wall_s"]) / 3600 if progress else 0.0,
+        train_length=float(np.mean(lengths)) if lengths else math.nan,
+        validation={k: _float(v) for k, v in (validation[-1] if validation else {}).items()},
+        best={k: _float(v) for k, v in best.items()},
+    )
+
+
+def plot_run(run_dir: str | Path, out: str | Path) -> Path:
+    """Two panels: episode length and success against env steps, beside the reference run.
+
+    The training curve counts failures at the step limit, as the reference's does; the
+    validation points (sampled and argmax play) are Table-4.1 lengths over successes.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    status = run_status(run_dir)
+    run = Path(run_dir)
+    progress = _rows(run / "progress.csv")
+    validation = _rows(run / "validation.csv")
+    ref = reference_curve(status.env, status.agent)
+    fig, (ax_len, ax_ok) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    steps = np.array([_float(r["global_step"]) for r in progress])
+    for ax, key, ref_key in ((ax_len, "episode_length", "length_mean"), (ax_ok, "success", "success_mean")):
+        values = np.array([_float(r[key]) for r in progress])
+        ok = ~np.isnan(values)
+        if ok.any():
+            ax.plot(steps[ok] / 1e6, smoothed(values[ok], 50), color="tab:blue", label="vsearch, training")
+        if ref["step"].size:
+            ax.plot(ref["step"] / 1e6, ref[ref_key], color="tab:gray", label="reference run (mean of seeds)")
+            if key == "episode_length":
+                ax.fill_between(ref["step"] / 1e6, ref["length_min"], ref["length_max"], color="tab:gray", alpha=0.2)
+    if validation:
+        vsteps = np.array([_float(r["global_step"]) for r in validation]) / 1e6
+        for mode, color in (("sampled", "tab:orange"), ("argmax", "tab:green")):
+            ax_len.plot(vsteps, [_float(r[f"{mode}_length"]) for r in validation], "o-", ms=3, color=color,
+                        label=f"validation, {mode} (over successes)")
+            ax_ok.plot(vsteps, [_float(r[f"{mode}_success"]) for r in validation], "o-", ms=3, color=color,
+                       label=f"validation, {mode}")
+    baseline, bar, _ = bar_for(status.env, status.agent)
+    if bar is not None:
+        ax_len.axhline(bar, color="tab:red", ls="--", lw=1, label=f"{baseline} (vsearch, test) {bar:.1f}")
+    ax_len.set(xlabel="env steps (M)", ylabel="episode length (steps)", yscale="log",
+               title=f"{status.env} {status.agent}, seed {status.seed}: {status.global_step / 1e6:.2f}M steps, "
+                     f"{status.wall_hours:.1f} h")
+    ax_ok.set(xlabel="env steps (M)", ylabel="success rate", ylim=(0, 1.02), title="success")
+    limit = max(status.global_step / 1e6 * 1.5, 1.0)
+    for ax in (ax_len, ax_ok):
+        ax.set_xlim(0, limit)
+        ax.grid(alpha=0.3)
+    ax_len.legend(fontsize=7)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = 100,
+         runs: int = 3, progress=None) -> dict:
+    """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
+
+    Then measure it on the test levels (sampled play, `runs` runs, and argmax play) and
+    record metrics.json, the curve figure and the README table. Returns its metrics entry.
+    """
+    from ..evaluation import evaluate
+    from ..envs.specs import validation_levels
+    from .checkpoint import export_policy, load_checkpoint
+    from .policy import load_policy
+
+    status = run_status(run_dir)
+    run = Path(run_dir)
+    best_path = run / "best.pt"
+    if not best_path.is_file() or not status.best:
+        raise SpecError(f"{run} has no best.pt yet: train with --validate-every N first")
+    spec = make_spec(status.env)
+    name = f"{status.env}_{status.agent}"
+    target = shipped_dir / f"{name}.pt"
+    val_levels = validation_levels(int(json.loads((run / "config.json").read_text()).get("validation_episodes", 100)))
+    if target.is_file() and not force:
+        current = evaluate(spec, load_policy(str(target), spec), levels=val_levels, runs=1).summary()["spl"]["mean"]
+        if current >= status.best["sampled_spl"]:
+            return {"shipped": False, "reason": f"the shipped {name} scores validation SPL {current:.3f}, "
+                    f"best.pt {status.best['sampled_spl']:.3f}"}
+    export_policy(best_path, target)
+    ckpt = load_checkpoint(target)
+    sampled = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs, on_episode_done=progress).summary()
+    argmax = evaluate(spec, load_policy(str(target), spec, deterministic=True), episodes=episodes, runs=1).summary()
+    config = json.loads((run / "config.json").read_text())
+    step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
+    entry = {
+        "file": target.name, "env": status.env, "agent": status.agent, "seed": status.seed,
+        "env_steps": int(ckpt["global_step"]),
+        "wall_seconds": round(_float(step_rows[-1]["wall_s"]) if step_rows else math.nan, 1),
+        "trained_steps_so_far": status.global_step,
+        "chosen_on": f"validation levels {val_levels[0]}..{val_levels[-1]}, sampled SPL {status.best['sampled_spl']:.3f}",
+        "hyper_parameters": {k: config.get(k) for k in (
+            "num_envs", "num_steps", "num_minibatches", "update_epochs", "gamma", "learning_rate", "anneal_lr", "ent_coef",
+            "bf16", "scene_reuse", "map_channels", "read_position")},
+        "test": {k: sampled[k] for k in ("episodes", "runs", "spl", "success", "length")},
+        "test_argmax": {k: argmax[k] for k in ("episodes", "runs", "spl", "success", "length")},
+        "thesis": dict(zip(("spl", "success", "length"), THESIS[(status.env, status.agent)])),
+    }
+    plot_run(run, shipped_dir / f"curves_{name}.png")
+    metrics_path = shipped_dir / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
+    metrics[name] = entry
+    metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
+    write_readme_table(shipped_dir, metrics)
+    return {"shipped": True, **entry}
+
+
+def _fmt(stat: dict, digits: int) -> str:
+    return "n/a" if stat["mean"] is None else f"{stat['mean']:.{digits}f}±{stat['std']:.{digits}f}"
+
+
+def write_readme_table(shipped_dir: Path, metrics: dict) -> None:
+    rows = ["| policy | env steps | wall time | SPL | success | length | argmax length (success) | thesis length |",
+            "|---|---|---|---|---|---|---|---|"]
+    for env, agent in THESIS:
+        m = metrics.get(f"{env}_{agent}")
+        if m is None:
+            continue
+        t, a = m["test"], m.get("test_argmax")
+        argmax = "n/a" if a is None else f"{_fmt(a['length'], 1)} ({a['success']['mean']:.2f})"
+        rows.append(f"| {env}_{agent} | {m['env_steps']:,} | {m['wall_seconds'] / 3600:.1f} h | {_fmt(t['spl'], 2)} | "
+                    f"{_fmt(t['success'], 2)} | {_fmt(t['length'], 1)} | {argmax} | {m['thesis']['length']} |")
+    readme = shipped_dir / "README.md"
+    text = readme.read_text() if readme.is_file() else ""
+    begin, end = "<!-- metrics:begin -->", "<!-- metrics:end -->"
+    table = begin + "\n" + "\n".join(rows) + "\n" + end
+    if begin in text and end in text:
+        text = text[: text.index(begin)] + table + text[text.index(end) + len(end):]
+    else:
+        text += "\n" + table + "\n"
+    readme.write_text(text)
