@@ -11,10 +11,11 @@ temporal agent, the cheapest recurrent PPO that sb3-contrib offers. Every row is
 twice, in fp32 and with the encoder (and the spatial read CNN) under bfloat16 autocast,
 the setting the shipped policies train with; the sb3 peer stays fp32.
 
-    python benchmarks/train_throughput.py [--json] [--iterations 6] [--num-envs 64] [--num-steps 16]
+    python benchmarks/train_throughput.py [--json] [--iterations 3] [--num-envs 16] [--num-steps 128]
 
-The defaults are the rollout shape the shipped policies train with (scripts/campaign.sh):
-64 envs × 16 steps, 4 minibatches of 16 whole env sequences, 2 epochs.
+The defaults are Table 3.1's shape scaled down (long sequences, 3 epochs, minibatches of
+whole env sequences). The campaign's own shape (scripts/campaign.sh) is
+`--num-envs 64 --num-steps 16 --num-minibatches 4 --epochs 2 --iterations 6`.
 """
 
 from __future__ import annotations
@@ -103,11 +104,11 @@ def sb3(args: argparse.Namespace) -> dict:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", action="store_true", help="print only a JSON list of {agent, ours_sps, sb3_sps, ratio}")
-    p.add_argument("--iterations", type=int, default=6, help="PPO iterations per side")
-    p.add_argument("--num-envs", type=int, default=64)
-    p.add_argument("--num-steps", type=int, default=16)
-    p.add_argument("--num-minibatches", type=int, default=4, help="minibatches per epoch (ours: whole env sequences)")
-    p.add_argument("--epochs", type=int, default=2)
+    p.add_argument("--iterations", type=int, default=3, help="PPO iterations per side")
+    p.add_argument("--num-envs", type=int, default=16)
+    p.add_argument("--num-steps", type=int, default=128)
+    p.add_argument("--num-minibatches", type=int, default=2, help="minibatches per epoch (ours: whole env sequences)")
+    p.add_argument("--epochs", type=int, default=3)
     p.add_argument("--threads", type=int, default=1, help="torch threads for both sides")
     p.add_argument("--no-sb3", action="store_true", help="skip the sb3-contrib peer")
     p.add_argument("--no-bf16", action="store_true", help="skip the rows with the encoder under bfloat16 autocast")
