@@ -41,7 +41,9 @@ class NatureCNN(nn.Module):
         self.out_dim = out_dim
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
-        x = image.permute(0, 3, 1, 2).float() / 255.0
+        # scale in the image's own NHWC layout (contiguous, fast), then view it as NCHW: that
+        # is channels_last memory, which the oneDNN convolutions prefer anyway
+        x = image.float().div_(255.0).permute(0, 3, 1, 2)
         if not self.bf16:
             return self.fc(self.convs(x))
         with torch.autocast(device_type=x.device.type, dtype=torch.bfloat16):
