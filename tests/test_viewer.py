@@ -81,7 +81,7 @@ def open_viewer(server):
 
     def open_(replay_scene, **kwargs) -> ReplayViewer:
         replay, scene = replay_scene
-        viewer = ReplayViewer(server, replay, scene=scene, autoplay=False, **kwargs)
+        viewer = ReplayViewer(server, replay, scene=scene, **kwargs)
         opened.append(viewer)
         return viewer
 
@@ -284,8 +284,8 @@ def test_picker_switches_replays(open_viewer, gaussian, camera):
     viewer.gui_replay.value = "b · camera"
     viewer.gui_load.value = True  # a click: buttons run their callbacks on every assignment
     assert isinstance(viewer.layer, scene3d.CameraLayer) and viewer.gui_step.max == camera[0].steps
-    assert viewer.server.scene.get_handle_by_name("/level/image") is None  # nothing of the last level stays
-    assert viewer.server.scene.get_handle_by_name("/level/terrain") is not None
+    assert viewer.target.scene.get_handle_by_name("/level/image") is None  # nothing of the last level stays
+    assert viewer.target.scene.get_handle_by_name("/level/terrain") is not None
     del viewer.picker.replays["a"]  # listed, then gone from the server
     viewer.gui_replay.value = "a · gaussian"
     viewer.gui_load.value = True
@@ -342,7 +342,7 @@ def test_client_page_served_and_port_freed(gaussian):
     port = free_port()
     srv = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     try:
-        viewer = ReplayViewer(srv, gaussian[0], scene=gaussian[1], autoplay=False)
+        viewer = ReplayViewer(srv, gaussian[0], scene=gaussian[1])
         assert srv.get_port() == port
         response = httpx.get(f"http://127.0.0.1:{port}/", timeout=10)
         assert response.status_code == 200 and "text/html" in response.headers["content-type"]
@@ -390,3 +390,74 @@ def test_keyboard_play_in_chromium(server, open_viewer, gaussian, request):
     assert viewer.replay.actions == [Action.DOWN, Action.UP, Action.RIGHT, Action.INDICATE]
     moved = viewer.replay.positions[1]
     assert moved[0] == min(start[0] + 1, gaussian[0].grid[0] - 1)
+
+
+def test_export_refuses_formats_it_cannot_write(tmp_path, gaussian):
+    from vsearch_core.cli import CliError
+
+    path = tmp_path / "replay.json"
+    gaussian[0].save(path)
+    with pytest.raises(CliError, match=r"\.viser or \.html"):
+        run_view(["--replay-file", str(path), "--export", str(tmp_path / "replay.mp4"), "--port", str(free_port())])
+    assert not (tmp_path / "replay.mp4").exists()
+
+
+@pytest.mark.browser
+def test_each_tab_gets_its_own_timeline_and_nothing_autoplays(server, gaussian, request):
+    """Two Chromium tabs on one `vsearch view`: one scrubs, the other stays; the panel fits 1366×768."""
+    import os
+
+    from webui.viewer.app import ViewerHub
+
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"{CHROMIUM} is missing")
+    p = request.getfixturevalue("playwright_driver")
+    hub = ViewerHub(server, gaussian[0], scene=gaussian[1])
+    browser = p.chromium.launch(
+        executable_path=CHROMIUM, args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+    )
+    try:
+        pages = [browser.new_page(viewport={"width": 1366, "height": 768}) for _ in range(2)]
+        for page in pages:
+            page.goto(f"http://127.0.0.1:{server.get_port()}/")
+        deadline = time.time() + 30
+        while len(hub.viewers) < 2 and time.time() < deadline:
+            time.sleep(0.05)
+        assert len(hub.viewers) == 2
+        first, second = hub.viewers.values()
+        pages[0].get_by_text("Metrics").first.wait_for(timeout=15_000)
+        time.sleep(1.0)  # a second of wall time: nothing may start playing by itself
+        assert first.step == 0 and second.step == 0 and not first._playing and not second._playing
+        first.set_step(5)
+        assert second.step == 0  # the other tab's timeline did not move
+        second.play()
+        while second.step < 2 and time.time() < deadline:
+            time.sleep(0.02)
+        second.pause()
+        assert second.step >= 2 and first.step == 5 and not first._playing
+        assert first.layer is not second.layer
+        # the side panel needs no scrolling at 1366×768: no scrollable box in it overflows
+        overflowing = pages[0].evaluate(
+            """() => [...document.querySelectorAll('*')].filter(e => {
+                   const s = getComputedStyle(e);
+                   return /(auto|scroll)/.test(s.overflowY) && e.scrollHeight > e.clientHeight + 2 && e.clientHeight > 0;
+               }).length"""
+        )
+        pages[0].screenshot(path=str(artifacts_dir() / "viewer-1366x768.png"))
+        assert overflowing == 0
+        pages[1].close()
+        deadline = time.time() + 30
+        while len(hub.viewers) > 1 and time.time() < deadline:
+            time.sleep(0.05)
+        assert len(hub.viewers) == 1  # a closed tab's viewer is stopped and dropped
+    finally:
+        browser.close()
+        hub.close()
+
+
+def artifacts_dir():
+    from pathlib import Path
+
+    out = Path(__file__).resolve().parents[1] / "artifacts" / "screenshots"
+    out.mkdir(parents=True, exist_ok=True)
+    return out

@@ -1,9 +1,12 @@
 """The replay viewer: one level in 3D, its replay on a timeline, memory maps and metrics.
 
-`ReplayViewer` takes a `Replay` and a `viser.ViserServer`, builds the scene nodes
-(`scene3d`) and the GUI, and moves both to a step when the timeline moves. A replay
-played by a researcher with the keyboard grows through the same renderer, step by
-step, as a recorded one plays back (a replay is data).
+`ReplayViewer` takes a `Replay` and a target, either a whole `viser.ViserServer` (one
+shared view, as a recording needs) or one browser tab's `viser.ClientHandle`. It builds
+the scene nodes (`scene3d`) and the GUI there, and moves both to a step when the timeline
+moves. `ViewerHub` gives every connected tab a viewer of its own, so that two people
+scrub, play and switch replays independently. A replay played by a researcher with the
+keyboard grows through the same renderer, step by step, as a recorded one plays back (a
+replay is data). Nothing plays until someone presses Play.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ RELIEF_PER_CELL = 0.15  # terrain relief, as a fraction of the grid's longer sid
 MAX_SPEED = 60
 PANORAMA_PX = 640
 MAX_REAL_TIME_GAP = 10.0  # seconds; a participant's long pause is shortened to this
+EXPORT_FORMATS = (".viser", ".html")  # what viser's scene serializer can really write
 # The arrow keys of the participant's page; I J K L too, since viser 1.1.1's viewport
 # camera also turns on held arrow keys (CameraControls.tsx) and cannot be told not to.
 PLAY_KEYS = {
@@ -73,21 +77,23 @@ def generate_scene(replay: Replay) -> Scene:
     return make_spec(replay.env, tuple(replay.grid)).generate(replay.level)
 
 
+Target = "viser.ViserServer | viser.ClientHandle"
+
+
 class ReplayViewer:
-    """Shows one replay on a viser server; `set_step` moves scene and GUI together."""
+    """Shows one replay on a server or one client; `set_step` moves scene and GUI together."""
 
     def __init__(
         self,
-        server: viser.ViserServer,
+        target: viser.ViserServer | viser.ClientHandle,
         replay: Replay,
         *,
         scene: Scene | None = None,
         memory_frames: MemoryFrames | None = None,
         reveal: bool = False,
         picker: ReplayPicker | None = None,
-        autoplay: bool = True,
     ):
-        self.server = server
+        self.target = target
         self.picker = picker
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -95,21 +101,22 @@ class ReplayViewer:
         self._engine: SearchEngine | None = None  # set while a researcher plays
         self._scenes: dict[tuple, Scene] = {}
         self.layer: FlatLayer | CameraLayer | None = None
-        server.scene.set_up_direction("+z")
+        target.scene.set_up_direction("+z")
         self._build_gui(reveal)
         self.load(replay, scene=scene, memory_frames=memory_frames)
         self._clock = threading.Thread(target=self._run_clock, name="vsearch-viewer-clock", daemon=True)
         self._clock.start()
-        if autoplay:
 
-            @server.on_client_connect
-            def _(_: viser.ClientHandle) -> None:
-                if self.step == 0 and self._engine is None:
-                    self.play()
+    def _point_camera(self, position: tuple[float, float, float], look_at: tuple[float, float, float]) -> None:
+        """The starting camera: the server's initial one, or this client's own."""
+        camera = self.target.initial_camera if isinstance(self.target, viser.ViserServer) else self.target.camera
+        camera.position, camera.look_at = position, look_at
 
     # ---- GUI ----------------------------------------------------------------------
     def _build_gui(self, reveal: bool) -> None:
-        gui = self.server.gui
+        # the timeline stays on top; everything else sits in tabs, so that the panel fits
+        # a 1366×768 screen without scrolling
+        gui = self.target.gui
         self.gui_title = gui.add_markdown("")
         with gui.add_folder("Timeline"):
             self.gui_step = gui.add_slider("Step", min=0, max=1, step=1, initial_value=0)
@@ -119,17 +126,19 @@ class ReplayViewer:
                 "Real time", initial_value=False, visible=False, hint="wait between steps as long as the player did"
             )
             self.gui_status = gui.add_markdown("")
-        with gui.add_folder("Display"):
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("View", viser.Icon.PHOTO):
+            self.gui_view = gui.add_image(np.zeros((64, 64, 3), np.uint8), label="Current view", format="png")
+            self.gui_panorama = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="Panorama", format="jpeg")
             self.gui_reveal = gui.add_checkbox("Reveal targets", initial_value=reveal, hint="otherwise at the end")
             self.gui_relief = gui.add_checkbox("3D relief", initial_value=True, visible=False)
-        with gui.add_folder("Views"):
-            self.gui_view = gui.add_image(np.zeros((64, 64, 3), np.uint8), label="Current view", format="png")
+        with tabs.add_tab("Memory", viser.Icon.BRAIN):
             self.gui_memory = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="Memory (PCA)", format="png")
-            self.gui_panorama = gui.add_image(np.zeros((8, 8, 3), np.uint8), label="Panorama", format="jpeg")
-        with gui.add_folder("Metrics"):
+            self.gui_no_memory = gui.add_markdown("This player has no spatial memory map.")
+        with tabs.add_tab("Metrics", viser.Icon.CHART_BAR):
             self.gui_metrics = gui.add_markdown("")
         if self.picker is not None:
-            with gui.add_folder("Replays"):
+            with tabs.add_tab("Replays", viser.Icon.LIST):
                 self.gui_replay = gui.add_dropdown("Replay", ["(none)"])
                 self.gui_refresh = gui.add_button("Refresh list", icon=viser.Icon.REFRESH)
                 self.gui_load = gui.add_button("Load", icon=viser.Icon.DOWNLOAD)
@@ -146,7 +155,7 @@ class ReplayViewer:
                 if replay_id is not None:
                     self._picker_action(lambda: self.load_from_picker(replay_id))
 
-        with gui.add_folder("Play yourself", expand_by_default=False):
+        with tabs.add_tab("Play yourself", viser.Icon.KEYBOARD):
             self.gui_new_episode = gui.add_button("New episode on this level", icon=viser.Icon.KEYBOARD)
             gui.add_markdown(
                 "Arrow keys (or I J K L) move, Space indicates; also in the command palette (Ctrl/Cmd+K). "
@@ -211,22 +220,21 @@ class ReplayViewer:
             self._scenes = {key: scene}  # keep only the level on show: a camera level holds ~20 MB
             self.replay, self.scene = replay, scene
             self.memory_frames = memory_frames if memory_frames is not None else memory_frames_of(replay.memory)
-            self.server.scene.remove_by_name("/level")
+            self.target.scene.remove_by_name("/level")
             if replay.env == "camera":
-                self.layer = CameraLayer(self.server.scene, scene, replay.positions, replay.found_steps)
+                self.layer = CameraLayer(self.target.scene, scene, replay.positions, replay.found_steps)
                 self._hidden_panorama = dataclasses.replace(scene, image=hide_targets(scene.image))
-                self.server.initial_camera.position = (-3.0, 3.0, 3.0)
-                self.server.initial_camera.look_at = (0.0, 0.0, 0.5)
+                self._point_camera((-3.0, 3.0, 3.0), (0.0, 0.0, 0.5))
             else:
                 relief = RELIEF_PER_CELL * max(scene.grid) if "height" in scene.extras else 0.0
-                self.layer = FlatLayer(self.server.scene, scene, replay.positions, replay.found_steps, relief=relief)
+                self.layer = FlatLayer(self.target.scene, scene, replay.positions, replay.found_steps, relief=relief)
                 side = max(scene.grid)
-                self.server.initial_camera.position = (0.0, -0.9 * side, 0.9 * side)
-                self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
+                self._point_camera((0.0, -0.9 * side, 0.9 * side), (0.0, 0.0, 0.0))
             self.gui_relief.visible = relief_possible = isinstance(self.layer, FlatLayer) and self.layer.relief_mesh is not None
             if relief_possible:
                 self.layer.set_relief(self.gui_relief.value)
             self.gui_memory.visible = self.memory_frames is not None
+            self.gui_no_memory.visible = self.memory_frames is None
             self.gui_real_time.visible = bool(replay.timestamps) and len(replay.timestamps) == replay.steps
             self.gui_panorama.visible = replay.env == "camera"
             self.gui_title.content = (
@@ -349,10 +357,14 @@ class ReplayViewer:
         Returns the number of bytes written.
         """
         path = Path(path)
+        if path.suffix not in EXPORT_FORMATS:
+            raise ValueError(f"cannot export {path.name}: the viewer writes {' or '.join(EXPORT_FORMATS)} recordings only")
+        if not isinstance(self.target, viser.ViserServer):
+            raise TypeError("a recording is made from a server-wide viewer, not one client's")
         with self._lock:
             self.pause()
             self.set_step(0)
-            serializer = self.server.get_scene_serializer()
+            serializer = self.target.get_scene_serializer()
             for t in range(1, self.replay.steps + 1):
                 serializer.insert_sleep(1.0 / fps)
                 self.set_step(t)
@@ -367,8 +379,52 @@ class ReplayViewer:
         self._clock.join(timeout=2.0)
 
 
-def serve_until_interrupted(server: viser.ViserServer, viewer: ReplayViewer) -> None:
-    """Keep serving until Ctrl-C, then stop the viewer's clock and the server."""
+class ViewerHub:
+    """A `ReplayViewer` per browser tab: its own scene, timeline, GUI and replay choice.
+
+    The level's scene is generated once and shared; a tab's viewer is built when it
+    connects and stopped when it leaves.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        replay: Replay,
+        *,
+        scene: Scene | None = None,
+        memory_frames: MemoryFrames | None = None,
+        reveal: bool = False,
+        picker: ReplayPicker | None = None,
+    ):
+        self.server = server
+        self.replay = replay
+        self.scene = scene if scene is not None else generate_scene(replay)
+        self._options = {"memory_frames": memory_frames, "reveal": reveal, "picker": picker}
+        self._lock = threading.Lock()
+        self.viewers: dict[int, ReplayViewer] = {}
+        server.on_client_connect(self._connect)
+        server.on_client_disconnect(self._disconnect)
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        viewer = ReplayViewer(client, self.replay, scene=self.scene, **self._options)
+        with self._lock:
+            self.viewers[client.client_id] = viewer
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            viewer = self.viewers.pop(client.client_id, None)
+        if viewer is not None:
+            viewer.close()
+
+    def close(self) -> None:
+        with self._lock:
+            viewers, self.viewers = list(self.viewers.values()), {}
+        for viewer in viewers:
+            viewer.close()
+
+
+def serve_until_interrupted(server: viser.ViserServer, viewer: "ReplayViewer | ViewerHub") -> None:
+    """Keep serving until Ctrl-C, then stop the viewers' clocks and the server."""
     try:
         while True:
             time.sleep(3600)

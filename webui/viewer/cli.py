@@ -96,8 +96,11 @@ def play_live(env: str, grid, level: int, agent: str, seed: int) -> Replay:
 def cmd_view(args: argparse.Namespace) -> int:
     import viser
 
-    from .app import ReplayViewer, serve_until_interrupted
+    from .app import EXPORT_FORMATS, ReplayViewer, ViewerHub, serve_until_interrupted
 
+    if args.export is not None and os.path.splitext(args.export)[1] not in EXPORT_FORMATS:
+        raise CliError(f"--export writes a viser recording, {' or '.join(EXPORT_FORMATS)}; "
+                       f"{args.export!r} is neither (for a video, screen-record the .html in a browser)")
     given = [flag for flag, value in (("--replay", args.replay), ("--replay-file", args.replay_file), ("--env", args.env)) if value is not None]
     if len(given) > 1:
         raise CliError(f"give one source, not {' and '.join(given)}")
@@ -127,21 +130,20 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise CliError("say what to view: --replay ID, --replay-file FILE, or --env E --level N --agent A")
 
     server = viser.ViserServer(host=args.host, port=args.port, verbose=False)
-    try:
-        viewer = ReplayViewer(
-            server, replay, memory_frames=memory_frames, reveal=args.reveal, picker=picker, autoplay=args.export is None
-        )
-    except BaseException:
-        server.stop()
-        raise
-    if args.export is not None:
+    if args.export is not None:  # a recording is of one shared view, made without any browser
         try:
+            viewer = ReplayViewer(server, replay, memory_frames=memory_frames, reveal=args.reveal)
             size = viewer.export(args.export, fps=args.fps)
-        finally:
             viewer.close()
+        finally:
             server.stop()
         print(f"wrote {args.export} ({size / 1e3:,.0f} kB, {replay.steps} steps at {args.fps:g} steps/s)")
         return 0
+    try:  # every browser tab gets its own timeline and GUI
+        viewer = ViewerHub(server, replay, memory_frames=memory_frames, reveal=args.reveal, picker=picker)
+    except BaseException:
+        server.stop()
+        raise
     host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
     print(
         f"vsearch view: {replay.env} level {replay.level}, {replay.player} {replay.agent}, "
