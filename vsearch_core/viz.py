@@ -9,6 +9,8 @@ from .scenes.base import VIEW
 
 START_RGB = (0, 200, 0)
 FOUND_RGB = (255, 215, 0)
+TARGET_FOUND_RGB = (0, 200, 0)  # a found target's box: green, as the practice feedback's caption says
+TARGET_MISSED_RGB = (255, 0, 0)  # one not found (yet, at step `upto`): red
 
 
 def _path_colour(t: float) -> tuple[int, int, int]:
@@ -29,7 +31,11 @@ def draw_path(
     target_cells=(),
     wrap_cols: bool = False,
 ) -> np.ndarray:
-    """The top-down scene with the path (cell centres) drawn up to step `upto`."""
+    """The top-down scene with the path (cell centres) drawn up to step `upto`.
+
+    Each target gets a box: green once an INDICATE in its cell has found it (by `upto`),
+    red otherwise. Targets that share a cell are found by one press, so share a colour.
+    """
     out = image.copy()
     h, w = grid
     cell_h, cell_w = out.shape[0] / h, out.shape[1] / w
@@ -44,14 +50,18 @@ def draw_path(
         if wrap_cols and abs(a[1] - b[1]) > 1:
             continue  # a wrap-around move would cross the whole image
         cv2.line(out, centre(a), centre(b), _path_colour(i / n), max(2, int(cell_w // 16)), cv2.LINE_AA)
+    found_cells = set()
     if pos:
         cv2.circle(out, centre(pos[0]), max(4, int(cell_w // 8)), START_RGB, -1, cv2.LINE_AA)
         for s in found_steps:
             if s < len(pos):
-                cv2.drawMarker(out, centre(pos[s - 1] if s >= 1 else pos[0]), FOUND_RGB, cv2.MARKER_STAR, int(cell_w // 2), 2)
+                cell = pos[s - 1] if s >= 1 else pos[0]  # INDICATE does not move: the cell of the press
+                found_cells.add((int(cell[0]), int(cell[1])))
+                cv2.drawMarker(out, centre(cell), FOUND_RGB, cv2.MARKER_STAR, int(cell_w // 2), 2)
     for r, c in target_cells:
         x0, y0 = int(c * cell_w), int(r * cell_h)
-        cv2.rectangle(out, (x0 + 2, y0 + 2), (int(x0 + cell_w) - 3, int(y0 + cell_h) - 3), (255, 0, 0), 2)
+        colour = TARGET_FOUND_RGB if (int(r), int(c)) in found_cells else TARGET_MISSED_RGB
+        cv2.rectangle(out, (x0 + 2, y0 + 2), (int(x0 + cell_w) - 3, int(y0 + cell_h) - 3), colour, 2)
     return out
 
 
