@@ -33,8 +33,23 @@ def _open_db(args: argparse.Namespace):
 
     settings = _settings(args.db)
     _check_url(settings.database_url)
-    db, _, _ = init_database(settings)
+    db, _ = init_database(settings)
     return settings, db
+
+
+def _raise_fd_limit() -> int:
+    """Raise the soft limit on open files to the hard one (idle connections cost one each)."""
+    try:
+        import resource
+
+        soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+        if hard == resource.RLIM_INFINITY or hard > soft:
+            target = hard if hard != resource.RLIM_INFINITY else max(soft, 65536)
+            resource.setrlimit(resource.RLIMIT_NOFILE, (target, hard))
+            return target
+        return soft
+    except (ImportError, ValueError, OSError):
+        return -1
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -45,33 +60,64 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from vsearch_core.cli import CliError
 
     from .jobs import JobRunner
-    from .main import create_app, init_database
+    from .main import announce_token, create_app, init_database
 
     if not 1 <= args.workers <= 64:
         raise CliError("--workers must be between 1 and 64")
+    if args.limit_concurrency < 1 or args.keep_alive < 1 or args.header_timeout <= 0:
+        raise CliError("--limit-concurrency, --keep-alive and --header-timeout must be positive")
     settings = _settings(args.db)
     _check_url(settings.database_url)
+    files = _raise_fd_limit()
+    # read by server.protocol in each worker process (spawned workers import it afresh)
+    os.environ["VSEARCH_HEADER_TIMEOUT"] = str(args.header_timeout)
+    from .protocol import HeaderDeadlineH11Protocol
+
+    HeaderDeadlineH11Protocol.header_timeout = args.header_timeout
     serve = dict(host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
-                 timeout_keep_alive=args.keep_alive)
+                 timeout_keep_alive=args.keep_alive, limit_concurrency=args.limit_concurrency,
+                 backlog=args.backlog, h11_max_incomplete_event_size=args.max_header_bytes,
+                 http=HeaderDeadlineH11Protocol, timeout_graceful_shutdown=10)
     if args.workers == 1:
         app = create_app(settings)
-        token, generated = app.state.admin_token, app.state.admin_token_generated
+        admin = app.state.admin
         app.state.token_announced = True
     else:
         # the state lives in the database, so worker processes share it; the parent sets it up once
-        db, token, generated = init_database(settings)
+        db, admin = init_database(settings)
         JobRunner(db, settings.resolved_data_dir()).recover(settings.resume_jobs, submit=False)
         db.dispose()
         os.environ.update(VSEARCH_DATABASE_URL=settings.database_url, VSEARCH_JOBS_RECOVERED="true",
                           VSEARCH_CREATE_DEMO="false")
-    origin = "set by VSEARCH_ADMIN_TOKEN" if settings.admin_token else ("generated now" if generated else "stored in the database")
     print(f"vsearch: serving http://{args.host}:{args.port}/ on {settings.database_url}"
           + (f" with {args.workers} worker processes" if args.workers > 1 else ""), file=sys.stderr)
-    print(f"vsearch: admin token ({origin}): {token}", file=sys.stderr, flush=True)
+    print(f"vsearch: at most {args.limit_concurrency} connections and requests at once per worker (503 beyond), "
+          f"idle connections closed after {args.keep_alive} s, request heads due within {args.header_timeout:g} s"
+          + (f", {files} open files" if files > 0 else ""), file=sys.stderr)
+    print(announce_token(admin, settings), file=sys.stderr, flush=True)
     if args.workers == 1:
         uvicorn.run(app, **serve)
     else:
         uvicorn.run("server.main:create_app", factory=True, workers=args.workers, **serve)
+    return 0
+
+
+def cmd_admin_token(args: argparse.Namespace) -> int:
+    from .main import reset_admin_token, token_file
+
+    settings, db = _open_db(args)
+    if settings.admin_token:
+        print("the admin token is set by VSEARCH_ADMIN_TOKEN; change it there", file=sys.stderr)
+        return 1
+    if not args.reset:
+        print("only a hash of the admin token is stored, so it cannot be shown again; "
+              f"it was written to {token_file(settings)} when generated. "
+              "`vsearch admin-token --reset` makes a new one.", file=sys.stderr)
+        return 0
+    token = reset_admin_token(db, settings)
+    print(token)
+    print(f"vsearch: new admin token (the old one no longer works; also in {token_file(settings)}); "
+          "restart running servers to use it", file=sys.stderr)
     return 0
 
 
@@ -154,9 +200,21 @@ def register(subparsers) -> None:
     p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
     p.add_argument("--workers", type=int, default=1,
                    help="worker processes (a player's connection stays with one worker, whose engines stay warm)")
-    p.add_argument("--keep-alive", type=int, default=30, help="seconds an idle HTTP connection is kept open")
+    p.add_argument("--keep-alive", type=int, default=5, help="seconds an idle HTTP connection is kept open after a response")
+    p.add_argument("--header-timeout", type=float, default=10.0,
+                   help="seconds a connection has to send a complete request head (slow or idle ones are closed)")
+    p.add_argument("--limit-concurrency", type=int, default=512,
+                   help="open connections and requests per worker beyond which new requests get 503")
+    p.add_argument("--backlog", type=int, default=1024, help="pending TCP connections the kernel queues")
+    p.add_argument("--max-header-bytes", type=int, default=16 * 1024,
+                   help="largest request head accepted (h11's incomplete-event limit)")
     p.add_argument("--no-access-log", dest="access_log", action="store_false", help="do not log every request")
     p.set_defaults(func=cmd_serve)
+
+    t = subparsers.add_parser("admin-token", help="reset the server's admin token (only its hash is stored)")
+    t.add_argument("--reset", action="store_true", help="generate a new token, print it once and store its hash")
+    t.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    t.set_defaults(func=cmd_admin_token)
 
     study = subparsers.add_parser("study", help="create, list and export human-baseline studies")
     sub = study.add_subparsers(dest="study_command", required=True, metavar="ACTION")

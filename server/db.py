@@ -6,7 +6,7 @@ import contextlib
 import threading
 from typing import Iterator
 
-from sqlalchemy import create_engine, event
+from sqlalchemy import create_engine, event, inspect, text
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
@@ -56,6 +56,34 @@ class Database:
             Base.metadata.create_all(self.engine)
         except OperationalError:  # another worker created a table between our check and our CREATE
             Base.metadata.create_all(self.engine)
+        self.add_missing_columns()
+
+    def add_missing_columns(self) -> None:
+        """Columns (and their indexes) added to the models since a database was created: ALTER TABLE ADD.
+
+        Only additive changes: every added column is nullable or has a server default.
+        """
+        existing = inspect(self.engine)
+        for table in Base.metadata.sorted_tables:
+            if not existing.has_table(table.name):
+                continue
+            have = {c["name"] for c in existing.get_columns(table.name)}
+            added = [c for c in table.columns if c.name not in have]
+            for column in added:
+                ddl = f"ALTER TABLE {table.name} ADD COLUMN {column.name} {column.type.compile(self.engine.dialect)}"
+                if column.server_default is not None:
+                    ddl += f" DEFAULT {column.server_default.arg}"
+                try:
+                    with self.engine.begin() as conn:
+                        conn.execute(text(ddl))
+                except OperationalError:  # another worker added it first
+                    pass
+            if added:
+                for index in table.indexes:
+                    try:
+                        index.create(self.engine, checkfirst=True)
+                    except OperationalError:
+                        pass
 
     @contextlib.contextmanager
     def writing(self) -> Iterator[None]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import hmac
 from typing import Annotated, AsyncIterator
 
@@ -40,18 +41,38 @@ async def get_jobs(request: Request) -> JobRunner:
     return request.app.state.jobs
 
 
+async def get_compute(request: Request):
+    return request.app.state.compute
+
+
 DbDep = Annotated[Database, Depends(get_db)]
 SessionDep = Annotated[Session, Depends(get_session)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 LivesDep = Annotated[LiveEpisodes, Depends(get_lives)]
 JobsDep = Annotated[JobRunner, Depends(get_jobs)]
+ComputeDep = Annotated[object, Depends(get_compute)]
+
+
+def token_hash(token: str) -> str:
+    """What the server keeps of the admin token: its SHA-256 (the token itself is never stored)."""
+    return hashlib.sha256(token.strip().encode()).hexdigest()
+
+
+def admin_authorized(expected_hash: str, authorization: str | None) -> bool:
+    """Whether an Authorization header carries the admin token (compared in constant time)."""
+    scheme, _, token = (authorization or "").partition(" ")
+    if scheme.lower() != "bearer" or not token.strip():
+        return False
+    return hmac.compare_digest(token_hash(token).encode(), expected_hash.encode())
+
+
+def is_admin(request: Request) -> bool:
+    return admin_authorized(request.app.state.admin_token_hash, request.headers.get("authorization"))
 
 
 def require_admin(request: Request, authorization: Annotated[str | None, Header()] = None) -> None:
     """Admin endpoints take `Authorization: Bearer <admin token>`."""
-    expected: str = request.app.state.admin_token
-    scheme, _, token = (authorization or "").partition(" ")
-    if scheme.lower() != "bearer" or not token or not hmac.compare_digest(token.strip().encode(), expected.encode()):
+    if not admin_authorized(request.app.state.admin_token_hash, authorization):
         raise HTTPException(401, "admin token required: send 'Authorization: Bearer <token>'",
                             headers={"WWW-Authenticate": "Bearer"})
 

@@ -7,7 +7,9 @@ replays are dropped first), or marked failed when resuming is switched off.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import queue
 import threading
 import time
@@ -29,11 +31,12 @@ REPLAYS_PER_COMMIT = 20
 
 
 class JobRunner:
-    """A single worker thread fed by a queue of evaluation ids."""
+    """A single thread fed by a queue of evaluation ids; each job runs in the agent pool when given one."""
 
-    def __init__(self, db: Database, data_dir: Path):
+    def __init__(self, db: Database, data_dir: Path, compute=None):
         self.db = db
         self.data_dir = data_dir
+        self.compute = compute
         self._queue: queue.Queue[str | None] = queue.Queue()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -91,9 +94,17 @@ class JobRunner:
             if job_id is None:
                 break
             try:
-                self.run(job_id)
-            except Exception:  # never let one job kill the worker
+                if self.compute is not None:
+                    self.compute.run_job(self.db, job_id)
+                else:
+                    self.run(job_id)
+            except Exception as err:  # never let one job kill the worker
+                if self._stop.is_set():
+                    break  # the server is stopping: the job is re-run after the restart
                 log.exception("evaluation %s crashed the runner", job_id)
+                with contextlib.suppress(Exception):
+                    self._set(job_id, status="failed", error=f"the evaluation stopped: {type(err).__name__}",
+                              finished_at=models.utcnow())
 
     def _set(self, job_id: str, **values) -> None:
         with self.db.session() as session, self.db.writing():
@@ -128,9 +139,12 @@ class JobRunner:
 
         done = 0
         last_write = time.monotonic()
+        parent = os.getppid()
 
         def on_episode(n: int) -> None:
             nonlocal done, last_write
+            if os.getppid() != parent:  # the server that started this process is gone (kill -9)
+                raise SystemExit(f"evaluation {job_id}: the server process is gone")
             done += n
             if time.monotonic() - last_write >= PROGRESS_EVERY_S:
                 self._set(job_id, done=done)

@@ -9,6 +9,7 @@ because a step's answer is sent only after its row is committed.
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -62,10 +63,49 @@ def rebuild(spec: EnvSpec, level: int, actions: list[int]) -> SearchEngine:
     return engine
 
 
+_SIZES: dict[tuple, int] = {}
+
+
+def _walk_nbytes(obj, seen: set[int], depth: int = 0) -> int:
+    if id(obj) in seen or depth > 5:
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return int(obj.nbytes)
+    if isinstance(obj, dict):
+        return sum(_walk_nbytes(v, seen, depth + 1) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return sum(_walk_nbytes(v, seen, depth + 1) for v in obj)
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(obj, torch.Tensor):
+        return int(obj.untyped_storage().nbytes())
+    if hasattr(obj, "__dict__"):
+        return _walk_nbytes(vars(obj), seen, depth + 1)
+    return sum(_walk_nbytes(getattr(obj, a, None), seen, depth + 1) for a in getattr(type(obj), "__slots__", ()))
+
+
+def engine_nbytes(engine: SearchEngine) -> int:
+    """Bytes an engine keeps (its arrays and tensors), measured once per env and grid.
+
+    Resident memory per cached engine measured about 1.6-2x this figure (allocator
+    slack and scene-generation temporaries), so the live budget counts it twice.
+    """
+    key = (engine.spec.name, tuple(engine.spec.grid))
+    size = _SIZES.get(key)
+    if size is None:
+        size = _SIZES[key] = 2 * _walk_nbytes(engine, set()) + 64 * 1024
+    return size
+
+
 @dataclass
 class LiveEntry:
     lock: threading.Lock = field(default_factory=threading.Lock)
     engine: SearchEngine | None = None
+    owner: "LiveEpisodes | None" = None
+
+    @property
+    def nbytes(self) -> int:
+        return 0 if self.engine is None else engine_nbytes(self.engine)
 
     def engine_at(self, session: Session, episode: models.Episode) -> SearchEngine:
         """An engine exactly at the episode's committed step.
@@ -87,33 +127,70 @@ class LiveEntry:
         if len(actions) != episode.step:
             raise RuntimeError(f"episode {episode.id} has {len(actions)} stored steps but claims {episode.step}")
         self.engine = e = rebuild(spec_of(episode), episode.level, actions)
+        if self.owner is not None:
+            self.owner.evict()
         return e
 
 
 class LiveEpisodes:
-    """An LRU of live engines keyed by episode id; entries whose lock is held are never evicted."""
+    """An LRU of live engines keyed by episode id, bounded by count and by bytes.
 
-    def __init__(self, capacity: int):
+    Entries whose lock is held are never evicted. Only ids of episodes that exist get
+    an entry: callers look an unknown id up in the database (`get` first), so made-up
+    ids cannot push real engines out.
+    """
+
+    def __init__(self, capacity: int, max_bytes: int | None = None):
         self.capacity = max(1, int(capacity))
+        self.max_bytes = None if max_bytes is None else max(1, int(max_bytes))
         self._entries: OrderedDict[str, LiveEntry] = OrderedDict()
         self._lock = threading.Lock()
 
+    def get(self, episode_id: str) -> LiveEntry | None:
+        """The cached entry, or None; never creates one."""
+        with self._lock:
+            return self._entries.get(episode_id)
+
     def entry(self, episode_id: str) -> LiveEntry:
+        """The entry of an episode known to exist (created if missing, moved to the LRU's end)."""
         with self._lock:
             e = self._entries.get(episode_id)
             if e is None:
-                e = self._entries[episode_id] = LiveEntry()
+                e = self._entries[episode_id] = LiveEntry(owner=self)
             self._entries.move_to_end(episode_id)
-            if len(self._entries) > self.capacity:
-                for key in list(self._entries):
-                    if len(self._entries) <= self.capacity:
-                        break
-                    if key != episode_id and not self._entries[key].lock.locked():
-                        del self._entries[key]
+            self._evict_locked(keep=episode_id)
             return e
 
+    def evict(self) -> None:
+        with self._lock:
+            self._evict_locked()
+
+    def _evict_locked(self, keep: str | None = None) -> None:
+        over_count = len(self._entries) > self.capacity
+        total = self.nbytes_locked() if self.max_bytes is not None else 0
+        if not over_count and (self.max_bytes is None or total <= self.max_bytes):
+            return
+        for key in list(self._entries):
+            if len(self._entries) <= self.capacity and (self.max_bytes is None or total <= self.max_bytes):
+                break
+            e = self._entries[key]
+            if key != keep and not e.lock.locked():
+                total -= e.nbytes
+                del self._entries[key]
+
+    def nbytes_locked(self) -> int:
+        return sum(e.nbytes for e in self._entries.values())
+
+    @property
+    def nbytes(self) -> int:
+        with self._lock:
+            return self.nbytes_locked()
+
     def put(self, episode_id: str, engine: SearchEngine) -> None:
-        self.entry(episode_id).engine = engine
+        e = self.entry(episode_id)
+        e.engine = engine
+        with self._lock:
+            self._evict_locked(keep=episode_id)
 
     def drop(self, episode_id: str) -> None:
         with self._lock:
@@ -243,6 +320,10 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
     the episodes API). The returned episode is a snapshot after this step.
     """
     code = int(Action[action])
+    if lives.get(episode_id) is None:  # not cached: make sure it exists before it takes a cache slot
+        found = load_episode(session, episode_id)
+        if found is None or found.kind not in kinds:
+            raise HTTPException(404, "no such episode")
     entry = lives.entry(episode_id)
     with entry.lock:
         episode = load_episode(session, episode_id)

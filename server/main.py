@@ -7,6 +7,8 @@ import json
 import logging
 import secrets
 import sys
+from dataclasses import dataclass
+from pathlib import Path
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -18,9 +20,13 @@ from studies.protocol import ProtocolError, bundled_protocol
 from vsearch_core import __version__
 from vsearch_core.envs.specs import SpecError
 
-from . import models
+from . import logs, models
+from .compute import AgentPool
 from .db import Database
+from .deps import admin_authorized, token_hash
+from .files import private_dir, private_sqlite_file, tighten, write_private
 from .jobs import JobRunner
+from .limits import Buckets, Refused
 from .live import LiveEpisodes
 from .schemas import Health
 from .settings import Settings
@@ -37,15 +43,23 @@ class BodyTooLarge(Exception):
 class BodyLimit:
     """Refuse request bodies over a size limit with 413, whether or not Content-Length is sent."""
 
-    def __init__(self, app, json_limit: int, upload_limit: int):
+    def __init__(self, app, json_limit: int, upload_limit: int, admin_hash: str | None = None):
         self.app = app
         self.json_limit = json_limit
         self.upload_limit = upload_limit
+        self.admin_hash = admin_hash
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
-        limit = self.upload_limit if scope["path"].rstrip("/") in UPLOAD_PATHS else self.json_limit
+        upload = scope["path"].rstrip("/") in UPLOAD_PATHS and scope.get("method") == "POST"
+        if upload and self.admin_hash is not None:
+            # uploads are admin-only: refuse before a byte of the body is read
+            auth = next((v for k, v in scope.get("headers", []) if k == b"authorization"), b"")
+            if not admin_authorized(self.admin_hash, auth.decode("latin-1")):
+                return await _send_json(send, 401, "admin token required: send 'Authorization: Bearer <token>'",
+                                        [(b"www-authenticate", b"Bearer")])
+        limit = self.upload_limit if upload else self.json_limit
         for name, value in scope.get("headers", []):
             if name == b"content-length":
                 try:
@@ -86,10 +100,11 @@ class BodyLimit:
                 await _send_json(send, 413, f"request body too large: the limit is {limit} bytes")
 
 
-async def _send_json(send, status: int, detail: str) -> None:
+async def _send_json(send, status: int, detail: str, headers=()) -> None:
     body = json.dumps({"detail": detail}).encode()
     await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                            *headers]})
     await send({"type": "http.response.body", "body": body})
 
 
@@ -101,23 +116,81 @@ def _validation_message(errors) -> str:
     return "invalid request: " + "; ".join(parts)
 
 
-def admin_token(db: Database, settings: Settings) -> tuple[str, bool]:
-    """The admin token from settings, else the one stored in the database, else a new one (True)."""
+@dataclass(frozen=True)
+class AdminToken:
+    """The admin token as this process knows it: always its hash, the token itself only when it
+    came from the settings or was generated just now (it is never stored)."""
+
+    sha256: str
+    token: str | None
+    generated: bool
+    origin: str  # "settings" | "generated" | "database"
+
+
+TOKEN_HASH_KEY = "admin_token_sha256"
+
+
+def token_file(settings: Settings) -> Path:
+    return settings.resolved_data_dir() / "admin-token"
+
+
+def admin_token(db: Database, settings: Settings) -> AdminToken:
+    """From settings, else the hash stored in the database, else a new token (stored as its hash only).
+
+    A database from before hashing keeps the token in plaintext: it is replaced by its hash here.
+    A generated token is written once to `<data dir>/admin-token`, readable by its owner only.
+    """
     if settings.admin_token:
-        return settings.admin_token, False
+        return AdminToken(token_hash(settings.admin_token), settings.admin_token.strip(), False, "settings")
     with db.session() as session:
-        row = session.get(models.ServerConfig, "admin_token")
+        plain = session.get(models.ServerConfig, "admin_token")
+        if plain is not None:  # an older database: keep only the hash from now on
+            with contextlib.suppress(IntegrityError), db.writing():
+                if session.get(models.ServerConfig, TOKEN_HASH_KEY) is None:
+                    session.add(models.ServerConfig(key=TOKEN_HASH_KEY, value=token_hash(plain.value)))
+                session.delete(plain)
+                session.commit()
+            session.rollback()
+            log.warning("the admin token was stored in plaintext; only its hash is kept now")
+        row = session.get(models.ServerConfig, TOKEN_HASH_KEY)
         if row is not None:
-            return row.value, False
+            return AdminToken(row.value, None, False, "database")
         token = secrets.token_urlsafe(24)
         try:
             with db.writing():
-                session.add(models.ServerConfig(key="admin_token", value=token))
+                session.add(models.ServerConfig(key=TOKEN_HASH_KEY, value=token_hash(token)))
                 session.commit()
         except IntegrityError:  # another worker generated it first
             session.rollback()
-            return session.get(models.ServerConfig, "admin_token").value, False
-        return token, True
+            return AdminToken(session.get(models.ServerConfig, TOKEN_HASH_KEY).value, None, False, "database")
+    with contextlib.suppress(OSError):
+        write_private(token_file(settings), token + "\n")
+    return AdminToken(token_hash(token), token, True, "generated")
+
+
+def reset_admin_token(db: Database, settings: Settings) -> str:
+    """A new admin token (the old one stops working); only its hash is stored."""
+    token = secrets.token_urlsafe(24)
+    with db.session() as session, db.writing():
+        session.merge(models.ServerConfig(key=TOKEN_HASH_KEY, value=token_hash(token)))
+        old = session.get(models.ServerConfig, "admin_token")
+        if old is not None:
+            session.delete(old)
+        session.commit()
+    with contextlib.suppress(OSError):
+        write_private(token_file(settings), token + "\n")
+    return token
+
+
+def announce_token(admin: AdminToken, settings: Settings) -> str:
+    """The line `vsearch serve` prints about the admin token; the token itself only when just generated."""
+    if admin.generated:
+        return (f"vsearch: generated admin token {admin.token} (shown once; only its hash is stored; "
+                f"also in {token_file(settings)}, readable by you only)")
+    if admin.origin == "settings":
+        return "vsearch: admin token set by VSEARCH_ADMIN_TOKEN"
+    return ("vsearch: admin token stored as a hash in the database (generated on the first start; "
+            f"see {token_file(settings)}, or run `vsearch admin-token --reset`)")
 
 
 def ensure_demo_study(db: Database) -> None:
@@ -137,26 +210,30 @@ def ensure_demo_study(db: Database) -> None:
             session.commit()
 
 
-def init_database(settings: Settings) -> tuple[Database, str, bool]:
+def init_database(settings: Settings) -> tuple[Database, AdminToken]:
+    private_sqlite_file(settings.database_url)
     db = Database(settings.database_url, sqlite_synchronous=settings.sqlite_synchronous)
     db.create_all()
-    token, generated = admin_token(db, settings)
+    admin = admin_token(db, settings)
     if settings.create_demo:
         ensure_demo_study(db)
-    return db, token, generated
+    return db, admin
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The FastAPI app over `settings.database_url` (tables and the demo study are created here)."""
     settings = settings or Settings()
-    db, token, generated = init_database(settings)
-    data_dir = settings.resolved_data_dir()
-    jobs = JobRunner(db, data_dir)
+    logs.install()
+    db, secret = init_database(settings)
+    data_dir = private_dir(settings.resolved_data_dir())
+    tighten(data_dir)
+    compute = AgentPool(settings, data_dir)
+    jobs = JobRunner(db, data_dir, compute=compute)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
-        if generated and not app.state.token_announced:
-            print(f"vsearch: generated admin token {token} (stored in the database)", file=sys.stderr, flush=True)
+        if secret.generated and not app.state.token_announced:
+            print(announce_token(secret, settings), file=sys.stderr, flush=True)
         if settings.threads:
             import anyio.to_thread
 
@@ -167,6 +244,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             log.warning("%s %d unfinished evaluation job(s) from a previous run",
                         "resuming" if settings.resume_jobs else "marked failed", len(resumed))
         yield
+        compute.shutdown()  # first: a job waiting on an agent process is released at once
         jobs.stop()
         db.dispose()
 
@@ -179,11 +257,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.db = db
-    app.state.admin_token = token
-    app.state.admin_token_generated = generated
+    app.state.admin = secret
+    app.state.admin_token = secret.token  # None unless from the settings or generated by this process
+    app.state.admin_token_hash = secret.sha256
+    app.state.admin_token_generated = secret.generated
     app.state.token_announced = False  # `vsearch serve` prints the token itself
-    app.state.lives = LiveEpisodes(settings.live_episodes)
+    app.state.lives = LiveEpisodes(settings.live_episodes, settings.live_bytes)
     app.state.jobs = jobs
+    app.state.compute = compute
+    app.state.episode_buckets = Buckets(settings.episodes_per_minute)
+    app.state.join_buckets = Buckets(settings.joins_per_client_per_minute)
     app.state.data_dir = data_dir
 
     @app.exception_handler(RequestValidationError)
@@ -200,6 +283,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def _protocol(request: Request, exc: ProtocolError):
         return JSONResponse({"detail": f"invalid protocol: {exc}"}, status_code=422)
 
+    @app.exception_handler(Refused)
+    async def _refused(request: Request, exc: Refused):
+        headers = {"Retry-After": str(exc.retry_after)} if exc.retry_after else None
+        return JSONResponse({"detail": exc.detail}, status_code=exc.status, headers=headers)
+
     @app.exception_handler(Exception)
     async def _bug(request: Request, exc: Exception):
         log.exception("unhandled error on %s %s", request.method, request.url.path)
@@ -214,5 +302,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (envs, episodes, policies, evaluations, replays, results, studies, session, admin):
         app.include_router(module.router, prefix="/api")
     app.include_router(pages.router)
-    app.add_middleware(BodyLimit, json_limit=settings.json_body_limit, upload_limit=settings.upload_limit)
+    app.add_middleware(BodyLimit, json_limit=settings.json_body_limit, upload_limit=settings.upload_limit,
+                       admin_hash=secret.sha256)
     return app

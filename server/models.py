@@ -53,6 +53,9 @@ class Participant(Base):
     study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"))
     pid: Mapped[str] = mapped_column(String(128))  # the recruitment panel's id, from the URL
     token: Mapped[str] = mapped_column(String(64), unique=True)
+    panel_session: Mapped[str | None] = mapped_column(String(64))  # SHA-256 of the panel's session id at first join
+    claimed_pid: Mapped[str | None] = mapped_column(String(128))  # set when someone joined under a taken pid
+    events: Mapped[int] = mapped_column(default=0, server_default="0")  # browser events stored so far
     order_seed: Mapped[int] = mapped_column(BigInteger)  # fixes this person's practice and trial order
     phase: Mapped[str] = mapped_column(String(16), default="consent")
     practice_index: Mapped[int] = mapped_column(default=0)
@@ -157,6 +160,7 @@ class Evaluation(Base):
     metrics: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     error: Mapped[str | None] = mapped_column(Text)
     attempts: Mapped[int] = mapped_column(default=0)
+    client: Mapped[str | None] = mapped_column(String(64), index=True)  # who queued it ("admin" or an address)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None]
     finished_at: Mapped[datetime | None]

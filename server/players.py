@@ -7,6 +7,8 @@ kinds and ids of uploaded checkpoints resolve; the checkpoint's path is built he
 from __future__ import annotations
 
 import functools
+import threading
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -26,24 +28,113 @@ def checkpoint_path(data_dir: Path, policy_id: str) -> Path:
     return data_dir / "policies" / f"{policy_id}.pt"
 
 
-def resolve_agent(session: Session, data_dir: Path, name: str, spec: EnvSpec, *, seed: int = 0, deterministic: bool = False):
-    """A playing Policy for a baseline name, a shipped kind, or an uploaded checkpoint id."""
-    if name in BASELINES or name in TRAINED_KINDS:
+class PolicyCache:
+    """Loaded trained policies of this process, least recently used dropped first.
+
+    A trained policy is reseeded and its recurrent state reset at the start of every
+    play (`Policy.reset`), so one object serves every play of its checkpoint.
+    """
+
+    def __init__(self, capacity: int = 8):
+        self.capacity = max(1, capacity)
+        self._items: OrderedDict[tuple, object] = OrderedDict()
+        self._lock = threading.Lock()
+        self.loads = 0
+
+    def resize(self, capacity: int) -> None:
+        with self._lock:
+            self.capacity = max(1, int(capacity))
+            while len(self._items) > self.capacity:
+                self._items.popitem(last=False)
+
+    def get(self, key: tuple, load):
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        policy = load()
+        with self._lock:
+            self.loads += 1
+            self._items[key] = policy
+            while len(self._items) > self.capacity:
+                self._items.popitem(last=False)
+        return policy
+
+
+POLICIES = PolicyCache()
+
+
+def load_agent(name: str, spec: EnvSpec, checkpoint: str | None = None, *, seed: int = 0, deterministic: bool = False):
+    """A playing Policy: a baseline (new each time, it is cheap), or a trained one from the cache.
+
+    `checkpoint` is the server-side path of an uploaded checkpoint (built by the server,
+    never taken from a request); None for baselines and shipped kinds.
+    """
+    if checkpoint is None and name in BASELINES:
         return make_policy(name, spec, seed=seed, deterministic=deterministic)
+    source = checkpoint if checkpoint is not None else name
+    if checkpoint is None and name not in TRAINED_KINDS:
+        raise SpecError(f"unknown agent {name!r}")
+    key = (source, spec.name, tuple(spec.grid), bool(deterministic))
+    try:
+        return POLICIES.get(key, lambda: make_policy(source, spec, seed=seed, deterministic=deterministic))
+    except SpecError as err:
+        if checkpoint is None:
+            raise
+        reason = str(err).replace(checkpoint, f"checkpoint {name}")  # the server's paths stay private
+        raise SpecError(f"uploaded checkpoint {name!r} cannot be played on {spec.name}: {reason}") from None
+    except Exception as err:  # a checkpoint that does not load is the uploader's mistake, not a server bug
+        if checkpoint is None:
+            raise
+        reason = str(err).replace(checkpoint, f"checkpoint {name}")
+        raise SpecError(f"uploaded checkpoint {name!r} cannot be played on {spec.name}: {reason}") from None
+
+
+def unknown_agent(name: str) -> SpecError:
+    return SpecError(
+        f"unknown agent {name!r}; choose a baseline ({', '.join(BASELINES)}), {' or '.join(TRAINED_KINDS)}, "
+        "or the id of an uploaded checkpoint (GET /api/policies)"
+    )
+
+
+def check_agent(session: Session, data_dir: Path, name: str, spec: EnvSpec) -> str | None:
+    """Whether `name` can play `spec`, without loading it; returns the uploaded checkpoint's path (or None).
+
+    Raises SpecError (a 422) with the reason otherwise, so bad requests never reach the agent pool.
+    """
+    if name in BASELINES:
+        make_policy(name, spec)  # baselines are cheap; this checks the env they work on
+        return None
+    if name in TRAINED_KINDS:
+        ok, why = shipped_status(name, spec.name)
+        if not ok:
+            raise SpecError(f"the shipped {name} policy is not available for {spec.name}: {why}")
+        default = tuple(make_spec(spec.name).grid)
+        if tuple(spec.grid) != default:
+            raise SpecError(f"the shipped {name} policy for {spec.name} was trained on {default[0]}x{default[1]}, "
+                            f"not {spec.grid[0]}x{spec.grid[1]}")
+        return None
     uploaded = session.get(models.Policy, name)
     if uploaded is None:
-        raise SpecError(
-            f"unknown agent {name!r}; choose a baseline ({', '.join(BASELINES)}), {' or '.join(TRAINED_KINDS)}, "
-            "or the id of an uploaded checkpoint (GET /api/policies)"
-        )
+        raise unknown_agent(name)
     path = checkpoint_path(data_dir, uploaded.id)
     if not path.is_file():
         raise SpecError(f"the file of uploaded checkpoint {name!r} is missing from the server's data dir")
-    try:
-        return make_policy(str(path), spec, seed=seed, deterministic=deterministic)
-    except Exception as err:  # a checkpoint that does not load is the uploader's mistake, not a server bug
-        reason = str(err).replace(str(path), f"checkpoint {name}")  # the server's paths stay private
-        raise SpecError(f"uploaded checkpoint {name!r} cannot be played on {spec.name}: {reason}") from None
+    if uploaded.env and (uploaded.env != spec.name or (uploaded.grid_h, uploaded.grid_w) != tuple(spec.grid)):
+        raise SpecError(f"uploaded checkpoint {name!r} was trained on {uploaded.env} {uploaded.grid_h}x{uploaded.grid_w}, "
+                        f"not {spec.name} {spec.grid[0]}x{spec.grid[1]}")
+    return str(path)
+
+
+def resolve_agent(session: Session, data_dir: Path, name: str, spec: EnvSpec, *, seed: int = 0, deterministic: bool = False):
+    """A playing Policy for a baseline name, a shipped kind, or an uploaded checkpoint id."""
+    checkpoint = check_agent(session, data_dir, name, spec)
+    return load_agent(name, spec, checkpoint, seed=seed, deterministic=deterministic)
+
+
+def row_values(row) -> dict:
+    """A table row's column values as a plain dict (to send a row between processes)."""
+    return {c.key: getattr(row, c.key) for c in row.__table__.columns}
 
 
 @functools.lru_cache(maxsize=None)

@@ -277,9 +277,17 @@ class StudyAdmin(StudyPublic):
     trials_done: int
 
 
+PanelId = Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.@:-]+$")]
+
+
 class ParticipantCreate(Strict):
-    pid: Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.@:-]+$")]
+    pid: PanelId
     """The recruitment panel's participant id, taken from the play URL."""
+    token: Annotated[str, Field(min_length=1, max_length=128)] | None = None
+    """The participant token from an earlier join: proof that resumes that participant."""
+    panel_session: PanelId | None = None
+    """The panel's session id (Prolific SESSION_ID, MTurk assignmentId) from the play URL. Stored at the
+    first join; sent again, it resumes that participant."""
 
 
 class ParticipantJoined(BaseModel):
@@ -375,6 +383,9 @@ SessionStepCreate = StepCreate
 class ParticipantAdmin(BaseModel):
     participant_id: str
     pid: str
+    claimed_pid: str | None = None
+    """Set when this participant joined under a pid that was already taken, without proof of being its
+    owner: they got a participant of their own (pid `<claimed pid>#<suffix>`)."""
     study: str
     phase: str
     practice_index: int

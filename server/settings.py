@@ -27,6 +27,35 @@ class Settings(BaseSettings):
     """Largest accepted checkpoint upload, in bytes."""
     live_episodes: int = 128
     """How many live episode engines stay in memory (LRU); evicted ones are rebuilt from their steps."""
+    live_bytes: int = 256 * 1024 * 1024
+    """Memory the live engines of one worker may take, in bytes (a 10x10 gaussian engine counts about
+    5 MB, a 32x32 one about 50 MB); the least recently used are evicted first."""
+    public_grid_max: int = 20
+    """Largest grid side an anonymous client may ask for; larger grids (up to 32) need the admin token."""
+    episodes_per_minute: int = 60
+    """Episodes one client (IP address) may create per minute without the admin token (429 beyond)."""
+    agent_workers: int = 2
+    """Processes that play agent episodes and evaluations, each with one torch thread and a lower CPU
+    priority than the request threads, so that steps never wait behind agent inference."""
+    agent_queue: int = 4
+    """Agent episodes one worker accepts at once (playing or waiting for a process); 503 beyond."""
+    agent_nice: int = 10
+    """How much lower (os.nice) the agent processes run than the server."""
+    policy_cache: int = 8
+    """Loaded policies each agent process keeps (LRU), so a checkpoint is loaded once, not per play."""
+    evaluation_queue: int = 16
+    """Queued evaluation jobs (all clients) beyond which anonymous submissions get 503 + Retry-After."""
+    evaluations_per_client: int = 2
+    """Unfinished evaluation jobs one anonymous client may have at once (429 beyond); admin is exempt."""
+    joins_per_minute: int = 60
+    """Participants who may join one study per minute (429 + Retry-After beyond)."""
+    joins_per_client_per_minute: int = 10
+    """Joins one client (IP address) may make per minute, across studies."""
+    events_per_participant: int = 20_000
+    """Browser events stored per participant at most (429 beyond)."""
+    checkpoint_tensor_limit: int = 32 * 1024 * 1024
+    """Largest total tensor size of an uploaded checkpoint, read from its archive before loading.
+    A shipped policy holds about 2.5 MB of tensors, a full training checkpoint about 14 MB."""
     sqlite_synchronous: str = "NORMAL"
     """SQLite `synchronous` pragma. In WAL mode NORMAL keeps every committed step through a process
     crash (kill -9) but may lose the last commits on power loss; FULL also survives power loss, at

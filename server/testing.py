@@ -24,14 +24,18 @@ def free_port() -> int:
 class ServerProcess:
     """`vsearch serve` in a subprocess on `db_url`; start() waits for /api/health."""
 
-    def __init__(self, db_url: str, *, admin_token: str = "test-admin-token", port: int | None = None,
-                 log_path: Path | None = None, extra_env: dict[str, str] | None = None, workers: int = 1):
+    def __init__(self, db_url: str, *, admin_token: str | None = "test-admin-token", port: int | None = None,
+                 log_path: Path | None = None, extra_env: dict[str, str] | None = None, workers: int = 1,
+                 extra_args: list[str] | None = None, access_log: bool = False, log_level: str = "warning"):
         self.db_url = db_url
         self.admin_token = admin_token
         self.port = port or free_port()
         self.log_path = log_path
         self.extra_env = extra_env or {}
         self.workers = workers
+        self.extra_args = list(extra_args or [])
+        self.access_log = access_log
+        self.log_level = log_level
         self.proc: subprocess.Popen | None = None
         self._log = None
 
@@ -40,11 +44,14 @@ class ServerProcess:
         return f"http://127.0.0.1:{self.port}"
 
     def start(self, timeout: float = 60.0) -> "ServerProcess":
-        env = dict(os.environ, VSEARCH_ADMIN_TOKEN=self.admin_token, **self.extra_env)
+        env = dict(os.environ, **self.extra_env)
+        env.pop("VSEARCH_ADMIN_TOKEN", None)
+        if self.admin_token is not None:  # None: the server generates one (and prints it once)
+            env["VSEARCH_ADMIN_TOKEN"] = self.admin_token
         env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
         cmd = [sys.executable, "-m", "server",
-               "serve", "--port", str(self.port), "--db", self.db_url, "--log-level", "warning", "--no-access-log",
-               "--workers", str(self.workers)]
+               "serve", "--port", str(self.port), "--db", self.db_url, "--log-level", self.log_level,
+               "--workers", str(self.workers), *([] if self.access_log else ["--no-access-log"]), *self.extra_args]
         self._log = open(self.log_path, "ab") if self.log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=self._log, stderr=self._log)
         deadline = time.monotonic() + timeout
@@ -59,6 +66,10 @@ class ServerProcess:
             time.sleep(0.1)
         self.stop()
         raise RuntimeError(f"the server did not answer /api/health within {timeout:.0f}s")
+
+    @property
+    def pid(self) -> int | None:
+        return None if self.proc is None else self.proc.pid
 
     def kill(self) -> None:
         """SIGKILL: no shutdown handlers run, as after a crash or `kill -9`."""
@@ -82,3 +93,73 @@ class ServerProcess:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def rss_bytes(pid: int) -> int:
+    """Resident memory of one process (Linux /proc)."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def child_pids(pid: int) -> list[int]:
+    """Direct children of a process (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(x) for x in f.read().split()]
+    except OSError:
+        return []
+
+
+def bomb_checkpoint(tensor_bytes: int, *, compressed: bool = True, chunk: int = 1 << 20) -> bytes:
+    """A `.pt`-shaped zip whose one tensor record holds `tensor_bytes` zero bytes.
+
+    Compressed (deflate), a few hundred MB of tensor make a file of well under 1 MB: the
+    zip bomb a checkpoint upload must refuse before expanding it. Uncompressed, the file
+    is as big as the tensor (for checking the tensor-size limit).
+    """
+    import io
+    import pickle
+    import zipfile
+    import zlib
+    from collections import OrderedDict
+
+    class Storage:
+        pass
+
+    storage = Storage()
+
+    class Tensor:
+        def __reduce__(self):
+            import torch._utils
+
+            return (torch._utils._rebuild_tensor_v2, (storage, 0, (tensor_bytes // 4,), (1,), False, OrderedDict()))
+
+    class Pickler(pickle.Pickler):
+        def persistent_id(self, obj):
+            if obj is storage:
+                import torch
+
+                return ("storage", torch.FloatStorage, "0", "cpu", tensor_bytes // 4)
+            return None
+
+    payload = {"format": "vsearch-agent", "version": 1, "kind": "temporal", "arch": {}, "env": "gaussian",
+               "grid": [10, 10], "train_levels": None, "config": {}, "global_step": 0,
+               "state_dict": {"encoder.weight": Tensor()}}
+    buf = io.BytesIO()
+    Pickler(buf, protocol=2).dump(payload)
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_STORED) as z:
+        z.writestr("archive/data.pkl", buf.getvalue())
+        z.writestr("archive/byteorder", "little")
+        info = zipfile.ZipInfo("archive/data/0")
+        info.compress_type = zipfile.ZIP_DEFLATED if compressed else zipfile.ZIP_STORED
+        with z.open(info, "w", force_zip64=True) as f:
+            zeros = bytes(chunk)
+            left = tensor_bytes
+            while left > 0:
+                f.write(zeros[:min(chunk, left)])
+                left -= chunk
+    return out.getvalue()

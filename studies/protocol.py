@@ -169,6 +169,8 @@ def parse_protocol(text: str) -> Protocol:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ProtocolError(f"the protocol is not valid TOML: {err}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ProtocolError("the protocol is nested too deeply to be a study protocol") from None
     unknown = set(raw) - TOP_KEYS
     if unknown:
         raise ProtocolError(f"unknown protocol keys: {', '.join(sorted(unknown))}")

@@ -190,7 +190,14 @@ def test_generated_admin_token_persists(tmp_path):
     first = create_app(Settings(database_url=url))
     second = create_app(Settings(database_url=url))
     assert first.state.admin_token_generated and not second.state.admin_token_generated
-    assert first.state.admin_token == second.state.admin_token and len(first.state.admin_token) >= 24
+    token = first.state.admin_token
+    assert len(token) >= 24 and second.state.admin_token is None  # only its hash is kept
+    assert first.state.admin_token_hash == second.state.admin_token_hash
+    with TestClient(second) as c:  # the token still opens the admin endpoints after a restart
+        assert c.get("/api/studies", headers={"Authorization": f"Bearer {token}"}).status_code == 200
+    assert token.encode() not in (tmp_path / "tok.db").read_bytes()
+    assert (tmp_path / "tok.db.data" / "admin-token").read_text().strip() == token
+    assert (tmp_path / "tok.db").stat().st_mode & 0o077 == 0 and (tmp_path / "tok.db.data").stat().st_mode & 0o077 == 0
 
 
 def test_pages_are_served_or_clearly_missing(client):

@@ -26,10 +26,10 @@ def client(tmp_path):
 class Recorder:
     """A participant's client that keeps every response it got, for the leak checks."""
 
-    def __init__(self, client: TestClient, pid: str, slug: str = "demo"):
+    def __init__(self, client: TestClient, pid: str, slug: str = "demo", **proof):
         self.client = client
         self.seen: list[tuple[str, object]] = []
-        r = self.call("POST", f"/api/studies/{slug}/participants", json={"pid": pid})
+        r = self.call("POST", f"/api/studies/{slug}/participants", json={"pid": pid, **proof})
         self.joined = r.json()
         self.headers = {"X-Participant-Token": self.joined["token"]}
         self.seq = 0
@@ -121,7 +121,7 @@ def test_reload_resumes_the_same_episode_and_step(client):
     first = p.call("POST", "/api/session/episode").json()
     for action in ("UP", "LEFT", "DOWN"):
         p.step(action)
-    again = Recorder(client, "P-resume")  # a reload: join with the same pid
+    again = Recorder(client, "P-resume", token=p.joined["token"])  # a reload: the page sends the token it holds
     assert again.joined["resumed"] and again.joined["token"] == p.joined["token"]
     s = again.state()
     assert s["phase"] == "practice" and s["episode"]["episode_id"] == first["episode_id"] and s["episode"]["step"] == 3

@@ -22,7 +22,7 @@ def participants(_: AdminDep, session: SessionDep,
     q = select(models.Participant, models.Study.slug).join(models.Study, models.Study.id == models.Participant.study_id)
     if study is not None:
         q = q.where(models.Participant.study_id == study_by_slug(session, study).id)
-    return [ParticipantAdmin(participant_id=p.id, pid=p.pid, study=slug, phase=p.phase, practice_index=p.practice_index,
+    return [ParticipantAdmin(participant_id=p.id, pid=p.pid, claimed_pid=p.claimed_pid, study=slug, phase=p.phase, practice_index=p.practice_index,
                              trial_index=p.trial_index, created_at=p.created_at, completed_at=p.completed_at,
                              completion_code=p.completion_code)
             for p, slug in session.execute(q.order_by(models.Participant.created_at))]

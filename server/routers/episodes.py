@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, Response
-from sqlalchemy import select
+from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from sqlalchemy import insert, select
 
 from vsearch_core.engine import Action
-from vsearch_core.envs.specs import make_spec
+from vsearch_core.envs.specs import EnvSpec, make_spec
 from vsearch_core.metrics import spl_term
 from vsearch_core.viz import encode_png
 
 from .. import models
-from ..deps import DbDep, LivesDep, SessionDep, SettingsDep
+from ..deps import ComputeDep, DbDep, LivesDep, SessionDep, SettingsDep, is_admin
+from ..limits import client_key
 from ..live import apply_step, current_view, start_episode
-from ..players import play_agent, record_to_rows, resolve_agent
+from ..players import check_agent
 from ..schemas import EpisodeCreate, EpisodeMetrics, EpisodePublic, StepCreate, StepPublic, StepRecord
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
@@ -48,26 +50,52 @@ def api_episode(session, episode_id: str) -> models.Episode:
     return e
 
 
-@router.post("", status_code=201, response_model=EpisodePublic)
-def create_episode(body: EpisodeCreate, db: DbDep, session: SessionDep, lives: LivesDep, settings: SettingsDep) -> EpisodePublic:
-    """Start an episode on (env, level); with `agent`, that agent plays it to the end right now."""
+def play_spec(body, request: Request, settings) -> EnvSpec:
+    """The env spec a request asks for; grids with a side over `public_grid_max` need the admin token."""
     spec = make_spec(body.env, grid_arg(body.grid))
+    if max(spec.grid) > settings.public_grid_max and not is_admin(request):
+        raise HTTPException(422, f"grid {spec.grid[0]}x{spec.grid[1]} is larger than {settings.public_grid_max} on a "
+                                 "side; larger grids need the admin token")
+    return spec
+
+
+def _limit_episodes(request: Request) -> None:
+    if not is_admin(request):
+        request.app.state.episode_buckets.check(client_key(request), "episodes from this client")
+
+
+@router.post("", status_code=201, response_model=EpisodePublic,
+             responses={429: {"description": "this client's episode quota is spent (Retry-After)"},
+                        503: {"description": "the agent players are busy (Retry-After)"}})
+async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, session: SessionDep, lives: LivesDep,
+                         settings: SettingsDep, compute: ComputeDep) -> EpisodePublic:
+    """Start an episode on (env, level); with `agent`, that agent plays it to the end now (in the agent pool)."""
+    spec = play_spec(body, request, settings)
+    _limit_episodes(request)
     if body.agent is None:
-        episode, engine = start_episode(spec, body.level, kind="api")
-        with db.writing():
-            session.add(episode)
-            session.commit()
-        lives.put(episode.id, engine)
-        return episode_public(episode)
-    policy = resolve_agent(session, settings.resolved_data_dir(), body.agent, spec, seed=body.seed,
-                           deterministic=body.deterministic)
-    record = play_agent(spec, policy, body.level, body.seed)
-    episode, steps, replay = record_to_rows(spec, record, body.agent)
+        return await run_in_threadpool(_start_api_episode, spec, body.level, db, session, lives)
+    checkpoint = await run_in_threadpool(check_agent, session, settings.resolved_data_dir(), body.agent, spec)
+    rows = await compute.play(spec.name, tuple(spec.grid), body.agent, checkpoint, body.level, body.seed,
+                              body.deterministic)
+    return await run_in_threadpool(_store_agent_episode, rows, db, session)
+
+
+def _start_api_episode(spec, level: int, db, session, lives) -> EpisodePublic:
+    episode, engine = start_episode(spec, level, kind="api")
+    with db.writing():
+        session.add(episode)
+        session.commit()
+    lives.put(episode.id, engine)
+    return episode_public(episode)
+
+
+def _store_agent_episode(rows: dict, db, session) -> EpisodePublic:
+    episode = models.Episode(**rows["episode"])
     with db.writing():
         session.add(episode)
         session.flush()
-        session.add_all(steps)
-        session.add(replay)
+        session.execute(insert(models.Step.__table__), [{k: v for k, v in s.items() if k != "id"} for s in rows["steps"]])
+        session.add(models.Replay(**rows["replay"]))
         session.commit()
     return episode_public(episode)
 

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException
-from sqlalchemy import select
-
-from vsearch_core.envs.specs import make_spec
+from fastapi import APIRouter, HTTPException, Request
+from sqlalchemy import func, select
 
 from .. import models
-from ..deps import DbDep, JobsDep, SessionDep, SettingsDep
-from ..players import resolve_agent
+from ..deps import DbDep, JobsDep, SessionDep, SettingsDep, is_admin
+from ..limits import Busy, RateLimited, client_key
+from ..players import check_agent
 from ..schemas import EvaluationAccepted, EvaluationCreate, EvaluationPublic, Progress, ReplayRef
-from .episodes import grid_arg
+from .episodes import play_spec
 
 router = APIRouter(prefix="/evaluations", tags=["evaluations"])
 
@@ -24,16 +23,38 @@ def evaluation_public(e: models.Evaluation) -> EvaluationPublic:
     )
 
 
-@router.post("", status_code=202, response_model=EvaluationAccepted)
-def create_evaluation(body: EvaluationCreate, db: DbDep, session: SessionDep, jobs: JobsDep,
+UNFINISHED = ("queued", "running")
+
+
+@router.post("", status_code=202, response_model=EvaluationAccepted,
+             responses={429: {"description": "this client has too many unfinished evaluations (Retry-After)"},
+                        503: {"description": "the evaluation queue is full (Retry-After)"}})
+def create_evaluation(body: EvaluationCreate, request: Request, db: DbDep, session: SessionDep, jobs: JobsDep,
                       settings: SettingsDep) -> EvaluationAccepted:
-    """Queue an evaluation on the first `episodes` held-out test levels; it runs in the background."""
-    spec = make_spec(body.env, grid_arg(body.grid))
-    resolve_agent(session, settings.resolved_data_dir(), body.agent, spec)  # a bad agent is a 422 now, not a failed job
+    """Queue an evaluation on the first `episodes` held-out test levels; it runs in the background.
+
+    With the admin token there is no quota. Without it, a client may have
+    `evaluations_per_client` unfinished jobs (429 beyond), and no job is accepted while
+    `evaluation_queue` jobs wait (503); both answers carry Retry-After.
+    """
+    spec = play_spec(body, request, settings)
+    check_agent(session, settings.resolved_data_dir(), body.agent, spec)  # a bad agent is a 422 now, not a failed job
+    admin = is_admin(request)
+    client = "admin" if admin else client_key(request)
+    if not admin:
+        count = select(func.count()).select_from(models.Evaluation)
+        waiting = session.scalar(count.where(models.Evaluation.status == "queued")) or 0
+        if waiting >= settings.evaluation_queue:
+            raise Busy(f"the evaluation queue is full ({waiting} jobs waiting); retry later", 30)
+        mine = session.scalar(count.where(models.Evaluation.client == client,
+                                          models.Evaluation.status.in_(UNFINISHED))) or 0
+        if mine >= settings.evaluations_per_client:
+            raise RateLimited(f"this client already has {mine} unfinished evaluations (at most "
+                              f"{settings.evaluations_per_client}); wait for one to finish", 30)
     job = models.Evaluation(
         id=models.new_id(), env=spec.name, grid_h=spec.grid[0], grid_w=spec.grid[1], agent=body.agent,
         episodes=body.episodes, runs=body.runs, seed=body.seed, deterministic=body.deterministic,
-        status="queued", done=0, total=body.episodes * body.runs, created_at=models.utcnow(),
+        status="queued", done=0, total=body.episodes * body.runs, created_at=models.utcnow(), client=client,
     )
     with db.writing():
         session.add(job)

@@ -40,10 +40,19 @@ for _path, _name in PAGES.items():
     router.add_api_route(_path, _page_route(_name), methods=["GET"], name=_name.removesuffix(".html"))
 
 
+STATIC_PATH_MAX = 255
+
+
 @router.get("/static/{path:path}")
 def static(path: str):
     root = (WEBUI_DIR / "static").resolve()
-    target = (root / path).resolve()
-    if not target.is_relative_to(root) or not target.is_file():
-        return PlainTextResponse(f"no static file {path!r}", status_code=404)
+    missing = PlainTextResponse(f"no static file {path[:80]!r}", status_code=404)
+    if len(path) > STATIC_PATH_MAX or "\x00" in path or any(ord(ch) < 32 for ch in path):
+        return missing  # no such names among the assets; the OS would refuse them with an error
+    try:
+        target = (root / path).resolve()
+        if not target.is_relative_to(root) or not target.is_file():
+            return missing
+    except (OSError, ValueError):  # a name too long for the file system, and the like
+        return missing
     return FileResponse(target, headers={"Cache-Control": "no-cache"})

@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 
 from fastapi import APIRouter, File, HTTPException, UploadFile
+from fastapi.concurrency import run_in_threadpool
 from sqlalchemy import select
 
 from vsearch_core.baselines import BASELINES
@@ -15,6 +16,8 @@ from vsearch_core.policies import TRAINED_KINDS
 
 from .. import models
 from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
+from ..checkpoints import CheckpointRefused, inspect_checkpoint
+from ..files import private_dir
 from ..players import checkpoint_path, shipped_envs, shipped_status
 from ..schemas import PolicyPublic, PolicyUploaded
 
@@ -38,14 +41,28 @@ def list_policies(session: SessionDep) -> list[PolicyPublic]:
     return out
 
 
-def checkpoint_facts(path: Path) -> dict:
-    """kind, env and grid from a checkpoint file; SpecError if it is not a vsearch agent checkpoint."""
+def checkpoint_facts(blob: bytes, tensor_limit: int) -> dict:
+    """kind, env and grid of an uploaded checkpoint, checked before anything loads it (see server/checkpoints.py)."""
     try:
-        from vsearch_core.agents.checkpoint import load_checkpoint
-    except ImportError:  # without the agents package the file is kept unchecked, and checked when played
-        return {}
-    ckpt = load_checkpoint(path)  # weights_only: loading never runs code from the file
-    return {"kind": ckpt["kind"], "env": ckpt["env"], "grid_h": int(ckpt["grid"][0]), "grid_w": int(ckpt["grid"][1])}
+        checked = inspect_checkpoint(blob, tensor_limit=tensor_limit)
+    except CheckpointRefused as err:
+        raise HTTPException(422, str(err)) from None
+    m = checked.meta
+    return {"kind": m.kind, "env": m.env, "grid_h": m.grid[0], "grid_w": m.grid[1]}
+
+
+def load_check(path: Path, label: str) -> None:
+    """The real, weights-only load of a file that passed the inspection (never runs code from it)."""
+    try:
+        from vsearch_core.agents.checkpoint import agent_from_checkpoint, load_checkpoint
+    except ImportError:  # without the agents package the file is kept, and checked when played
+        return
+    try:
+        agent_from_checkpoint(load_checkpoint(path))
+    except SpecError as err:
+        raise HTTPException(422, str(err).replace(str(path), label)) from None
+    except Exception as err:  # anything else a hostile file provokes is still the uploader's problem
+        raise HTTPException(422, f"checkpoint {label} does not load ({type(err).__name__})") from None
 
 
 @router.post("", status_code=201, response_model=PolicyUploaded)
@@ -60,21 +77,30 @@ async def upload_policy(_: AdminDep, db: DbDep, session: SessionDep, settings: S
         raise HTTPException(413, f"checkpoint too large; the limit is {settings.upload_limit} bytes")
     if not blob.startswith(ZIP_MAGIC):
         raise HTTPException(422, "this is not a torch checkpoint (expected the zip format torch.save writes)")
+    # the checks and the weights-only load run in a worker thread, never on the event loop
+    return await run_in_threadpool(store_upload, blob, name, db, session, settings)
+
+
+def store_upload(blob: bytes, name: str, db, session, settings) -> PolicyUploaded:
+    facts = checkpoint_facts(blob, settings.checkpoint_tensor_limit)  # validated before anything is written
     policy = models.Policy(id=models.new_id(), name=re.sub(r"[^A-Za-z0-9_.-]", "_", name)[-128:], size=len(blob),
-                           sha256=hashlib.sha256(blob).hexdigest())
+                           sha256=hashlib.sha256(blob).hexdigest(), **facts)
     path = checkpoint_path(settings.resolved_data_dir(), policy.id)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    private_dir(path.parent)
     tmp = path.with_suffix(".part")
-    tmp.write_bytes(blob)
+    stored = False
     try:
-        facts = checkpoint_facts(tmp)
-    except SpecError as err:
+        tmp.write_bytes(blob)
+        load_check(tmp, name)
+        tmp.replace(path)
+        stored = True
+        with db.writing():
+            session.add(policy)
+            session.commit()
+    except BaseException:
+        session.rollback()
         tmp.unlink(missing_ok=True)
-        raise HTTPException(422, str(err).replace(str(tmp), name)) from None
-    for key, value in facts.items():
-        setattr(policy, key, value)
-    tmp.replace(path)
-    with db.writing():
-        session.add(policy)
-        session.commit()
+        if stored:
+            path.unlink(missing_ok=True)
+        raise
     return PolicyUploaded(id=policy.id, name=policy.name, size=policy.size, sha256=policy.sha256)

@@ -20,7 +20,8 @@ from vsearch_core.viz import encode_png
 
 from .. import models
 from ..db import Database
-from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep
+from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
+from ..limits import RateLimited
 from ..live import apply_step, current_view, start_episode, visited_cells
 from ..schemas import (EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode, SessionState,
                        SessionStepCreate, SessionStepPublic)
@@ -210,16 +211,34 @@ def next_episode(participant: ParticipantDep, db: DbDep, session: SessionDep) ->
     return state(session, participant, protocol)
 
 
-@router.post("/events", response_model=EventsStored)
-def events(body: EventsCreate, participant: ParticipantDep, db: DbDep, session: SessionDep) -> EventsStored:
-    """Browser events (focus, blur, keydown, visibility, ...), stored with the current episode."""
+@router.post("/events", response_model=EventsStored,
+             responses={429: {"description": "this participant's event quota is spent"}})
+def events(body: EventsCreate, participant: ParticipantDep, db: DbDep, session: SessionDep,
+           settings: SettingsDep) -> EventsStored:
+    """Browser events (focus, blur, keydown, visibility, ...), stored with the current episode.
+
+    At most `events_per_participant` are stored per participant (429 beyond).
+    """
     e = current_episode(session, participant)
     now = models.utcnow()
     rows = [models.Event(participant_id=participant.id, episode_id=e.id if e else None, type=ev.type,
                          client_ts=ev.client_ts, server_ts=now, detail=ev.detail) for ev in body.events]
+    if not rows:
+        return EventsStored(stored=0)
+    cap = settings.events_per_participant
     with db.writing():
-        session.add_all(rows)
-        session.commit()
+        # count and store in one transaction: the conditional UPDATE keeps the cap across worker processes
+        counted = session.execute(
+            update(models.Participant)
+            .where(models.Participant.id == participant.id, models.Participant.events + len(rows) <= cap)
+            .values(events=models.Participant.events + len(rows))).rowcount == 1
+        if not counted:
+            session.rollback()
+        else:
+            session.add_all(rows)
+            session.commit()
+    if not counted:
+        raise RateLimited(f"this participant has stored the most events allowed ({cap}); no more are kept", None)
     return EventsStored(stored=len(rows))
 
 

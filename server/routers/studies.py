@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import logging
 import secrets
+from datetime import timedelta
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException, Path, Query, Response
+from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response
 from fastapi.responses import PlainTextResponse
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
 from studies.assignment import new_order_seed
@@ -16,12 +20,14 @@ from vsearch_core.envs.specs import make_spec
 from vsearch_core.viz import draw_path, encode_png
 
 from .. import models
-from ..deps import AdminDep, DbDep, SessionDep
+from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
+from ..limits import RateLimited, client_key
 from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
 from ..study_store import StudyExists, create_study, export_tables, protocol_of, study_by_slug, study_counts
 from .replays import cached_scene
 
 router = APIRouter(prefix="/studies", tags=["studies"])
+log = logging.getLogger("vsearch.server")
 Slug = Annotated[str, Path(max_length=64)]
 
 
@@ -76,26 +82,69 @@ def example_scene(slug: Slug, k: Annotated[int, Path(ge=0, le=100)], session: Se
     return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=86400"})
 
 
-@router.post("/{slug}/participants", status_code=201, response_model=ParticipantJoined)
-def join(slug: Slug, body: ParticipantCreate, response: Response, db: DbDep, session: SessionDep) -> ParticipantJoined:
-    """Join with the panel's participant id; the same pid again resumes (200) with the same token."""
+def _digest(value: str) -> str:
+    return hashlib.sha256(value.encode()).hexdigest()
+
+
+def _proves(existing: models.Participant, token: str | None, panel_session: str | None) -> bool:
+    """Whether the joiner holds the participant's token, or the panel session id stored at its first join."""
+    if token and hmac.compare_digest(token.encode(), existing.token.encode()):
+        return True
+    return bool(panel_session and existing.panel_session
+                and hmac.compare_digest(_digest(panel_session).encode(), existing.panel_session.encode()))
+
+
+@router.post("/{slug}/participants", status_code=201, response_model=ParticipantJoined,
+             responses={429: {"description": "too many joins (this client, or this study, per minute; Retry-After)"}})
+def join(slug: Slug, body: ParticipantCreate, request: Request, response: Response, db: DbDep, session: SessionDep,
+         settings: SettingsDep,
+         x_participant_token: Annotated[str | None, Header(max_length=128)] = None) -> ParticipantJoined:
+    """Join with the panel's participant id.
+
+    The same pid resumes (200, the same token) only with proof: the participant token
+    (`token` or the X-Participant-Token header) or the panel session id given at the
+    first join. Without proof a taken pid gets exactly the answer an unknown pid gets:
+    a new participant of its own (stored as `<pid>#<suffix>` with `claimed_pid`, and
+    logged for the study owner), never the other person's session.
+    """
     study = study_by_slug(session, slug)
+    request.app.state.join_buckets.check(client_key(request), "joins from this client")
     q = select(models.Participant).where(models.Participant.study_id == study.id, models.Participant.pid == body.pid)
     existing = session.scalar(q)
-    if existing is None:
-        participant = models.Participant(id=models.new_id(), study_id=study.id, pid=body.pid,
-                                         token=secrets.token_urlsafe(24), order_seed=new_order_seed(),
-                                         phase="consent", created_at=models.utcnow())
+    proof = body.token or x_participant_token
+    if existing is not None and _proves(existing, proof, body.panel_session):
+        response.status_code = 200
+        return ParticipantJoined(participant_id=existing.id, token=existing.token, resumed=True)
+    since = models.utcnow() - timedelta(seconds=60)
+    recent = session.scalar(select(func.count()).select_from(models.Participant).where(
+        models.Participant.study_id == study.id, models.Participant.created_at >= since)) or 0
+    if recent >= settings.joins_per_minute:
+        raise RateLimited(f"this study takes at most {settings.joins_per_minute} new participants a minute; "
+                          "retry shortly", 10)
+    for attempt in range(3):
+        taken = existing is not None or attempt > 0
+        pid = f"{body.pid[:119]}#{secrets.token_hex(4)}" if taken else body.pid
+        participant = models.Participant(
+            id=models.new_id(), study_id=study.id, pid=pid, token=secrets.token_urlsafe(24),
+            order_seed=new_order_seed(), phase="consent", created_at=models.utcnow(),
+            panel_session=_digest(body.panel_session) if body.panel_session else None,
+            claimed_pid=body.pid if taken else None)
         try:
             with db.writing():
                 session.add(participant)
                 session.commit()
-            return ParticipantJoined(participant_id=participant.id, token=participant.token, resumed=False)
-        except IntegrityError:
+        except IntegrityError:  # the pid was taken meanwhile (or, vanishingly rarely, the suffix)
             session.rollback()
             existing = session.scalar(q)
-    response.status_code = 200
-    return ParticipantJoined(participant_id=existing.id, token=existing.token, resumed=True)
+            if existing is not None and _proves(existing, proof, body.panel_session):
+                response.status_code = 200
+                return ParticipantJoined(participant_id=existing.id, token=existing.token, resumed=True)
+            continue
+        if taken:
+            log.warning("study %s: pid %r joined again without its token or panel session; gave them a new "
+                        "participant %s (pid %r) instead of the existing one", slug, body.pid, participant.id, pid)
+        return ParticipantJoined(participant_id=participant.id, token=participant.token, resumed=False)
+    raise HTTPException(409, "could not create the participant; try again")
 
 
 @router.get("/{slug}/export", responses={200: {"content": {"application/json": {}, "text/csv": {}}}})

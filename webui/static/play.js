@@ -114,7 +114,16 @@ function showBanner(text) {
   banner.hidden = !text;
 }
 
-/** Resume with the stored token, or join the study (the server resumes a known pid too). */
+function panelSession() {
+  for (const name of ["SESSION_ID", "session_id", "assignmentId"]) {
+    const value = (params.get(name) || "").trim();
+    if (value && value !== "ASSIGNMENT_ID_NOT_AVAILABLE" && new RegExp(`^${PID_PATTERN}$`).test(value)) return value;
+  }
+  return null;
+}
+
+/** Resume with the stored token, or join the study (a known pid resumes only with proof: the
+ * token or the panel session id; see docs/API.md). */
 async function connect(pid) {
   const stored = localStorage.getItem(tokenKey(pid));
   if (stored) {
@@ -130,8 +139,12 @@ async function connect(pid) {
   if (!new RegExp(`^${PID_PATTERN}$`).test(pid)) {
     throw new Error(`the participant ID “${pid}” is not valid: use up to 128 letters, digits and _ . @ : -`);
   }
+  // the panel's session id (Prolific SESSION_ID, MTurk assignmentId) proves a return visit from
+  // another browser; without it or the stored token, a taken pid starts afresh as someone new
+  const panel = panelSession();
+  const body = panel ? { pid, panel_session: panel } : { pid };
   const joined = await withRetry(
-    () => api(`/api/studies/${encodeURIComponent(slug)}/participants`, { method: "POST", body: { pid } }), "join");
+    () => api(`/api/studies/${encodeURIComponent(slug)}/participants`, { method: "POST", body }), "join");
   localStorage.setItem(tokenKey(pid), joined.token);
   const client = new ParticipantClient(joined.token);
   const session = await withRetry(() => client.call("/api/session"), "session");

@@ -1,0 +1,182 @@
+"""The agent pool: agent episodes and evaluation jobs run in separate processes, never in a request thread.
+
+Each process runs at a lower CPU priority than the server (`agent_nice`) with one torch
+thread, so agent inference cannot hold the server's GIL or its request threads: a step
+never waits behind it. A request that wants an agent episode waits for its result
+without holding a request thread (the endpoint awaits the future), and at most
+`agent_queue` agent episodes are accepted at once per server worker; beyond that the
+answer is 503 with Retry-After.
+
+Each process keeps its loaded policies in a small LRU (`policy_cache`), so a checkpoint
+is loaded once per process, not once per play. With `agent_workers = 0`, or on an
+in-memory database that other processes cannot open, the work runs in the calling
+thread instead (the behaviour before the pool existed).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import multiprocessing
+import os
+import threading
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.engine import make_url
+
+from .limits import Busy
+from .settings import Settings
+
+log = logging.getLogger("vsearch.server")
+
+
+def _init_process(nice: int, cache_size: int) -> None:
+    os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = "1"
+    if nice:
+        try:
+            os.nice(nice)
+        except OSError:
+            pass
+    from . import players
+
+    players.POLICIES.resize(cache_size)
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+        torch.set_num_interop_threads(1)
+    except (ImportError, RuntimeError):
+        pass
+
+
+def play_task(env: str, grid: tuple[int, int], agent: str, checkpoint: str | None, level: int, seed: int,
+              deterministic: bool) -> dict[str, Any]:
+    """One whole agent episode, as plain row values (episode, steps, replay) for the caller to insert."""
+    from vsearch_core.envs.specs import make_spec
+
+    from .players import load_agent, play_agent, record_to_rows, row_values
+
+    spec = make_spec(env, tuple(grid))
+    policy = load_agent(agent, spec, checkpoint, seed=seed, deterministic=deterministic)
+    record = play_agent(spec, policy, level, seed)
+    episode, steps, replay = record_to_rows(spec, record, agent)
+    return {"episode": row_values(episode), "steps": [row_values(s) for s in steps], "replay": row_values(replay)}
+
+
+_DATABASES: dict[tuple[str, str], Any] = {}
+
+
+def job_task(db_url: str, sqlite_synchronous: str, data_dir: str, job_id: str) -> None:
+    """Run one evaluation job in this process, on its own connection to the shared database."""
+    from .db import Database
+    from .jobs import JobRunner
+
+    key = (db_url, sqlite_synchronous)
+    db = _DATABASES.get(key)
+    if db is None:
+        db = _DATABASES[key] = Database(db_url, sqlite_synchronous=sqlite_synchronous)
+    JobRunner(db, Path(data_dir)).run(job_id)
+
+
+def _warm() -> int:
+    return os.getpid()
+
+
+class AgentPool:
+    def __init__(self, settings: Settings, data_dir: Path):
+        self.settings = settings
+        self.data_dir = Path(data_dir)
+        self.workers = max(0, int(settings.agent_workers))
+        url = make_url(settings.database_url)
+        self.shared_db = not (url.get_backend_name() == "sqlite" and (not url.database or url.database == ":memory:"))
+        self.queue_limit = max(1, int(settings.agent_queue))
+        self._executor: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()
+        self._inflight = 0
+
+    @property
+    def in_process(self) -> bool:
+        return self.workers == 0
+
+    def _pool(self) -> ProcessPoolExecutor:
+        with self._lock:
+            if self._executor is None:
+                self._executor = ProcessPoolExecutor(
+                    max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_init_process, initargs=(self.settings.agent_nice, self.settings.policy_cache))
+            return self._executor
+
+    def _broken(self, executor: ProcessPoolExecutor) -> None:
+        with self._lock:
+            if self._executor is executor:
+                self._executor = None
+        executor.shutdown(wait=False, cancel_futures=True)
+        log.error("an agent process died; the agent pool is restarted")
+
+    def submit(self, fn, *args) -> Future:
+        executor = self._pool()
+        try:
+            return executor.submit(fn, *args)
+        except (BrokenProcessPool, RuntimeError):
+            self._broken(executor)
+            return self._pool().submit(fn, *args)
+
+    # ---- agent episodes ------------------------------------------------------------------
+    def _admit(self) -> None:
+        with self._lock:
+            if self._inflight >= self.queue_limit:
+                raise Busy(f"the agent players are busy ({self._inflight} episodes in progress); retry shortly", 2.0)
+            self._inflight += 1
+
+    def _release(self) -> None:
+        with self._lock:
+            self._inflight -= 1
+
+    async def play(self, *args) -> dict[str, Any]:
+        """play_task(*args) in the pool, awaited without holding a request thread; 503 when full."""
+        self._admit()
+        try:
+            if self.in_process:
+                from fastapi.concurrency import run_in_threadpool
+
+                return await run_in_threadpool(play_task, *args)
+            executor = self._pool()
+            try:
+                return await asyncio.wrap_future(executor.submit(play_task, *args))
+            except BrokenProcessPool:
+                self._broken(executor)
+                raise Busy("an agent process stopped while playing; retry", 2.0) from None
+        finally:
+            self._release()
+
+    # ---- evaluation jobs -----------------------------------------------------------------
+    def run_job(self, db, job_id: str) -> None:
+        """Run a job to its end in the pool (blocking the job thread, not a request thread)."""
+        if self.in_process or not self.shared_db:
+            from .jobs import JobRunner
+
+            JobRunner(db, self.data_dir).run(job_id)
+            return
+        executor = self._pool()
+        try:
+            executor.submit(job_task, self.settings.database_url, self.settings.sqlite_synchronous,
+                            str(self.data_dir), job_id).result()
+        except BrokenProcessPool:
+            self._broken(executor)
+            raise
+
+    def shutdown(self) -> None:
+        with self._lock:
+            executor, self._executor = self._executor, None
+        if executor is None:
+            return
+        processes = list(getattr(executor, "_processes", {}).values())
+        executor.shutdown(wait=False, cancel_futures=True)
+        for p in processes:  # a running evaluation is re-run after the restart, so stop it now
+            if p.is_alive():
+                p.terminate()
+        for p in processes:
+            p.join(timeout=5)

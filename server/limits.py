@@ -1,0 +1,77 @@
+"""Request quotas: token buckets per client, bounded in memory, and the 429/503 answers.
+
+A refused request gets `429 Too Many Requests` (this client's quota) or `503 Service
+Unavailable` (the server's shared capacity), both with `Retry-After` in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import OrderedDict
+
+from fastapi import Request
+
+
+class Refused(Exception):
+    """A quota or capacity refusal, answered as JSON with Retry-After (see main.py)."""
+
+    def __init__(self, status: int, detail: str, retry_after: float | None):
+        super().__init__(detail)
+        self.status = status
+        self.detail = detail
+        self.retry_after = None if retry_after is None else max(1, math.ceil(retry_after))
+
+
+class RateLimited(Refused):
+    def __init__(self, detail: str, retry_after: float | None):
+        super().__init__(429, detail, retry_after)
+
+
+class Busy(Refused):
+    def __init__(self, detail: str, retry_after: float = 2.0):
+        super().__init__(503, detail, retry_after)
+
+
+class Buckets:
+    """`rate` events per `period` seconds per key, in bursts of up to `rate`.
+
+    At most `max_keys` keys are tracked (the least recently seen are forgotten), so
+    the limiter itself cannot be made to grow without bound.
+    """
+
+    def __init__(self, rate: int, period: float = 60.0, max_keys: int = 10_000):
+        self.rate = max(1, int(rate))
+        self.period = float(period)
+        self.max_keys = max_keys
+        self._state: OrderedDict[str, tuple[float, float]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def take(self, key: str, n: int = 1) -> float | None:
+        """Spend n tokens of `key`: None if allowed, else the seconds until they would be."""
+        now = time.monotonic()
+        per_s = self.rate / self.period
+        with self._lock:
+            tokens, last = self._state.pop(key, (float(self.rate), now))
+            tokens = min(float(self.rate), tokens + (now - last) * per_s)
+            wait = None
+            if tokens >= n:
+                tokens -= n
+            else:
+                wait = (n - tokens) / per_s
+            self._state[key] = (tokens, now)
+            while len(self._state) > self.max_keys:
+                self._state.popitem(last=False)
+            return wait
+
+    def check(self, key: str, what: str, n: int = 1) -> None:
+        wait = self.take(key, n)
+        if wait is not None:
+            raise RateLimited(f"too many {what}: at most {self.rate} per {self.period:.0f} s; retry in "
+                              f"{math.ceil(wait)} s", wait)
+
+
+def client_key(request: Request) -> str:
+    """Who is asking: the client address (behind a proxy, uvicorn's --forwarded-allow-ips sets it)."""
+    return request.client.host if request.client else "unknown"
