@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-PERIOD = 400.0  # base period in pixels: a 640-1024 px image holds 1-2 periods
+PERIOD = 310.0  # base period in pixels; with the two below it matches the reference field (docs/RULES.md §2.2)
 OCTAVES = 4
-LACUNARITY = 2.0
-GAIN = 0.45
+LACUNARITY = 2.1
+GAIN = 0.5
 
 
 def _fade(f: np.ndarray) -> np.ndarray:

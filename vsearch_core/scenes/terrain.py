@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import cv2
 import numpy as np
 
@@ -49,6 +51,34 @@ def terrain_height(
     raise RuntimeError(f"no usable tree line in {MAX_ATTEMPTS} draws")
 
 
+class TerrainLayout(NamedTuple):
+    """Every random draw of a terrain level, before anything is drawn."""
+
+    height: np.ndarray  # float32 [64H, 64W] in [0, 1]
+    gamma: float
+    tree_px: np.ndarray  # int64 [50, 2], y x
+    target_px: np.ndarray  # int64 [3, 2], y x
+    target_cells: np.ndarray  # int64 [3, 2], row col
+    start: np.ndarray  # int64 [2]
+
+
+def terrain_layout(level: int, grid: tuple[int, int] = (10, 10)) -> TerrainLayout:
+    """The height map, trees, targets and start of `level`, in the generator's draw order.
+
+    `generate_terrain` draws the scene from exactly this; the fidelity statistics
+    (docs/RULES.md §2.2) use it alone, which skips the colouring and drawing.
+    """
+    grid = (int(grid[0]), int(grid[1]))
+    rng = level_rng("terrain", level, grid)
+    shape = (grid[0] * VIEW, grid[1] * VIEW)
+    height, gamma, band_px = terrain_height(rng, shape, GAMMA_RANGE)
+    tree_px = np.stack(np.unravel_index(band_px[rng.integers(0, band_px.size, N_TREES)], shape), axis=1)
+    target_flat = band_px[rng.choice(band_px.size, N_TARGETS, replace=False)]
+    target_px = np.stack(np.unravel_index(target_flat, shape), axis=1).astype(np.int64)
+    start = np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
+    return TerrainLayout(height, gamma, tree_px.astype(np.int64), target_px, (target_px // VIEW).astype(np.int64), start)
+
+
 def generate_terrain(level: int, grid: tuple[int, int] = (10, 10)) -> Scene:
     """Generate the terrain scene of `level`: the same bytes in every process.
 
@@ -59,25 +89,16 @@ def generate_terrain(level: int, grid: tuple[int, int] = (10, 10)) -> Scene:
     `gamma`.
     """
     grid = (int(grid[0]), int(grid[1]))
-    rng = level_rng("terrain", level, grid)
-    shape = (grid[0] * VIEW, grid[1] * VIEW)
-    height, gamma, band_px = terrain_height(rng, shape, GAMMA_RANGE)
-    image = palette.colour(height)
-
-    tree_px = np.stack(np.unravel_index(band_px[rng.integers(0, band_px.size, N_TREES)], shape), axis=1)
-    for y, x in tree_px:
+    layout = terrain_layout(level, grid)
+    image = palette.colour(layout.height)
+    for y, x in layout.tree_px:
         cv2.circle(image, (int(x), int(y)), TREE_RADIUS, TREE_RGB, thickness=-1)
-
-    target_flat = band_px[rng.choice(band_px.size, N_TARGETS, replace=False)]
-    target_px = np.stack(np.unravel_index(target_flat, shape), axis=1).astype(np.int64)
-    target_cells = draw_targets_2d(image, target_px)
-
-    start = np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
+    target_cells = draw_targets_2d(image, layout.target_px)
     return Scene(
         level=int(level),
         views=cut_views(image, grid),
         target_cells=target_cells,
-        start=start,
+        start=layout.start,
         image=image,
-        extras={"height": height, "target_px": target_px, "tree_px": tree_px.astype(np.int64), "gamma": gamma},
+        extras={"height": layout.height, "target_px": layout.target_px, "tree_px": layout.tree_px, "gamma": layout.gamma},
     )

@@ -1,0 +1,82 @@
+"""Issue 16: terrain scenes hold the reference generator's statistics (docs/RULES.md §2.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vsearch_core.envs.specs import test_levels as held_out_levels
+from vsearch_core.experiments.fidelity import (
+    REFERENCE,
+    Estimate,
+    field_correlation,
+    pairwise_distance,
+    rank_field,
+    reference_se,
+    terrain_statistics,
+)
+from vsearch_core.scenes.base import level_rng
+from vsearch_core.scenes.noise import fractal_noise
+
+N_LEVELS = 300
+
+
+@pytest.fixture(scope="module")
+def terrain_stats() -> dict:
+    return terrain_statistics(held_out_levels(N_LEVELS))
+
+
+def _z(estimate: Estimate, reference: float) -> float:
+    per_level_sd = estimate.se * np.sqrt(estimate.n)
+    return estimate.z_against(reference, reference_se(per_level_sd))
+
+
+@pytest.mark.parametrize("lag", [64, 128])
+def test_terrain_field_correlation_matches_the_reference(terrain_stats, lag):
+    """Within one combined standard error of the reference's 2,000-level figure (0.66 at 64 px, 0.26 at 128 px)."""
+    estimate = terrain_stats["field_correlation"][lag]
+    assert estimate.n == N_LEVELS
+    z = _z(estimate, REFERENCE["terrain"]["field_correlation"][lag])
+    assert abs(z) <= 1.0, (lag, estimate, z)
+
+
+def test_terrain_pairwise_target_distance_matches_the_reference(terrain_stats):
+    """Mean Manhattan distance between a level's targets: the reference's 5.04, within one combined SE."""
+    estimate = terrain_stats["pairwise_distance"]
+    z = _z(estimate, REFERENCE["terrain"]["pairwise_distance"])
+    assert abs(z) <= 1.0, (estimate, z)
+    # the shortest search path follows (reference 15.52); a looser check, it is not a target of the fit
+    assert abs(_z(terrain_stats["shortest_path"], REFERENCE["terrain"]["shortest_path"])) <= 2.0
+
+
+def test_the_old_400px_noise_fails_the_same_check():
+    """The check can tell: vsearch's former noise (400 px, lacunarity 2.0, gain 0.45) is far too smooth."""
+    values = []
+    for level in held_out_levels(40):
+        noise = fractal_noise(level_rng("terrain", level, (10, 10)), (640, 640), period=400.0, lacunarity=2.0, gain=0.45)
+        values.append(field_correlation(noise, (64,), stride=4)[64])
+    old = Estimate.of(values)
+    assert _z(old, REFERENCE["terrain"]["field_correlation"][64]) > 3.0, old
+
+
+def test_field_correlation_is_rank_based_and_exact_on_a_ramp():
+    rng = np.random.default_rng(0)
+    field = np.cumsum(rng.normal(size=(96, 96)), axis=1) + np.cumsum(rng.normal(size=(96, 96)), axis=0)
+    a = field_correlation(field, (8, 16))
+    b = field_correlation(np.exp(field / 10.0), (8, 16))  # a monotone transform leaves ranks alone
+    assert a == pytest.approx(b, abs=1e-12)
+    assert 1.0 > a[8] > a[16] > 0.0
+    ramp = np.add.outer(np.arange(64.0), np.arange(64.0))
+    assert field_correlation(ramp, (4,))[4] == pytest.approx(1.0, abs=0.03)
+    assert field_correlation(field, (8,), stride=2)[8] == pytest.approx(a[8], abs=0.05)
+    with pytest.raises(ValueError):
+        field_correlation(field, (5,), stride=2)
+    assert sorted(rank_field(np.array([[3.0, 1.0], [2.0, 0.5]])).ravel()) == [0, 1, 2, 3]
+
+
+def test_pairwise_distance_wraps_only_in_yaw():
+    cells = [(0, 0), (0, 19), (2, 10)]
+    # pairs: (0,0)-(0,19) = 19 or 1 wrapped; (0,0)-(2,10) = 12 (10 either way); (0,19)-(2,10) = 11 or 11
+    assert pairwise_distance(cells, 20, wrap_cols=False) == pytest.approx((19 + 12 + 11) / 3)
+    assert pairwise_distance(cells, 20, wrap_cols=True) == pytest.approx((1 + 12 + 11) / 3)
+    assert pairwise_distance([(1, 1)], 10, False) == 0.0
