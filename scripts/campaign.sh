@@ -13,9 +13,13 @@ IFS=_ read -r env agent seed <<<"$name"
 seed=${seed#s}
 run=campaign/$name
 # The thesis's architectures (C = 32 as in the reference code, the thesis's own read);
-# PPO as Table 3.1 except short rollouts for more updates per CPU second and a constant
-# learning rate as in the reference run.
-args=(--env "$env" --agent "$agent" --seed "$seed" --out "$run" --steps 25000000
+# PPO as Table 3.1 except short rollouts for more updates per CPU second, and a constant
+# learning rate as in the reference run. A resumed run keeps the config.json it started
+# with, whatever this script says now.
+# The learning rate is 2.5e-4, half the reference's: these rollouts make 5.3x more Adam
+# steps per sample than its 8 minibatches of 2048, and gaussian_temporal_s1 (5e-4) collapsed
+# at 1.9M steps after approx-KL spikes of 0.06-0.075 (every episode to the 1000-step limit).
+args=(--env "$env" --agent "$agent" --seed "$seed" --out "$run" --steps 25000000 --learning-rate 2.5e-4
       --num-envs 64 --num-steps 16 --num-minibatches 4 --update-epochs 2 --gamma 0.99
       --bf16 true --threads 1 --checkpoint-every 100000 --checkpoint-minutes 5
       --validate-every 100000 --validation-episodes 100 --eval-episodes 0)
