@@ -75,3 +75,50 @@ def test_scaling_sweep_on_local_ray_resumes_after_interruption(tmp_path):
     assert out.returncode == 0, out.stderr
     results = {r["trial"]: r["status"] for r in json.loads((tmp_path / "sweep.json").read_text())}
     assert results == {trials[0].name: "resumed", trials[1].name: "done-before"}
+
+
+# --- issue 16: standard errors over levels, verdicts, --levels, --reference-camera-heights ---------------
+
+
+def test_reproduce_table_reports_standard_errors_and_verdicts(tmp_path):
+    out = run_cli("reproduce", "table", "--levels", "4", "--runs", "2", "--envs", "gaussian", "--agents", "greedy",
+                  "--out", str(tmp_path), "--quiet")
+    assert out.returncode == 0, out.stderr
+    data = json.loads((tmp_path / "table-4-1.json").read_text())
+    assert data["levels"] == data["episodes"] == 4 and data["runs"] == 2
+    (row,) = data["rows"]
+    for m in ("spl", "success", "length"):
+        ours = row[m]["ours"]
+        assert ours["n_levels"] == 4 and ours["se"] is not None and ours["se"] >= 0
+        assert row[m]["verdict"] in ("within", "uncertain", "outside")
+        assert row[m]["uncertainty"] >= ours["se"]
+    assert row["verdict"] in ("within", "uncertain", "outside")
+    md = (tmp_path / "table-4-1.md").read_text()
+    assert "4 test levels × 2 runs" in md and "standard error over levels" in md
+    assert f"[{row['spl']['ours']['se']:.2f}]" in md
+
+
+def test_judge_cell_within_uncertain_outside():
+    from vsearch_core.experiments.table import judge_cell
+
+    thesis = {"mean": 0.22, "std": 0.0}
+    ours = {"mean": 0.25, "std": 0.0, "se": 0.01, "sd_levels": 0.1}  # Δ 0.03 < tolerance 0.04
+    assert judge_cell("spl", "terrain", ours, thesis)["verdict"] == "within"
+    ours = {**ours, "mean": 0.27}  # 0.01 past the tolerance; u = hypot(0.01, 0.1/10) ≈ 0.014
+    cell = judge_cell("spl", "terrain", ours, thesis)
+    assert cell["verdict"] == "uncertain" and cell["uncertainty"] == pytest.approx(2**0.5 * 0.01)
+    assert judge_cell("spl", "terrain", {**ours, "mean": 0.30}, thesis)["verdict"] == "outside"
+    # length is judged against the thesis's steps (its length - 1), 10 % on terrain
+    cell = judge_cell("length", "terrain", {"mean": 70.0, "std": 0.2, "se": 0.05, "sd_levels": 0.5}, {"mean": 84.11, "std": 0.84})
+    assert cell["tolerance"] == pytest.approx(8.311) and cell["verdict"] == "outside"
+    # an old cached evaluation without per-level figures is judged on the tolerance alone
+    assert judge_cell("spl", "terrain", {"mean": 0.27, "std": 0.0}, thesis)["verdict"] == "outside"
+
+
+def test_reference_camera_heights_needs_the_camera_env(tmp_path):
+    out = run_cli("reproduce", "table", "--levels", "1", "--runs", "1", "--envs", "gaussian", "--agents", "random",
+                  "--reference-camera-heights", "--out", str(tmp_path), "--quiet")
+    assert out.returncode == 2 and "camera" in out.stderr
+    out = run_cli("evaluate", "--env", "terrain", "--agent", "random", "--episodes", "1", "--runs", "1",
+                  "--reference-camera-heights", "--quiet")
+    assert out.returncode == 2 and "camera env only" in out.stderr

@@ -80,3 +80,22 @@ def test_pairwise_distance_wraps_only_in_yaw():
     assert pairwise_distance(cells, 20, wrap_cols=False) == pytest.approx((19 + 12 + 11) / 3)
     assert pairwise_distance(cells, 20, wrap_cols=True) == pytest.approx((1 + 12 + 11) / 3)
     assert pairwise_distance([(1, 1)], 10, False) == 0.0
+
+
+def test_reference_camera_heights_rebuild_the_transposed_lookup():
+    """--reference-camera-heights: cubes take the height at the transposed place (docs/RULES.md §5.3)."""
+    from vsearch_core.envs.specs import SpecError, make_spec
+    from vsearch_core.scenes.camera import CUBE_LIFT
+
+    level = held_out_levels(1)[0]
+    fixed = make_spec("camera").generate(level)
+    reference = make_spec("camera", reference_camera_heights=True).generate(level)
+    for scene, transposed in ((fixed, False), (reference, True)):
+        height = scene.extras["height"]
+        for x, y, z in scene.extras["targets_world"]:
+            ground = height[int(x), int(y)] if transposed else height[int(y), int(x)]
+            assert z - CUBE_LIFT == pytest.approx(float(ground), abs=1e-3)
+    assert not make_spec("camera").reference_camera_heights
+    assert make_spec("camera", reference_camera_heights=True) != make_spec("camera")
+    with pytest.raises(SpecError):
+        make_spec("terrain", reference_camera_heights=True)

@@ -33,17 +33,20 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     if args.episodes < 1 or args.runs < 1:
         raise CliError("--episodes and --runs must be at least 1")
-    spec = make_spec(args.env, args.grid)
+    spec = make_spec(args.env, args.grid, reference_camera_heights=args.reference_camera_heights)
     policy = make_policy(args.agent, spec, deterministic=args.deterministic, device=args.device)
     total = args.episodes * args.runs
     with tqdm(total=total, desc=f"{spec.name}/{args.agent}", unit="ep", file=sys.stderr, disable=args.quiet) as bar:
         result = evaluate(spec, policy, episodes=args.episodes, runs=args.runs, seed=args.seed, on_episode_done=bar.update)
     summary = result.summary()
     summary["agent"] = args.agent
+    if spec.reference_camera_heights:
+        summary["reference_camera_heights"] = True
     if args.json:
         print(json.dumps(summary))
         return 0
-    print(f"env {spec.name} {spec.grid[0]}x{spec.grid[1]} · agent {args.agent} · {args.episodes} test levels × {args.runs} runs")
+    variant = " · reference cube heights" if spec.reference_camera_heights else ""
+    print(f"env {spec.name} {spec.grid[0]}x{spec.grid[1]}{variant} · agent {args.agent} · {args.episodes} test levels × {args.runs} runs")
     print(f"{'metric':<10}{'mean ± std over runs':>26}")
     print(f"{'SPL':<10}{_fmt(summary['spl'], 3):>26}")
     print(f"{'success':<10}{_fmt(summary['success'], 3):>26}")
@@ -66,6 +69,14 @@ def add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--grid", type=_grid, default=None, help="grid size N (N×N) or HxW; gaussian/terrain only")
 
 
+def add_reference_heights_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--reference-camera-heights", action="store_true",
+        help="camera scenes with the reference code's transposed cube-height lookup, to compare against "
+        "(docs/RULES.md §5.3); default: vsearch's fixed lookup",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vsearch", description="Visual search with RL agents and with people.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -80,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="torch device for trained agents")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_reference_heights_arg(p)
     p.set_defaults(func=cmd_evaluate)
 
     for ep in entry_points(group="vsearch.commands"):

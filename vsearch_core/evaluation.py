@@ -7,7 +7,7 @@ from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
-from .engine import SearchEngine
+from .engine import ScenePool, SearchEngine
 from .envs.specs import EnvSpec, test_levels
 from .metrics import RunMetrics, run_metrics, shortest_search_length, spl_term, summarise
 
@@ -147,6 +147,29 @@ class Evaluation:
             "length": stats["length"],
         }
 
+    def level_uncertainty(self) -> dict[str, dict[str, float | int | None]]:
+        """The standard error over levels of each metric (docs/RULES.md §4.3).
+
+        Each level's value is first averaged over the runs (length: over the runs that
+        succeeded there); `sd_levels` is the spread of those per-level values and `se`
+        = sd_levels / sqrt(levels). It measures how much the choice of levels moves the
+        mean, which the std over runs (same levels every run) does not.
+        """
+        per_level: dict[str, list[float]] = {"spl": [], "success": [], "length": []}
+        for i in range(self.episodes):
+            eps = [run[i] for run in self.records]
+            per_level["spl"].append(float(np.mean([e.spl for e in eps])))
+            per_level["success"].append(float(np.mean([e.success for e in eps])))
+            won = [e.steps for e in eps if e.success]
+            if won:
+                per_level["length"].append(float(np.mean(won)))
+        out = {}
+        for metric, values in per_level.items():
+            v = np.asarray(values, dtype=np.float64)
+            sd = float(v.std(ddof=1)) if v.size > 1 else None
+            out[metric] = {"se": None if sd is None else sd / float(np.sqrt(v.size)), "sd_levels": sd, "n_levels": int(v.size)}
+        return out
+
 
 def evaluate(
     spec: EnvSpec,
@@ -159,10 +182,18 @@ def evaluate(
     record_memory: bool = False,
     on_episode_done: ProgressFn | None = None,
     on_run_done: Callable[[int, list[EpisodeRecord]], None] | None = None,
+    pool: ScenePool | None = None,
 ) -> Evaluation:
-    """Run the protocol: the same levels in every run, runs differing only in the policy seed."""
+    """Run the protocol: the same levels in every run, runs differing only in the policy seed.
+
+    `pool` (capacity above the number of levels) lets several evaluations on one spec
+    build each scene once.
+    """
     levels = list(levels) if levels is not None else test_levels(episodes)
-    engine = SearchEngine(spec, len(levels), pool_capacity=len(levels) + 1)  # the pool keeps scenes across runs
+    if pool is not None and pool.capacity <= len(levels):
+        raise ValueError(f"the shared pool holds {pool.capacity} scenes; {len(levels)} levels need {len(levels) + 1}")
+    # the pool keeps scenes across runs
+    engine = SearchEngine(spec, len(levels), pool_capacity=len(levels) + 1, pool=pool)
     per_run, all_records = [], []
     for run in range(runs):
         records = play_episodes(

@@ -43,6 +43,8 @@ class EnvSpec:
     wrap_cols: bool  # the camera's yaw axis wraps around
     max_steps: int = MAX_STEPS
     num_targets: int = NUM_TARGETS
+    # camera only: read cube heights the reference code's transposed way (docs/RULES.md §5.3)
+    reference_camera_heights: bool = False
 
     @property
     def gym_id(self) -> str:
@@ -50,6 +52,8 @@ class EnvSpec:
 
     def generate(self, level: int) -> Scene:
         check_level(level)
+        if self.reference_camera_heights:
+            return _GENERATORS[self.name]()(level, self.grid, reference_heights=True)
         return _GENERATORS[self.name]()(level, self.grid)
 
 
@@ -88,8 +92,12 @@ def check_level(level: int) -> int:
 
 
 @functools.lru_cache(maxsize=None)
-def make_spec(name: str, grid: int | tuple[int, int] | None = None) -> EnvSpec:
-    """Resolve an env name and optional grid (N or (H, W)) into a validated spec."""
+def make_spec(name: str, grid: int | tuple[int, int] | None = None, reference_camera_heights: bool = False) -> EnvSpec:
+    """Resolve an env name and optional grid (N or (H, W)) into a validated spec.
+
+    `reference_camera_heights` (camera only) rebuilds the reference code's cube-height
+    defect for comparisons; vsearch's levels never use it by default (docs/RULES.md §5.3).
+    """
     name = str(name).lower()
     if name not in DEFAULT_GRIDS:
         raise SpecError(f"unknown env {name!r}; choose one of: {', '.join(ENV_NAMES)}")
@@ -102,7 +110,9 @@ def make_spec(name: str, grid: int | tuple[int, int] | None = None) -> EnvSpec:
         raise SpecError("the camera env has a fixed 10 pitch × 20 yaw grid; leave --grid out")
     if not (2 <= grid[0] <= 32 and 2 <= grid[1] <= 32):
         raise SpecError(f"grid {grid[0]}x{grid[1]} is out of range; each side must be between 2 and 32")
-    return EnvSpec(name=name, grid=grid, wrap_cols=(name == "camera"))
+    if reference_camera_heights and name != "camera":
+        raise SpecError("--reference-camera-heights applies to the camera env only")
+    return EnvSpec(name=name, grid=grid, wrap_cols=(name == "camera"), reference_camera_heights=bool(reference_camera_heights))
 
 
 def _gym_id(name: str, grid: tuple[int, int]) -> str:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..cli import CliError
+from ..cli import CliError, add_reference_heights_arg
 from ..envs.specs import ENV_NAMES
 
 
@@ -15,15 +15,17 @@ def cmd_table(args: argparse.Namespace) -> int:
 
     from .table import reproduce_table, total_episodes, to_markdown
 
-    if args.episodes < 1 or args.runs < 1:
-        raise CliError("--episodes and --runs must be at least 1")
-    total = total_episodes(args.envs, args.agents, args.episodes, args.runs)
+    if args.levels < 1 or args.runs < 1:
+        raise CliError("--levels and --runs must be at least 1")
+    if args.reference_camera_heights and "camera" not in args.envs:
+        raise CliError("--reference-camera-heights changes camera scenes only; add camera to --envs")
+    total = total_episodes(args.envs, args.agents, args.levels, args.runs)
     with tqdm(total=total, desc="Table 4.1", unit="ep", file=sys.stderr, disable=args.quiet) as bar:
         rows = reproduce_table(
-            Path(args.out), episodes=args.episodes, runs=args.runs, envs=args.envs, agents=args.agents,
-            db_url=args.db, progress=bar.update, log=bar.write,
+            Path(args.out), levels=args.levels, runs=args.runs, envs=args.envs, agents=args.agents,
+            db_url=args.db, reference_camera_heights=args.reference_camera_heights, progress=bar.update, log=bar.write,
         )
-    print(to_markdown(rows, args.episodes, args.runs))
+    print(to_markdown(rows, args.levels, args.runs))
     print(f"wrote {Path(args.out) / 'table-4-1.md'} and table-4-1.json", file=sys.stderr)
     return 0
 
@@ -86,12 +88,14 @@ def register(sub) -> None:
     rsub = rep.add_subparsers(dest="what", required=True, metavar="WHAT")
     p = rsub.add_parser("table", help="every baseline and agent on every env, beside Table 4.1")
     p.add_argument("--runs", type=int, default=3, help="runs per row (policy seeds)")
-    p.add_argument("--episodes", type=int, default=100, help="test levels per run")
+    p.add_argument("--levels", "--episodes", dest="levels", type=int, default=100,
+                   help="test levels per run: 100 as in the thesis; 300 or more for fidelity checks (standard errors shrink as 1/sqrt(N))")
     p.add_argument("--envs", nargs="+", default=list(ENV_NAMES), choices=ENV_NAMES, help="which envs")
     p.add_argument("--agents", nargs="+", default=None, help="rows to run (default: all baselines + temporal + spatial)")
     p.add_argument("--db", default=None, help="study database URL: adds the human rows")
     p.add_argument("--out", default="reproduce", help="output dir; finished evaluations in it are reused")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_reference_heights_arg(p)
     p.set_defaults(func=cmd_table)
     p = rsub.add_parser("figures", help="Appendix B search paths, Appendix C memory, learning curves")
     p.add_argument("--out", default="figures", help="output dir for the PNGs")

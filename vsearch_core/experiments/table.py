@@ -1,8 +1,14 @@
-"""`vsearch reproduce table`: every baseline and agent on every env, beside Table 4.1."""
+"""`vsearch reproduce table`: every baseline and agent on every env, beside Table 4.1.
+
+Each cell carries the mean ± std over runs (the thesis's protocol), the standard error
+over levels, and a verdict against the fidelity tolerance that accounts for both
+tables' uncertainty (docs/RULES.md §4.3).
+"""
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -15,6 +21,27 @@ from ..policies import make_policy
 from .thesis import TABLE_4_1, TOLERANCE, thesis_row
 
 METRICS = ("spl", "success", "length")
+THESIS_LEVELS = 100
+THESIS_RUNS = 3
+# A cell outside its tolerance by at most this many combined standard errors is marked
+# "uncertain" (≈): the two tables cannot tell it from a match. Beyond it: "outside" (✗).
+UNCERTAINTY_K = 1.0
+VERDICT_MARK = {"within": "✓", "uncertain": "≈", "outside": "✗", None: ""}
+_VERDICT_ORDER = {"within": 0, "uncertain": 1, "outside": 2}
+# Bumped whenever a scene generator changes, so cached evaluations of old scenes are not
+# reused (terrain and camera: issue 16's noise).
+SCENES_REVISION = {"gaussian": 1, "terrain": 2, "camera": 2}
+
+# Why a row differs, where an independent check found out (issue 16); shown beside the row.
+ROW_NOTES = {
+    ("terrain", "exhaustive"): "the thesis's 3 runs ran high: on the thesis's levels the reference code's "
+    "exhaustive averages 80.3–80.6 steps over 20–30 runs, against the thesis's 83.1 (issue 16)",
+    ("camera", "random"): "run-to-run sd of success is about 0.05 (issue 16): the thesis's 0.62 and ours are "
+    "both ordinary draws",
+    ("camera", "exhaustive"): "two departures cancel: the fixed cube heights (docs/RULES.md §5.3) and the "
+    "fixed-start, yaw-wrapping SPL (§5.1, §5.2)",
+}
+OLD_SCENE_AGENTS_NOTE = "trained and measured on the scenes before issue 16"
 
 
 def planned_rows(envs=ENV_NAMES, agents: list[str] | None = None) -> list[tuple[str, str]]:
@@ -37,97 +64,176 @@ def human_rows(db_url: str) -> list[dict]:
     return rows
 
 
-def _cache_path(cache_dir: Path, env: str, agent: str, episodes: int, runs: int) -> Path:
+def _row_spec(env: str, reference_camera_heights: bool):
+    return make_spec(env, reference_camera_heights=reference_camera_heights and env == "camera")
+
+
+def _cache_path(cache_dir: Path, spec, agent: str, levels: int, runs: int) -> Path:
     safe = agent.replace("/", "_").replace(".", "_")
-    return cache_dir / f"{env}-{safe}-{episodes}x{runs}.json"
+    variant = "-refheights" if spec.reference_camera_heights else ""
+    return cache_dir / f"{spec.name}{variant}-{safe}-{levels}x{runs}-s{SCENES_REVISION[spec.name]}.json"
 
 
-def evaluate_row(env: str, agent: str, episodes: int, runs: int, cache_dir: Path, on_episode_done=None) -> dict:
-    """One row's metrics, reusing a finished evaluation from the cache when there is one."""
-    path = _cache_path(cache_dir, env, agent, episodes, runs)
+def evaluate_row(
+    env: str,
+    agent: str,
+    levels: int,
+    runs: int,
+    cache_dir: Path,
+    on_episode_done=None,
+    *,
+    reference_camera_heights: bool = False,
+    pool=None,
+) -> dict:
+    """One row's metrics with their standard errors over levels, reusing a cached evaluation."""
+    spec = _row_spec(env, reference_camera_heights)
+    path = _cache_path(cache_dir, spec, agent, levels, runs)
     if path.is_file():
         return json.loads(path.read_text())
-    spec = make_spec(env)
     policy = make_policy(agent, spec)
-    summary = evaluate(spec, policy, episodes=episodes, runs=runs, on_episode_done=on_episode_done).summary()
+    evaluation = evaluate(spec, policy, episodes=levels, runs=runs, on_episode_done=on_episode_done, pool=pool)
+    summary = evaluation.summary()
+    for metric, extra in evaluation.level_uncertainty().items():
+        summary[metric].update(extra)
     summary["agent"] = agent
+    if spec.reference_camera_heights:
+        summary["reference_camera_heights"] = True
     cache_dir.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(summary))
     return summary
 
 
-def compare(ours: dict, env: str, agent: str) -> dict:
-    """Ours next to the thesis, with the difference in each cell and the fidelity verdict."""
+def judge_cell(metric: str, env: str, ours: dict | None, thesis: dict | None) -> dict:
+    """Δ, tolerance, combined uncertainty and verdict of one cell (docs/RULES.md §4.3).
+
+    Length is compared with the thesis's length − 1 (it counted the start cell). The
+    combined uncertainty adds our standard error over levels to the thesis mean's: its
+    3 runs' spread (std/√3) and its own 100 levels, which spread like ours (our
+    per-level sd/√100).
+    """
+    cell: dict = {"ours": ours, "thesis": thesis, "diff": None, "verdict": None}
+    if not thesis or not ours or ours.get("mean") is None:
+        return cell
+    cell["diff"] = ours["mean"] - thesis["mean"]
+    if metric == "length":
+        ref = thesis["mean"] - 1
+        cell["diff_vs_steps"] = ours["mean"] - ref
+        tolerance = TOLERANCE["length_rel"][env] * ref
+        diff = cell["diff_vs_steps"]
+    else:
+        tolerance = TOLERANCE[metric]
+        diff = cell["diff"]
+    cell["tolerance"] = tolerance
+    se, sd_levels = ours.get("se"), ours.get("sd_levels")
+    if se is None or sd_levels is None:  # an old evaluation without per-level figures: tolerance alone
+        cell["uncertainty"] = None
+        cell["verdict"] = "within" if abs(diff) <= tolerance else "outside"
+        return cell
+    thesis_se = math.sqrt((thesis.get("std") or 0.0) ** 2 / THESIS_RUNS + sd_levels**2 / THESIS_LEVELS)
+    u = math.hypot(se, thesis_se)
+    cell["uncertainty"] = u
+    excess = abs(diff) - tolerance
+    cell["verdict"] = "within" if excess <= 1e-12 else "uncertain" if excess <= UNCERTAINTY_K * u else "outside"
+    return cell
+
+
+def compare(ours: dict, env: str, agent: str, *, old_scenes: bool = False) -> dict:
+    """Ours next to the thesis: each cell's difference and verdict, and the row's verdict."""
     ref = thesis_row(env, "human" if ours.get("kind") == "human" else agent)
-    out = {"env": env, "agent": agent, "kind": ours.get("kind", "agent" if agent in ("temporal", "spatial") else "baseline")}
-    within = True
+    kind = ours.get("kind", "agent" if agent in ("temporal", "spatial") else "baseline")
+    out = {"env": env, "agent": agent, "kind": kind}
+    if ours.get("reference_camera_heights"):
+        out["reference_camera_heights"] = True
+    verdicts = []
     for m in METRICS:
-        cell = {"ours": ours.get(m), "thesis": ref[m] if ref else None, "diff": None}
-        if ref and ours.get(m) and ours[m]["mean"] is not None:
-            cell["diff"] = ours[m]["mean"] - ref[m]["mean"]
-            if m == "length":
-                # the thesis counted the start cell: its steps are length - 1 (SPEC §6)
-                ref_steps = ref[m]["mean"] - 1
-                cell["diff_vs_steps"] = ours[m]["mean"] - ref_steps
-                within &= abs(cell["diff_vs_steps"]) <= TOLERANCE["length_rel"][env] * ref_steps
-            else:
-                within &= abs(cell["diff"]) <= TOLERANCE[m]
+        cell = judge_cell(m, env, ours.get(m), ref[m] if ref else None)
         out[m] = cell
-    out["within_tolerance"] = bool(within) if ref else None
+        if cell["verdict"] is not None:
+            verdicts.append(cell["verdict"])
+    out["within_tolerance"] = all(v == "within" for v in verdicts) if ref and verdicts else None
+    out["verdict"] = max(verdicts, key=_VERDICT_ORDER.get) if ref and verdicts else None
+    notes = []
+    if out["verdict"] == "uncertain":
+        notes.append("outside the tolerance by less than the combined uncertainty")
+    if ROW_NOTES.get((env, agent)) and kind == "baseline" and out["verdict"] != "within":
+        notes.append(ROW_NOTES[(env, agent)])
+    if old_scenes:
+        notes.append(OLD_SCENE_AGENTS_NOTE)
+    out["note"] = "; ".join(notes)
     return out
 
 
-def _fmt(stat: dict | None, digits: int) -> str:
+def _fmt(stat: dict | None, digits: int, with_se: bool = True) -> str:
     if not stat or stat.get("mean") is None:
         return "–"
-    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+    text = f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+    if with_se and stat.get("se") is not None:
+        text += f" [{stat['se']:.{digits}f}]"
+    return text
 
 
-def to_markdown(rows: list[dict], episodes: int, runs: int) -> str:
+def to_markdown(rows: list[dict], levels: int, runs: int) -> str:
     lines = [
-        f"# Table 4.1, reproduced ({episodes} test levels × {runs} runs; mean ± std over runs)",
+        f"# Table 4.1, reproduced ({levels} test levels × {runs} runs)",
         "",
-        "Length is in steps over successful episodes; the thesis counted the start cell too (+1),",
-        "so the length tolerance is checked against the thesis's length − 1. SPL uses the exact shortest",
-        "search path from the fixed start cell (SPEC §4).",
-        "Δ is ours minus the thesis. ✓ marks a row within the fidelity tolerances (length 10%, camera 15%; success 0.05; SPL 0.04).",
+        "Ours: mean ± std over runs [standard error over levels]; the thesis: mean ± std over its 3 runs on",
+        "its 100 levels. Length is in steps over successful episodes; the thesis counted the start cell",
+        "too (+1), so length is judged against the thesis's length − 1. SPL uses the exact shortest",
+        "search path from the fixed start cell, with yaw wrap on camera (docs/RULES.md §4).",
+        "Δ is ours minus the thesis. Each cell: ✓ within the fidelity tolerance (length 10%, camera 15%;",
+        f"success 0.05; SPL 0.04); ≈ outside it by at most {UNCERTAINTY_K:g}× the combined uncertainty of both",
+        "tables (our SE over levels, the thesis's std/√3 and its 100 levels); ✗ outside by more.",
+        "The last mark is the row's worst cell (docs/RULES.md §4.3).",
         "",
-        "| env | agent | SPL ours | SPL thesis | Δ | success ours | success thesis | Δ | length ours | length thesis | Δ | |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| env | agent | SPL ours | SPL thesis | Δ | success ours | success thesis | Δ | length ours | length thesis | Δ | | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         cells = []
         for m, d in (("spl", 2), ("success", 2), ("length", 1)):
             c = r[m]
-            diff = "–" if c["diff"] is None else f"{c['diff']:+.{d}f}"
-            cells += [_fmt(c["ours"], d), _fmt(c["thesis"], d), diff]
-        mark = {True: "✓", False: "✗", None: ""}[r["within_tolerance"]]
-        lines.append(f"| {r['env']} | {r['agent']} | " + " | ".join(cells) + f" | {mark} |")
+            diff = "–" if c["diff"] is None else f"{c['diff']:+.{d}f} {VERDICT_MARK[c.get('verdict')]}".rstrip()
+            cells += [_fmt(c["ours"], d), _fmt(c["thesis"], d, with_se=False), diff]
+        mark = VERDICT_MARK[r.get("verdict")]
+        env = r["env"] + (" (reference cube heights)" if r.get("reference_camera_heights") else "")
+        lines.append(f"| {env} | {r['agent']} | " + " | ".join(cells) + f" | {mark} | {r.get('note', '')} |")
     return "\n".join(lines) + "\n"
 
 
 def reproduce_table(
     out_dir: Path,
     *,
-    episodes: int = 100,
-    runs: int = 3,
+    levels: int = THESIS_LEVELS,
+    runs: int = THESIS_RUNS,
     envs=ENV_NAMES,
     agents: list[str] | None = None,
     db_url: str | None = None,
+    reference_camera_heights: bool = False,
     progress: Callable[[int], None] | None = None,
     log: Callable[[str], None] = lambda msg: print(msg, file=sys.stderr),
 ) -> list[dict]:
-    """Evaluate every row, write table-4-1.md and table-4-1.json, and return the rows."""
+    """Evaluate every row, write table-4-1.md and table-4-1.json, and return the rows.
+
+    The rows of one env share one scene pool, so each level is built once.
+    """
+    from ..engine import ScenePool
+
     out_dir.mkdir(parents=True, exist_ok=True)
     cache = out_dir / "evaluations"
     rows = []
+    pools: dict[str, ScenePool] = {}
     for env, agent in planned_rows(envs, agents):
+        if env not in pools:
+            pools.clear()  # one env's scenes at a time
+            pools[env] = ScenePool(_row_spec(env, reference_camera_heights), levels + 1)
         try:
-            ours = evaluate_row(env, agent, episodes, runs, cache, on_episode_done=progress)
+            ours = evaluate_row(env, agent, levels, runs, cache, on_episode_done=progress,
+                                reference_camera_heights=reference_camera_heights, pool=pools[env])
         except SpecError as err:  # e.g. no shipped policy for this env: say so, keep going
             log(f"skipping {env}/{agent}: {err}")
             continue
         rows.append(compare(ours, env, agent))
+    pools.clear()
     if db_url:
         for human in human_rows(db_url):
             if human["env"] in envs:
@@ -138,14 +244,15 @@ def reproduce_table(
     from .. import __version__
 
     measured = f"{datetime.date.today().isoformat()}, vsearch {__version__}, {platform.machine()} {platform.processor() or ''}".strip()
-    table = {"episodes": episodes, "runs": runs, "measured": measured, "rows": rows}
+    table = {"levels": levels, "episodes": levels, "runs": runs, "measured": measured,
+             "reference_camera_heights": bool(reference_camera_heights), "uncertainty_k": UNCERTAINTY_K, "rows": rows}
     (out_dir / "table-4-1.json").write_text(json.dumps(table, indent=2))
-    (out_dir / "table-4-1.md").write_text(to_markdown(rows, episodes, runs))
+    (out_dir / "table-4-1.md").write_text(to_markdown(rows, levels, runs))
     return rows
 
 
-def total_episodes(envs, agents, episodes: int, runs: int) -> int:
-    return len(planned_rows(envs, agents)) * episodes * runs
+def total_episodes(envs, agents, levels: int, runs: int) -> int:
+    return len(planned_rows(envs, agents)) * levels * runs
 
 
-__all__ = ["reproduce_table", "planned_rows", "compare", "to_markdown", "TABLE_4_1"]
+__all__ = ["reproduce_table", "planned_rows", "compare", "judge_cell", "to_markdown", "TABLE_4_1"]

@@ -307,17 +307,24 @@ def _place_targets(
     view_rays: np.ndarray,
     view_depth: np.ndarray,
     view_centres: np.ndarray,
+    reference_heights: bool = False,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Draw cube centres [3, 3] on the tree line, each visible in its cell; returns (centres, cells).
 
     A cube showing fewer than `MIN_VISIBLE_PX` of its own pixels in its cell's view
     (hidden by terrain or another cube, or too far away) is redrawn; after
-    `MAX_REDRAWS` rounds the terrain is given up (None).
+    `MAX_REDRAWS` rounds the terrain is given up (None). This redraw rule is a
+    departure from the reference code (docs/RULES.md §5.4).
+
+    The cube stands on the ground at its own place, `height[y, x]`. With
+    `reference_heights` it takes the height at the transposed place `height[x, y]`, as
+    the reference code did (docs/RULES.md §5.3), so it floats or sinks off the tree line.
     """
 
     def draw_centre() -> np.ndarray:
         y, x = np.unravel_index(band_px[rng.integers(band_px.size)], height.shape)
-        return np.array([x, y, height[y, x] * VERTICAL_SCALE + CUBE_LIFT], dtype=np.float64)
+        ground = height[x, y] if reference_heights else height[y, x]
+        return np.array([x, y, ground * VERTICAL_SCALE + CUBE_LIFT], dtype=np.float64)
 
     n_yaws = view_centres.shape[1]
     centres = np.stack([draw_centre() for _ in range(N_TARGETS)])
@@ -337,7 +344,7 @@ def _pad(panorama: np.ndarray) -> np.ndarray:
     return np.concatenate([panorama[:, -PANO_PAD:], panorama, panorama[:, :PANO_PAD]], axis=1)
 
 
-def generate_camera(level: int, grid: tuple[int, int] = (10, 20)) -> Scene:
+def generate_camera(level: int, grid: tuple[int, int] = (10, 20), reference_heights: bool = False) -> Scene:
     """Generate the camera scene of `level`: the same bytes in every process.
 
     `views[i, j]` is the 64×64 view at pitch index i and yaw index j (see
@@ -352,6 +359,10 @@ def generate_camera(level: int, grid: tuple[int, int] = (10, 20)) -> Scene:
     [3, 3], cube centres x y z), `camera_pos` ([3]), `camera_height`, `fov_deg`,
     `cube_side`, `vertical_scale`, `sky_rgb`, `pitches` and `yaws` (radians),
     `pano_pitch_range` (radians, top and bottom of `image`) and `gamma`.
+
+    `reference_heights` reproduces the reference code's transposed cube-height lookup,
+    for comparisons only (docs/RULES.md §5.3): a level keeps its first terrain draw but
+    gets other cubes, and so possibly another start (drawn after them).
     """
     grid = (int(grid[0]), int(grid[1]))
     rng = level_rng("camera", level, grid)
@@ -366,7 +377,7 @@ def generate_camera(level: int, grid: tuple[int, int] = (10, 20)) -> Scene:
         mosaic_depth = cv2.remap(_pad(pano_depth), map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
         views = mosaic.reshape(grid[0], VIEW, grid[1], VIEW, 3).transpose(0, 2, 1, 3, 4).reshape(n_views, VIEW * VIEW, 3)
         view_depth = mosaic_depth.reshape(grid[0], VIEW, grid[1], VIEW).transpose(0, 2, 1, 3).reshape(n_views, -1)
-        placed = _place_targets(rng, height, band_px, view_rays, view_depth, view_centres)
+        placed = _place_targets(rng, height, band_px, view_rays, view_depth, view_centres, reference_heights)
         if placed is not None:
             break
     else:
