@@ -64,19 +64,21 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     if not 1 <= args.workers <= 64:
         raise CliError("--workers must be between 1 and 64")
-    if args.limit_concurrency < 1 or args.keep_alive < 1 or args.header_timeout <= 0:
-        raise CliError("--limit-concurrency, --keep-alive and --header-timeout must be positive")
+    if min(args.limit_concurrency, args.keep_alive, args.max_pending) < 1 or args.header_timeout <= 0:
+        raise CliError("--limit-concurrency, --keep-alive, --max-pending and --header-timeout must be positive")
+    os.environ["VSEARCH_MAX_REQUESTS"] = str(args.limit_concurrency)  # for the app, in every worker
     settings = _settings(args.db)
     _check_url(settings.database_url)
     files = _raise_fd_limit()
     # read by server.protocol in each worker process (spawned workers import it afresh)
     os.environ["VSEARCH_HEADER_TIMEOUT"] = str(args.header_timeout)
+    os.environ["VSEARCH_MAX_PENDING"] = str(args.max_pending)
     from .protocol import HeaderDeadlineH11Protocol
 
     HeaderDeadlineH11Protocol.header_timeout = args.header_timeout
+    HeaderDeadlineH11Protocol.max_pending = args.max_pending
     serve = dict(host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
-                 timeout_keep_alive=args.keep_alive, limit_concurrency=args.limit_concurrency,
-                 backlog=args.backlog, h11_max_incomplete_event_size=args.max_header_bytes,
+                 timeout_keep_alive=args.keep_alive, backlog=args.backlog, h11_max_incomplete_event_size=args.max_header_bytes,
                  http=HeaderDeadlineH11Protocol, timeout_graceful_shutdown=10)
     if args.workers == 1:
         app = create_app(settings)
@@ -91,8 +93,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
                           VSEARCH_CREATE_DEMO="false")
     print(f"vsearch: serving http://{args.host}:{args.port}/ on {settings.database_url}"
           + (f" with {args.workers} worker processes" if args.workers > 1 else ""), file=sys.stderr)
-    print(f"vsearch: at most {args.limit_concurrency} connections and requests at once per worker (503 beyond), "
-          f"idle connections closed after {args.keep_alive} s, request heads due within {args.header_timeout:g} s"
+    print(f"vsearch: at most {args.limit_concurrency} requests at once per worker (503 beyond), "
+          f"{args.max_pending} connections without a request yet, idle connections closed after {args.keep_alive} s, "
+          f"request heads due within {args.header_timeout:g} s"
           + (f", {files} open files" if files > 0 else ""), file=sys.stderr)
     print(announce_token(admin, settings), file=sys.stderr, flush=True)
     if args.workers == 1:
@@ -203,8 +206,10 @@ def register(subparsers) -> None:
     p.add_argument("--keep-alive", type=int, default=5, help="seconds an idle HTTP connection is kept open after a response")
     p.add_argument("--header-timeout", type=float, default=10.0,
                    help="seconds a connection has to send a complete request head (slow or idle ones are closed)")
+    p.add_argument("--max-pending", type=int, default=4096,
+                   help="connections per worker that have not sent a request yet; beyond, the oldest is closed")
     p.add_argument("--limit-concurrency", type=int, default=512,
-                   help="open connections and requests per worker beyond which new requests get 503")
+                   help="requests in progress per worker beyond which new ones get 503 (idle connections do not count)")
     p.add_argument("--backlog", type=int, default=1024, help="pending TCP connections the kernel queues")
     p.add_argument("--max-header-bytes", type=int, default=16 * 1024,
                    help="largest request head accepted (h11's incomplete-event limit)")

@@ -20,6 +20,7 @@ import logging
 import multiprocessing
 import os
 import threading
+import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -33,7 +34,16 @@ from .settings import Settings
 log = logging.getLogger("vsearch.server")
 
 
+def _watch_parent(parent: int) -> None:
+    """Exit as soon as the server process is gone (even after kill -9), never outliving it."""
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent:
+            os._exit(0)
+
+
 def _init_process(nice: int, cache_size: int) -> None:
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), name="vsearch-parent-watch", daemon=True).start()
     os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = "1"
     if nice:
         try:
@@ -96,6 +106,7 @@ class AgentPool:
         self._executor: ProcessPoolExecutor | None = None
         self._lock = threading.Lock()
         self._inflight = 0
+        self._closing = False
 
     @property
     def in_process(self) -> bool:
@@ -114,7 +125,8 @@ class AgentPool:
             if self._executor is executor:
                 self._executor = None
         executor.shutdown(wait=False, cancel_futures=True)
-        log.error("an agent process died; the agent pool is restarted")
+        if not self._closing:
+            log.error("an agent process died; the agent pool is restarted")
 
     def submit(self, fn, *args) -> Future:
         executor = self._pool()
@@ -123,6 +135,14 @@ class AgentPool:
         except (BrokenProcessPool, RuntimeError):
             self._broken(executor)
             return self._pool().submit(fn, *args)
+
+    @property
+    def in_flight(self) -> int:
+        return self._inflight
+
+    def process_ids(self) -> list[int]:
+        executor = self._executor
+        return [] if executor is None else sorted(getattr(executor, "_processes", {}) or {})
 
     # ---- agent episodes ------------------------------------------------------------------
     def _admit(self) -> None:
@@ -135,10 +155,18 @@ class AgentPool:
         with self._lock:
             self._inflight -= 1
 
-    async def play(self, *args) -> dict[str, Any]:
-        """play_task(*args) in the pool, awaited without holding a request thread; 503 when full."""
-        self._admit()
+    async def play(self, *args, check=None) -> dict[str, Any]:
+        """play_task(*args) in the pool, awaited without holding a request thread; 503 when full.
+
+        `check` (run in a request thread once admitted) validates the request first and may
+        replace the checkpoint argument (args[3]) with the path it resolves.
+        """
+        self._admit()  # first: a flood is refused before it costs a database lookup
         try:
+            if check is not None:
+                from fastapi.concurrency import run_in_threadpool
+
+                args = args[:3] + (await run_in_threadpool(check),) + args[4:]
             if self.in_process:
                 from fastapi.concurrency import run_in_threadpool
 
@@ -169,6 +197,7 @@ class AgentPool:
             raise
 
     def shutdown(self) -> None:
+        self._closing = True
         with self._lock:
             executor, self._executor = self._executor, None
         if executor is None:

@@ -30,6 +30,7 @@ class RedactTokens(logging.Filter):
 # a count every `window` seconds while the burst lasts, never a traceback per connection
 BURSTY = (
     "Exceeded concurrency limit",
+    "Exceeded the request rate of a client",
     "socket.accept() out of system resource",
     "Invalid HTTP request received",
     "closed an idle connection",

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import json
 import logging
+import math
 import secrets
 import sys
 from dataclasses import dataclass
@@ -43,11 +45,13 @@ class BodyTooLarge(Exception):
 class BodyLimit:
     """Refuse request bodies over a size limit with 413, whether or not Content-Length is sent."""
 
-    def __init__(self, app, json_limit: int, upload_limit: int, admin_hash: str | None = None):
+    def __init__(self, app, json_limit: int, upload_limit: int, admin_hash: str | None = None,
+                 body_timeout: float = 30.0):
         self.app = app
         self.json_limit = json_limit
         self.upload_limit = upload_limit
         self.admin_hash = admin_hash
+        self.body_timeout = body_timeout
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -71,12 +75,25 @@ class BodyLimit:
         received = 0
         started = False
         refused = False
+        deadline = asyncio.get_running_loop().time() + self.body_timeout
+        body_done = False
 
         async def limited_receive():
-            nonlocal received, refused
-            message = await receive()
+            nonlocal received, refused, body_done
+            if body_done:  # e.g. a response listening for the client's disconnect
+                return await receive()
+            try:  # a body trickled in slowly would hold a request slot: it has a deadline too
+                async with asyncio.timeout_at(deadline):
+                    message = await receive()
+            except TimeoutError:
+                if not started and not refused:
+                    refused = True
+                    log.warning("closed an idle connection: request body not received within %.0f s", self.body_timeout)
+                    await _send_json(send, 408, f"the request body did not arrive within {self.body_timeout:.0f} s")
+                raise BodyTooLarge() from None
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
+                body_done = not message.get("more_body", False)
                 if received > limit:
                     if not started and not refused:
                         # answer now: the framework would turn the exception below into a vaguer 400
@@ -106,6 +123,46 @@ async def _send_json(send, status: int, detail: str, headers=()) -> None:
                 "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
                             *headers]})
     await send({"type": "http.response.body", "body": body})
+
+
+class ConcurrencyLimit:
+    """At most `limit` requests in progress in this worker; one beyond is answered 503 + Retry-After at once.
+
+    Unlike uvicorn's --limit-concurrency, which also counts open connections, idle
+    connections do not count here, so an attacker holding connections open cannot make
+    the requests of real clients fail (idle connections have their own limits: see
+    server/protocol.py).
+    """
+
+    def __init__(self, app, limit: int, per_client: float = 0, admin_hash: str | None = None):
+        self.app = app
+        self.limit = max(1, int(limit))
+        self.active = 0
+        self.admin_hash = admin_hash
+        # a sustained `per_client` requests a second, in bursts of twice that
+        self.buckets = Buckets(int(2 * per_client), period=2.0, max_keys=20_000) if per_client > 0 else None
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        if self.buckets is not None:
+            client = scope.get("client")
+            wait = self.buckets.take(client[0] if client else "unknown")
+            if wait is not None:
+                auth = next((v for k, v in scope.get("headers", []) if k == b"authorization"), b"")
+                if not (self.admin_hash and admin_authorized(self.admin_hash, auth.decode("latin-1"))):
+                    log.warning("Exceeded the request rate of a client")
+                    return await _send_json(send, 429, "too many requests from this client; slow down",
+                                            [(b"retry-after", str(max(1, math.ceil(wait))).encode())])
+        if self.active >= self.limit:
+            log.warning("Exceeded concurrency limit: %d requests in progress", self.active)
+            return await _send_json(send, 503, f"the server is busy ({self.active} requests in progress); retry",
+                                    [(b"retry-after", b"1")])
+        self.active += 1
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            self.active -= 1
 
 
 def _validation_message(errors) -> str:
@@ -303,5 +360,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router, prefix="/api")
     app.include_router(pages.router)
     app.add_middleware(BodyLimit, json_limit=settings.json_body_limit, upload_limit=settings.upload_limit,
-                       admin_hash=secret.sha256)
+                       admin_hash=secret.sha256, body_timeout=settings.body_timeout)
+    app.add_middleware(ConcurrencyLimit, limit=settings.max_requests, per_client=settings.requests_per_second,
+                       admin_hash=secret.sha256)  # outermost: refuses before anything else runs
     return app

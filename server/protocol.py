@@ -1,10 +1,18 @@
-"""uvicorn's h11 protocol with a deadline for request headers (slowloris and idle connections).
+"""uvicorn's h11 protocol with a deadline for request heads and a cap on connections that never sent one.
 
 uvicorn closes a keep-alive connection that stays idle after a response, but a new
 connection that never sends a complete request head is kept open for ever (its
-keep-alive timer is cancelled by any byte received). Here every connection must
-deliver a complete request head within `VSEARCH_HEADER_TIMEOUT` seconds (default 10)
-of opening or of its previous response; otherwise it is closed.
+keep-alive timer is cancelled by any byte received). Here:
+
+- every connection must deliver a complete request head within `VSEARCH_HEADER_TIMEOUT`
+  seconds (default 10) of opening or of its previous response; otherwise it is closed;
+- at most `VSEARCH_MAX_PENDING` connections (default 4096) per worker may be open without
+  having sent a first complete request head; a new one beyond that closes the oldest
+  of them. Idle and slowloris connections are shed this way, while the connections of
+  real clients, which have sent requests, are never counted or closed for it (a limit
+  on all connections, like uvicorn's own --limit-concurrency, would refuse the players
+  once an attacker held the slots; `vsearch serve --limit-concurrency` counts requests
+  in progress instead, see server/main.py).
 """
 
 from __future__ import annotations
@@ -17,20 +25,30 @@ from uvicorn.protocols.http.h11_impl import H11Protocol
 log = logging.getLogger("uvicorn.error")
 
 
-def header_timeout() -> float:
+def _env_number(name: str, default: float, low: float) -> float:
     try:
-        return max(0.5, float(os.environ.get("VSEARCH_HEADER_TIMEOUT", "10")))
+        return max(low, float(os.environ.get(name, default)))
     except ValueError:
-        return 10.0
+        return default
 
 
 class HeaderDeadlineH11Protocol(H11Protocol):
-    header_timeout = header_timeout()
+    header_timeout = _env_number("VSEARCH_HEADER_TIMEOUT", 10.0, 0.5)
+    max_pending = int(_env_number("VSEARCH_MAX_PENDING", 4096, 1))
+    _pending: dict["HeaderDeadlineH11Protocol", None] = {}  # per process: one event loop per worker
 
     def connection_made(self, transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
         self._header_task = None
         self._arm()
+        pending = HeaderDeadlineH11Protocol._pending
+        pending[self] = None
+        while len(pending) > self.max_pending:
+            oldest = next(iter(pending))
+            pending.pop(oldest, None)
+            if oldest is not self and not oldest.transport.is_closing():
+                log.info("closed an idle connection: more than %d connections without a request", self.max_pending)
+                oldest.transport.close()
 
     def _arm(self) -> None:
         self._disarm()
@@ -53,6 +71,7 @@ class HeaderDeadlineH11Protocol(H11Protocol):
         super().handle_events()
         if self.cycle is not None and not self.cycle.response_complete:
             self._disarm()  # a request head arrived; its body and response have their own limits
+            HeaderDeadlineH11Protocol._pending.pop(self, None)
 
     def on_response_complete(self) -> None:
         super().on_response_complete()
@@ -61,4 +80,5 @@ class HeaderDeadlineH11Protocol(H11Protocol):
 
     def connection_lost(self, exc) -> None:
         self._disarm()
+        HeaderDeadlineH11Protocol._pending.pop(self, None)
         super().connection_lost(exc)

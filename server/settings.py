@@ -27,6 +27,15 @@ class Settings(BaseSettings):
     """Largest accepted checkpoint upload, in bytes."""
     live_episodes: int = 128
     """How many live episode engines stay in memory (LRU); evicted ones are rebuilt from their steps."""
+    max_requests: int = 512
+    """Requests in progress at once per worker (idle connections not counted); 503 + Retry-After beyond.
+    `vsearch serve --limit-concurrency` sets it."""
+    requests_per_second: float = 100.0
+    """Requests one client (IP address) may make per second, in bursts of twice that, before any work is
+    done for them (429 + Retry-After beyond; the admin token is exempt; 0 turns it off). A person at the
+    keyboard makes two (a step and its view) per key press."""
+    body_timeout: float = 30.0
+    """Seconds a request body may take to arrive (a 16 MB upload on a slow link included); 408 beyond."""
     live_bytes: int = 256 * 1024 * 1024
     """Memory the live engines of one worker may take, in bytes (a 10x10 gaussian engine counts about
     5 MB, a 32x32 one about 50 MB); the least recently used are evicted first."""

@@ -105,12 +105,19 @@ def rss_bytes(pid: int) -> int:
 
 
 def child_pids(pid: int) -> list[int]:
-    """Direct children of a process (Linux /proc)."""
+    """Direct children of a process, started by any of its threads (Linux /proc)."""
+    out: set[int] = set()
     try:
-        with open(f"/proc/{pid}/task/{pid}/children") as f:
-            return [int(x) for x in f.read().split()]
+        tasks = os.listdir(f"/proc/{pid}/task")
     except OSError:
         return []
+    for task in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{task}/children") as f:
+                out.update(int(x) for x in f.read().split())
+        except OSError:
+            pass
+    return sorted(out)
 
 
 def bomb_checkpoint(tensor_bytes: int, *, compressed: bool = True, chunk: int = 1 << 20) -> bytes:

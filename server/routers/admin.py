@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Path, Query
+from fastapi import APIRouter, HTTPException, Path, Query, Request
 from sqlalchemy import select
 
 from .. import models
@@ -26,6 +27,27 @@ def participants(_: AdminDep, session: SessionDep,
                              trial_index=p.trial_index, created_at=p.created_at, completed_at=p.completed_at,
                              completion_code=p.completion_code)
             for p, slug in session.execute(q.order_by(models.Participant.created_at))]
+
+
+@router.get("/stats")
+def stats(_: AdminDep, request: Request) -> dict:
+    """This worker process's bounded resources: live engines, the agent pool, resident memory."""
+    lives = request.app.state.lives
+    compute = request.app.state.compute
+    rss = 0
+    try:
+        with open("/proc/self/status") as f:
+            rss = next((int(line.split()[1]) * 1024 for line in f if line.startswith("VmRSS:")), 0)
+    except OSError:
+        pass
+    return {
+        "pid": os.getpid(),
+        "rss_bytes": rss,
+        "live": {"engines": len(lives), "bytes": lives.nbytes, "max_bytes": lives.max_bytes,
+                 "max_engines": lives.capacity},
+        "agents": {"workers": compute.workers, "in_flight": compute.in_flight, "queue_limit": compute.queue_limit,
+                   "processes": compute.process_ids()},
+    }
 
 
 @router.get("/participants/{participant_id}/episode", response_model=AdminEpisode)

@@ -74,9 +74,8 @@ async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, sessi
     _limit_episodes(request)
     if body.agent is None:
         return await run_in_threadpool(_start_api_episode, spec, body.level, db, session, lives)
-    checkpoint = await run_in_threadpool(check_agent, session, settings.resolved_data_dir(), body.agent, spec)
-    rows = await compute.play(spec.name, tuple(spec.grid), body.agent, checkpoint, body.level, body.seed,
-                              body.deterministic)
+    rows = await compute.play(spec.name, tuple(spec.grid), body.agent, None, body.level, body.seed, body.deterministic,
+                              check=lambda: check_agent(session, settings.resolved_data_dir(), body.agent, spec))
     return await run_in_threadpool(_store_agent_episode, rows, db, session)
 
 
