@@ -99,3 +99,29 @@ def test_reference_camera_heights_rebuild_the_transposed_lookup():
     assert make_spec("camera", reference_camera_heights=True) != make_spec("camera")
     with pytest.raises(SpecError):
         make_spec("terrain", reference_camera_heights=True)
+
+
+def test_results_api_carries_standard_errors_and_verdicts(tmp_path):
+    """/api/results: the shipped rows keep their standard errors over levels and a verdict per metric."""
+    from fastapi.testclient import TestClient
+
+    from server.main import create_app
+    from server.settings import Settings
+    from vsearch_core.experiments.thesis import shipped_table
+
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'r.db'}", admin_token="test-admin", runs_dir=tmp_path / "runs"))
+    with TestClient(app) as client:
+        data = client.get("/api/results").json()
+    shipped = {(r["env"], r["agent"]): r for r in shipped_table()["rows"]}
+    rows = {(r["env"], r["agent"]): r for r in data["rows"]}
+    assert set(shipped) <= set(rows)
+    for key, row in rows.items():
+        assert set(row["verdicts"]) == {"spl", "success", "length"}
+        assert row["verdict"] in ("within", "uncertain", "outside")
+        ours = shipped[key]
+        for m in ("spl", "success", "length"):
+            assert row[m]["mean"] == pytest.approx(ours[m]["ours"]["mean"])
+            assert row[m].get("se") == ours[m]["ours"].get("se")
+            assert row["verdicts"][m] == ours[m]["verdict"]
+        assert row["note"] == ours.get("note", row["note"])
+    assert any(row["spl"]["se"] is not None for row in rows.values() if row["kind"] == "baseline")

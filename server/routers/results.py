@@ -1,9 +1,15 @@
-"""The Table-4.1-style results: finished evaluations, human rows from studies, the thesis's numbers."""
+"""The Table-4.1-style results: finished evaluations, human rows from studies, the thesis's numbers.
+
+Each row of ours carries, beside mean ± std over runs, its standard error over levels
+where it was measured (`vsearch reproduce table`) and a verdict per metric against the
+thesis (docs/RULES.md §4.3), the same as the CLI's table.
+"""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Response
 from fastapi.responses import FileResponse
@@ -11,12 +17,38 @@ from sqlalchemy import select
 
 from vsearch_core.baselines import BASELINES
 from vsearch_core.envs.specs import DEFAULT_GRIDS
+from vsearch_core.experiments import table as table_rules
 from vsearch_core.experiments import thesis
 
 from .. import models
 from ..deps import SessionDep, SettingsDep
 from ..schemas import Results, ResultRow, Stat
 from ..study_store import human_row
+
+Verdict = Literal["within", "uncertain", "outside"]
+
+
+class LevelStat(Stat):
+    """mean ± std over runs, and the standard error over levels when it was measured."""
+
+    se: float | None = None
+    sd_levels: float | None = None
+    n_levels: int | None = None
+
+
+class JudgedRow(ResultRow):
+    spl: LevelStat
+    success: LevelStat
+    length: LevelStat
+    verdicts: dict[str, Verdict | None] = {}
+    """Per metric: within the fidelity tolerance, outside it by at most the combined uncertainty, or outside."""
+    verdict: Verdict | None = None
+    """The row's worst cell; null where the thesis has no such row."""
+    note: str = ""
+
+
+class JudgedResults(Results):
+    rows: list[JudgedRow]
 
 router = APIRouter(prefix="/results", tags=["results"])
 CURVE_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,200}$")
@@ -32,19 +64,34 @@ def _row(metrics: dict, *, source: str, runs: int, episodes: int) -> ResultRow:
                      episodes=episodes, source=source)
 
 
+def judged_row(env: str, agent: str, kind: str, metrics: dict, *, source: str, runs: int | None,
+               episodes: int | None, note: str | None = None) -> JudgedRow:
+    """A row of ours with each metric judged against the thesis row it answers (docs/RULES.md §4.3).
+
+    `env` may carry a grid label (gaussian-15x15); only default-grid rows have a thesis row.
+    """
+    compared = table_rules.compare({**metrics, "kind": kind}, env, agent)
+    stats = {m: LevelStat(**{k: v for k, v in (metrics.get(m) or {"mean": None, "std": None}).items()
+                             if k in LevelStat.model_fields}) for m in table_rules.METRICS}
+    return JudgedRow(env=env, agent=agent, kind=kind, runs=runs, episodes=episodes, source=source, **stats,
+                     verdicts={m: compared[m]["verdict"] for m in table_rules.METRICS},
+                     verdict=compared["verdict"], note=compared["note"] if note is None else note)
+
+
 def thesis_rows() -> list[ResultRow]:
     return [_row(r, source="thesis Table 4.1", runs=3, episodes=100) for r in thesis.thesis_rows()]
 
 
-def shipped_rows() -> list[ResultRow]:
+def shipped_rows() -> list[JudgedRow]:
     """Rows measured by `vsearch reproduce table` and shipped in the package, so a fresh install has them."""
     table = thesis.shipped_table()
     if table is None:
         return []
     source = f"vsearch reproduce table ({table.get('measured', 'shipped')})"
+    levels = table.get("levels", table.get("episodes"))
     return [
-        _row({"env": r["env"], "agent": r["agent"], **{m: r[m]["ours"] for m in ("spl", "success", "length")}},
-             source=source, runs=table["runs"], episodes=table["episodes"])
+        judged_row(r["env"], r["agent"], kind_of(r["agent"]), {m: r[m]["ours"] for m in table_rules.METRICS},
+                   source=source, runs=table["runs"], episodes=levels, note=r.get("note"))
         for r in table["rows"] if r.get("kind") != "human"
     ]
 
@@ -65,8 +112,8 @@ def curve_files(runs_dir: Path) -> dict[str, Path]:
     return out
 
 
-@router.get("", response_model=Results)
-def results(session: SessionDep, settings: SettingsDep) -> Results:
+@router.get("", response_model=JudgedResults)
+def results(session: SessionDep, settings: SettingsDep) -> JudgedResults:
     """Our rows (the best-covered finished evaluation per env × agent, and humans per study) beside the thesis's."""
     best: dict[tuple[str, str], models.Evaluation] = {}
     for e in session.scalars(select(models.Evaluation).where(models.Evaluation.status == "done")
@@ -80,17 +127,15 @@ def results(session: SessionDep, settings: SettingsDep) -> Results:
     rows += [r for r in shipped_rows() if (r.env, r.agent) not in measured_here]
     for (env, agent), e in sorted(best.items()):
         m = e.metrics or {}
-        rows.append(ResultRow(env=env, agent=agent, kind=kind_of(agent), spl=Stat(**m["spl"]),
-                              success=Stat(**m["success"]), length=Stat(**m["length"]), runs=e.runs,
-                              episodes=e.episodes, source=f"evaluation {e.id}"))
+        rows.append(judged_row(env, agent, kind_of(agent), m, runs=e.runs, episodes=e.episodes,
+                               source=f"evaluation {e.id}"))
     for study in session.scalars(select(models.Study).order_by(models.Study.slug)):
         row = human_row(session, study)
         if row is not None:
-            rows.append(ResultRow(env=env_label(row["env"], tuple(study.protocol["grid"])), agent="human", kind="human",
-                                  spl=Stat(**row["spl"]), success=Stat(**row["success"]), length=Stat(**row["length"]),
-                                  runs=row["runs"], episodes=row["episodes"], source=f"study {study.slug}"))
+            rows.append(judged_row(env_label(row["env"], tuple(study.protocol["grid"])), "human", "human", row,
+                                   runs=row["runs"], episodes=row["episodes"], source=f"study {study.slug}"))
     curves = [f"/api/results/curves/{name}.png" for name in curve_files(settings.runs_dir)]
-    return Results(rows=rows, thesis=thesis_rows(), curves=curves)
+    return JudgedResults(rows=rows, thesis=thesis_rows(), curves=curves)
 
 
 @router.get("/curves/{name}.png", response_class=Response,

@@ -139,6 +139,11 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     expect(table).to_be_visible()
     # the thesis's numbers sit beside ours: its exhaustive gaussian SPL is 0.21±0.00
     expect(page.locator("tr[data-env=gaussian][data-agent=exhaustive]").first).to_contain_text("0.21±0.00")
+    # issue 16: our shipped baseline cells show the standard error over levels and a verdict mark
+    exhaustive = page.locator("tr[data-env=gaussian][data-agent=exhaustive]").first
+    expect(exhaustive.locator("td.ours[data-metric=spl] .se")).to_contain_text("[")
+    expect(exhaustive.get_by_test_id("row-verdict")).to_have_text("✓")
+    expect(page.locator("td.ours .verdict").first).to_be_visible()
     expect(page.locator("tr[data-env=camera]").first).to_be_visible()
     page.locator("#curves").scroll_into_view_if_needed()  # the curve images load lazily, below the table
     page.wait_for_function("() => [...document.querySelectorAll('#curves img')].some((img) => img.complete && img.naturalWidth > 0)")

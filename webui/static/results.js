@@ -1,10 +1,27 @@
 // The results page: Table 4.1 of the thesis rebuilt from our rows, the thesis's numbers beside them.
+// Each of our cells shows mean±std over runs, [the standard error over levels] where it was measured,
+// and a mark against the thesis (docs/RULES.md §4.3): ✓ within tolerance, ≈ outside it by no more than
+// the combined uncertainty, ✗ outside by more.
 
 import { api, h, clear, formatMetric } from "/static/common.js";
 
 const ENV_ORDER = ["gaussian", "terrain", "camera"];
 const AGENT_ORDER = ["random", "greedy", "exhaustive", "handcrafted", "human", "temporal", "spatial"];
 const METRICS = [["spl", "SPL", 2], ["success", "success", 2], ["length", "length", 2]];
+const MARKS = { within: "✓", uncertain: "≈", outside: "✗" };
+const VERDICT_TEXT = {
+  within: "within the fidelity tolerance",
+  uncertain: "outside the tolerance by no more than the combined uncertainty",
+  outside: "outside the tolerance by more than the combined uncertainty",
+};
+
+/** One of our cells: mean±std over runs, the standard error over levels, and the verdict mark. */
+function oursCell(stat, digits, verdict) {
+  const parts = [formatMetric(stat, digits)];
+  if (stat && typeof stat.se === "number") parts.push(h("span", { class: "se", title: `standard error over ${stat.n_levels ?? "?"} levels` }, ` [${stat.se.toFixed(digits)}]`));
+  if (verdict) parts.push(h("span", { class: `verdict ${verdict}`, title: VERDICT_TEXT[verdict] }, ` ${MARKS[verdict]}`));
+  return parts;
+}
 
 /** Which thesis row a row of ours answers: the human row, or the agent named in its name. */
 function thesisAgent(row) {
@@ -62,7 +79,8 @@ function buildTable(rows, thesis) {
   const head = h("thead", {},
     h("tr", {}, h("th", { rowspan: 2 }, "env"), h("th", { rowspan: 2 }, "agent"),
       METRICS.map(([, label]) => h("th", { colspan: 2 }, label)),
-      h("th", { rowspan: 2 }, "runs × episodes"), h("th", { rowspan: 2, style: "text-align:left" }, "source")),
+      h("th", { rowspan: 2, title: "the row's worst cell" }, "vs thesis"),
+      h("th", { rowspan: 2 }, "runs × levels"), h("th", { rowspan: 2, style: "text-align:left" }, "source")),
     h("tr", {}, METRICS.map(() => [h("th", {}, "ours"), h("th", {}, "thesis")])));
   const body = h("tbody", {});
   let previousEnv = null;
@@ -72,11 +90,15 @@ function buildTable(rows, thesis) {
       h("td", {}, row.env),
       h("td", {}, row.agent, row.kind ? h("span", { class: "kind" }, row.kind) : null),
       METRICS.map(([key, , digits]) => [
-        h("td", { class: "ours" }, row.missing ? "–" : formatMetric(row[key], digits)),
+        h("td", { class: "ours", dataset: { metric: key, verdict: (row.verdicts || {})[key] || "" } },
+          row.missing ? "–" : oursCell(row[key], digits, (row.verdicts || {})[key])),
         h("td", { class: "thesis" }, t ? formatMetric(t[key], digits) : ""),
       ]),
+      h("td", { class: "verdict-cell", testid: "row-verdict" },
+        row.verdict ? h("span", { class: `verdict ${row.verdict}`, title: VERDICT_TEXT[row.verdict] }, MARKS[row.verdict]) : ""),
       h("td", {}, row.missing ? "" : runsText(row)),
-      h("td", { class: "source" }, row.missing ? "not run yet" : sourceCell(row.source)));
+      h("td", { class: "source" }, row.missing ? "not run yet" : [sourceCell(row.source),
+        row.note ? h("div", { class: "note" }, row.note) : null]));
     previousEnv = row.env;
     body.append(tr);
   }
