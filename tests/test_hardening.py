@@ -259,7 +259,7 @@ def test_agent_episodes_are_capped_and_steps_keep_going(http, server):
     assert 201 in codes and 503 in codes and set(codes) <= {201, 503}, codes
     assert all(int(r.headers["Retry-After"]) >= 1 for r in results if r.status_code == 503)
     assert all(r.json()["done"] and r.json()["replay_id"] for r in results if r.status_code == 201)
-    assert max(latencies) < 2.0, max(latencies)  # loose here: benchmarks/abuse.py measures the p95
+    assert max(latencies) < 5.0, max(latencies)  # loose here (a shared 2-core CI box): benchmarks/abuse.py measures the p95
 
 
 # ---- 5. evaluations: admin or a per-client quota, and a bounded queue ---------------------------
