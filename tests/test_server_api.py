@@ -344,3 +344,21 @@ def test_two_server_processes_share_an_episode(tmp_path):
         assert answers[-1]["position"] == expected.position[0].tolist()
         assert b.post(f"/api/episodes/{e['id']}/steps", json={"seq": 8, "action": "INDICATE"}).json() == answers[-1]
         assert len(a.get(f"/api/episodes/{e['id']}/steps").json()) == len(actions)
+
+
+def test_results_lists_the_shipped_policies(client):
+    import json
+
+    from vsearch_core.agents.campaign import SHIPPED_DIR
+
+    shipped = json.loads((SHIPPED_DIR / "metrics.json").read_text())
+    rows = client.get("/api/results/policies").json()
+    assert {r["name"] for r in rows} == set(shipped)
+    for row in rows:
+        m = shipped[row["name"]]
+        assert row["env_steps"] == m["env_steps"] and row["sampled"]["length"]["mean"] == m["test"]["length"]["mean"]
+        assert (row["argmax"] is None) == ("test_argmax" not in m)
+        if row["curve"]:
+            assert client.get(row["curve"]).content[:4] == b"\x89PNG"
+    assert client.get("/api/results/policies/..__x.png").status_code == 404
+    assert client.get("/api/results/policies/nope.png").status_code == 404

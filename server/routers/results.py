@@ -13,6 +13,7 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Response
 from fastapi.responses import FileResponse
+from pydantic import BaseModel
 from sqlalchemy import select
 
 from vsearch_core.baselines import BASELINES
@@ -145,4 +146,67 @@ def curve(name: str, settings: SettingsDep):
     path = curve_files(settings.runs_dir).get(name) if CURVE_NAME.fullmatch(name) else None
     if path is None:
         raise HTTPException(404, "no such learning curve")
+    return FileResponse(path, media_type="image/png")
+
+
+# ---- the shipped policies: how they were trained and how they play --------------------------
+class PolicyRow(BaseModel):
+    """One shipped policy (vsearch_core/agents/shipped/metrics.json), measured on the test levels."""
+
+    name: str
+    env: str
+    agent: str
+    env_steps: int
+    wall_hours: float | None
+    sampled: dict[str, Stat]
+    """sampled play: mean ± std over runs of SPL, success and length"""
+    argmax: dict[str, Stat] | None
+    """argmax play, one run (None where it was not measured)"""
+    thesis_length: str
+    chosen_on: str | None
+    curve: str | None
+    """the training and validation curves beside the thesis's reference run, a PNG URL"""
+
+
+def _policy_curve(name: str) -> Path | None:
+    from vsearch_core.agents.campaign import SHIPPED_DIR
+
+    path = SHIPPED_DIR / f"curves_{name}.png"
+    return path if path.is_file() else None
+
+
+@router.get("/policies", response_model=list[PolicyRow])
+def policies() -> list[PolicyRow]:
+    """The shipped agents: env steps, wall hours, sampled and argmax test metrics, and their curves."""
+    import json
+
+    from vsearch_core.agents.campaign import SHIPPED_DIR, THESIS
+
+    path = SHIPPED_DIR / "metrics.json"
+    metrics = json.loads(path.read_text()) if path.is_file() else {}
+    rows = []
+    for env, agent in THESIS:
+        name = f"{env}_{agent}"
+        m = metrics.get(name)
+        if m is None:
+            continue
+        stats = lambda block: {k: Stat(**block[k]) for k in table_rules.METRICS}  # noqa: E731
+        wall = m.get("wall_seconds")
+        rows.append(PolicyRow(
+            name=name, env=env, agent=agent, env_steps=int(m["env_steps"]),
+            wall_hours=None if wall is None else round(float(wall) / 3600, 2),
+            sampled=stats(m["test"]), argmax=stats(m["test_argmax"]) if "test_argmax" in m else None,
+            thesis_length=m["thesis"]["length"], chosen_on=m.get("chosen_on"),
+            curve=f"/api/results/policies/{name}.png" if _policy_curve(name) else None,
+        ))
+    return rows
+
+
+@router.get("/policies/{name}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
+def policy_curve(name: str):
+    """A shipped policy's curves beside the reference run, listed by GET /api/results/policies."""
+    path = _policy_curve(name) if CURVE_NAME.fullmatch(name) else None
+    if path is None:
+        raise HTTPException(404, "no such policy curve")
     return FileResponse(path, media_type="image/png")

@@ -145,6 +145,10 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     expect(exhaustive.get_by_test_id("row-verdict")).to_have_text("✓")
     expect(page.locator("td.ours .verdict").first).to_be_visible()
     expect(page.locator("tr[data-env=camera]").first).to_be_visible()
+    # issue 10: the shipped policies, with env steps, sampled and argmax play
+    policies = page.get_by_test_id("policies-table")
+    expect(policies).to_contain_text("gaussian_spatial")
+    expect(policies.locator("tbody tr")).to_have_count(6)
     page.locator("#curves").scroll_into_view_if_needed()  # the curve images load lazily, below the table
     page.wait_for_function("() => [...document.querySelectorAll('#curves img')].some((img) => img.complete && img.naturalWidth > 0)")
     screenshot(page, "results")

@@ -105,7 +105,42 @@ function buildTable(rows, thesis) {
   return h("table", { class: "results", testid: "results-table" }, head, body);
 }
 
+function statText(stat, digits) {
+  return stat && stat.mean != null ? `${stat.mean.toFixed(digits)}±${(stat.std || 0).toFixed(digits)}` : "n/a";
+}
+
+/** The shipped agents: how long they trained, how they play (sampled and argmax), their curves. */
+function buildPolicies(rows) {
+  if (!rows.length) return h("p", { class: "muted" }, "No shipped policies in this install.");
+  const head = h("thead", {}, h("tr", {}, ...["policy", "env steps", "wall h", "SPL", "success", "length",
+    "argmax length (success)", "thesis length"].map((t) => h("th", {}, t))));
+  const body = h("tbody");
+  for (const p of rows) {
+    const argmax = p.argmax ? `${statText(p.argmax.length, 1)} (${statText(p.argmax.success, 2)})` : "n/a";
+    body.append(h("tr", { title: p.chosen_on || "" },
+      h("td", {}, p.name), h("td", {}, p.env_steps.toLocaleString("en")),
+      h("td", {}, p.wall_hours == null ? "n/a" : p.wall_hours.toFixed(1)),
+      h("td", {}, statText(p.sampled.spl, 2)), h("td", {}, statText(p.sampled.success, 2)),
+      h("td", {}, statText(p.sampled.length, 1)), h("td", {}, argmax), h("td", {}, p.thesis_length)));
+  }
+  const figures = rows.filter((p) => p.curve).map((p) =>
+    h("figure", {}, h("img", { src: p.curve, alt: `training curves of ${p.name}`, loading: "lazy" }),
+      h("figcaption", { class: "muted" }, p.name)));
+  return h("div", {}, h("table", { class: "results", testid: "policies-table" }, head, body),
+    h("div", { class: "curves" }, ...figures));
+}
+
+async function showPolicies() {
+  const box = document.getElementById("policies");
+  try {
+    clear(box).append(buildPolicies(await api("/api/results/policies")));
+  } catch (err) {
+    clear(box).append(h("p", { class: "error" }, `Cannot load the policies: ${err.message}`));
+  }
+}
+
 async function main() {
+  showPolicies();
   const results = document.getElementById("results");
   const curves = document.getElementById("curves");
   let data;
