@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..envs.specs import SpecError, make_spec
+from ..extras import pyplot
 from .curves import smoothed
 
 REFERENCE_CURVES = Path(__file__).with_name("reference_curves.csv")
@@ -113,10 +114,7 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     The training curve counts failures at the step limit, as the reference's does; the
     validation points (sampled and argmax play) are Table-4.1 lengths over successes.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     status = run_status(run_dir)
     run = Path(run_dir)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..envs.specs import SpecError
+from ..extras import pyplot
 
 LABELS = {"episode_return": "average return", "episode_length": "average episode length", "success": "success rate"}
 
@@ -45,10 +46,7 @@ def smoothed(values: np.ndarray, window: int) -> np.ndarray:
 
 def plot_curves(run_dirs: list[Path], out: Path, *, metric: str = "episode_return", points: int = 100, smooth: int = 10) -> Path:
     """Group runs by env × agent, put them on a common step grid, draw mean ± std bands."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     groups: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
     for run_dir in run_dirs:

@@ -160,6 +160,28 @@ def validate(agent: ActorCritic, spec, engine: SearchEngine, levels: list[int]) 
     return row
 
 
+class _NoTensorBoard:
+    """Stands in for SummaryWriter when TensorBoard is not installed: progress.csv has it all."""
+
+    def add_text(self, *_args: Any) -> None: ...
+
+    def add_scalar(self, *_args: Any) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _tensorboard(log_dir: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # an install without vsearch[train]: CSV logs only
+        import sys
+
+        print("vsearch train: TensorBoard is not installed (pip install 'vsearch[train]'); writing progress.csv only",
+              file=sys.stderr)
+        return _NoTensorBoard()
+    return SummaryWriter(str(log_dir))
+
+
 class TrainResult(NamedTuple):
     agent: ActorCritic
     stats: dict[str, float]
@@ -232,9 +254,7 @@ def train(
             engine.rng.bit_generator.state = training["engine_rng"]
     (out / "config.json").write_text(json.dumps(asdict(config), indent=2))
 
-    from torch.utils.tensorboard import SummaryWriter
-
-    writer = SummaryWriter(str(out / "tb"))
+    writer = _tensorboard(out / "tb")
     writer.add_text("config", "\n".join(f"|{k}|{v}|" for k, v in asdict(config).items()))
 
     def open_csv(name: str, fields: tuple[str, ...]):

@@ -11,6 +11,7 @@ from ..baselines import BASELINES
 from ..engine import SearchEngine
 from ..envs.specs import SpecError, make_spec, test_levels
 from ..evaluation import play_episodes
+from ..extras import pyplot
 from ..policies import make_policy
 from ..viz import draw_path, encode_png, pca_colour_maps, upscale_map
 
@@ -23,10 +24,7 @@ def _play_one(spec, agent: str, level: int, seed: int, record_memory: bool = Fal
 
 def search_path_figures(out_dir: Path, *, level: int | None = None, seed: int = 0, log=print) -> list[Path]:
     """One gaussian level, start and targets marked, with the path of every baseline and agent."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     spec = make_spec("gaussian")
     level = test_levels(1)[0] if level is None else level
@@ -61,10 +59,7 @@ def search_path_figures(out_dir: Path, *, level: int | None = None, seed: int = 
 
 def memory_figure(out_dir: Path, *, env: str = "gaussian", level: int | None = None, seed: int = 0) -> Path:
     """The scene beside the spatial agent's PCA-coloured map after the episode (Appendix C)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     spec = make_spec(env)
     level = test_levels(1)[0] if level is None else level

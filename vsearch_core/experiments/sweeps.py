@@ -89,7 +89,9 @@ def run_trial(cfg: dict[str, Any], out_dir: str, heldout_episodes: int = 20) -> 
 def run_sweep(trials: list[dict], out_dir: Path, *, address: str | None = None, cpus_per_trial: float = 1.0,
               heldout_episodes: int = 20, progress=None) -> list[dict]:
     """Run every trial as a Ray task; local Ray by default, a cluster with `address`."""
-    import ray
+    from ..extras import require
+
+    ray = require("ray", "sweeps", "vsearch experiment (trials as Ray tasks)")
 
     out_dir.mkdir(parents=True, exist_ok=True)
     if not ray.is_initialized():
