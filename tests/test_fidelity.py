@@ -125,3 +125,17 @@ def test_results_api_carries_standard_errors_and_verdicts(tmp_path):
             assert row["verdicts"][m] == ours[m]["verdict"]
         assert row["note"] == ours.get("note", row["note"])
     assert any(row["spl"]["se"] is not None for row in rows.values() if row["kind"] == "baseline")
+
+
+def test_fidelity_benchmark_prints_the_tables():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "fidelity.py"
+    out = subprocess.run([sys.executable, str(script), "--levels", "3", "--runs", "1", "--envs", "terrain"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    for text in ("field correlation at 64 px", "mean pairwise target distance", "target-row histogram",
+                 "| exhaustive |", "start free (reference)"):
+        assert text in out.stdout, text

@@ -16,7 +16,7 @@ EXHAUSTIVE_ORDER = np.array([Action.UP, Action.RIGHT, Action.DOWN, Action.LEFT])
 
 
 class Baseline:
-    """Shared skeleton: oracle INDICATE, otherwise `choose_move`."""
+    """Shared skeleton: oracle INDICATE, otherwise `choose_move` (docs/RULES.md §3)."""
 
     name = "baseline"
     envs: tuple[str, ...] | None = None  # None: works on every env

@@ -25,6 +25,7 @@ class Action(IntEnum):
 
 MOVES = np.array([[-1, 0], [1, 0], [0, -1], [0, 1], [0, 0]], dtype=np.int64)
 NUM_ACTIONS = len(Action)
+# the reward, eq. 3.5 (docs/RULES.md §1)
 STEP_PENALTY = -0.01
 CLOSER_BONUS = 0.005
 EXPLORE_BONUS = 0.005
@@ -48,7 +49,10 @@ class StepResult(NamedTuple):
 
 
 def move_distance(a: np.ndarray, b: np.ndarray, width: int, wrap_cols: bool) -> np.ndarray:
-    """Minimal number of moves between cells a [..., 2] and b [..., 2] (Manhattan, yaw wrap)."""
+    """Minimal number of moves between cells a [..., 2] and b [..., 2] (Manhattan, yaw wrap).
+
+    The wrap is a departure from the reference code, which ignored it (docs/RULES.md §5.2).
+    """
     dr = np.abs(a[..., 0] - b[..., 0])
     dc = np.abs(a[..., 1] - b[..., 1])
     if wrap_cols:

@@ -13,7 +13,9 @@ from .engine import move_distance
 def shortest_search_length(start, target_cells, grid: tuple[int, int], wrap_cols: bool) -> int:
     """Fewest actions that find every target from `start`: moves plus one INDICATE per distinct cell.
 
-    Brute force over visiting orders, which is exact and cheap for three targets.
+    Brute force over visiting orders, which is exact and cheap for three targets. The path
+    starts at `start`; the reference code let the start fall anywhere in the tour
+    (docs/RULES.md §5.1).
     """
     cells = np.unique(np.asarray(target_cells, dtype=np.int64).reshape(-1, 2), axis=0)
     start = np.asarray(start, dtype=np.int64)
