@@ -294,10 +294,20 @@ def pct(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
 
 
+def _is_tracker(pid: int) -> bool:
+    try:
+        return b"resource_tracker" in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return True
+
+
 class RssSampler(threading.Thread):
-    def __init__(self, pid: int):
+    """Peak RSS of the busiest worker process, and of the agent processes of all workers together."""
+
+    def __init__(self, pid: int, workers: int):
         super().__init__(daemon=True)
         self.pid = pid
+        self.workers = workers
         self.peak = 0
         self.peak_children = 0
         self.stop = threading.Event()
@@ -305,9 +315,13 @@ class RssSampler(threading.Thread):
     def run(self) -> None:
         while not self.stop.is_set():
             try:
-                self.peak = max(self.peak, rss_bytes(self.pid))
-                kids = sum(rss_bytes(c) for c in child_pids(self.pid))
-                self.peak_children = max(self.peak_children, kids)
+                if self.workers == 1:
+                    workers = [self.pid]
+                else:
+                    workers = [c for c in child_pids(self.pid) if not _is_tracker(c)]
+                self.peak = max([self.peak] + [rss_bytes(w) for w in workers])
+                agents = [c for w in workers for c in child_pids(w) if not _is_tracker(c)]
+                self.peak_children = max(self.peak_children, sum(rss_bytes(c) for c in agents))
             except OSError:
                 pass
             time.sleep(0.1)
@@ -329,7 +343,7 @@ def run_phase(name: str, server: ServerProcess, args, extra) -> dict:
         proc = ctx.Process(target=_attacker, args=proc_args, daemon=True)
         proc.start()
         time.sleep(1.0)  # let the attack get going before measuring
-    sampler = RssSampler(server.pid)
+    sampler = RssSampler(server.pid, args.workers)
     sampler.start()
     lat, errors = asyncio.run(players(server.url, args.players, args.seconds, args.think_ms / 1000))
     sampler.stop.set()

@@ -67,6 +67,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if min(args.limit_concurrency, args.keep_alive, args.max_pending) < 1 or args.header_timeout <= 0:
         raise CliError("--limit-concurrency, --keep-alive, --max-pending and --header-timeout must be positive")
     os.environ["VSEARCH_MAX_REQUESTS"] = str(args.limit_concurrency)  # for the app, in every worker
+    os.environ.setdefault("VSEARCH_AGENT_PREWARM", "true")  # agent processes ready before the first request
     settings = _settings(args.db)
     _check_url(settings.database_url)
     files = _raise_fd_limit()

@@ -92,6 +92,7 @@ def job_task(db_url: str, sqlite_synchronous: str, data_dir: str, job_id: str) -
 
 
 def _warm() -> int:
+    time.sleep(0.5)  # long enough that each warm-up call lands in a process of its own
     return os.getpid()
 
 
@@ -173,7 +174,11 @@ class AgentPool:
                 return await run_in_threadpool(play_task, *args)
             executor = self._pool()
             try:
-                return await asyncio.wrap_future(executor.submit(play_task, *args))
+                from fastapi.concurrency import run_in_threadpool
+
+                # submitting may start a process: not on the event loop, which serves the steps
+                future = await run_in_threadpool(executor.submit, play_task, *args)
+                return await asyncio.wrap_future(future)
             except BrokenProcessPool:
                 self._broken(executor)
                 raise Busy("an agent process stopped while playing; retry", 2.0) from None
@@ -195,6 +200,23 @@ class AgentPool:
         except BrokenProcessPool:
             self._broken(executor)
             raise
+
+    def prewarm(self) -> None:
+        """Start every agent process now, in the background, so that the first agent episodes (or the
+        first flood of them) do not wait for processes to start and import torch."""
+        if self.in_process or self.workers == 0:
+            return
+
+        def start() -> None:
+            try:
+                executor = self._pool()
+                futures = [executor.submit(_warm) for _ in range(self.workers)]
+                for f in futures:
+                    f.result(timeout=300)
+            except Exception as err:  # a pool that cannot start shows up on first use, with its error
+                log.warning("could not start the agent processes ahead of time: %s", err)
+
+        threading.Thread(target=start, name="vsearch-agent-prewarm", daemon=True).start()
 
     def shutdown(self) -> None:
         self._closing = True

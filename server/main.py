@@ -295,6 +295,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             import anyio.to_thread
 
             anyio.to_thread.current_default_thread_limiter().total_tokens = settings.threads
+        if settings.agent_prewarm:
+            compute.prewarm()
         jobs.start()
         resumed = jobs.pickup() if settings.jobs_recovered else jobs.recover(settings.resume_jobs)
         if resumed and not settings.jobs_recovered:

@@ -46,6 +46,8 @@ class Settings(BaseSettings):
     agent_workers: int = 2
     """Processes that play agent episodes and evaluations, each with one torch thread and a lower CPU
     priority than the request threads, so that steps never wait behind agent inference."""
+    agent_prewarm: bool = False
+    """Start the agent processes when the server starts (`vsearch serve` does) instead of on first use."""
     agent_queue: int = 4
     """Agent episodes one worker accepts at once (playing or waiting for a process); 503 beyond."""
     agent_nice: int = 10
