@@ -192,6 +192,7 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
     step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
     entry = {
         "file": target.name, "env": status.env, "agent": status.agent, "seed": status.seed,
+        "run": f"campaign/{run.name}",
         "env_steps": int(ckpt["global_step"]),
         "wall_seconds": round(_float(step_rows[-1]["wall_s"]) if step_rows else math.nan, 1),
         "trained_steps_so_far": status.global_step,
