@@ -42,8 +42,10 @@ def _watch_parent(parent: int) -> None:
             os._exit(0)
 
 
-def _init_process(nice: int, cache_size: int) -> None:
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), name="vsearch-parent-watch", daemon=True).start()
+def _init_process(server_pid: int, nice: int, cache_size: int) -> None:
+    if os.getppid() != server_pid:  # the server died while this process was starting
+        os._exit(0)
+    threading.Thread(target=_watch_parent, args=(server_pid,), name="vsearch-parent-watch", daemon=True).start()
     os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = "1"
     if nice:
         try:
@@ -118,7 +120,8 @@ class AgentPool:
             if self._executor is None:
                 self._executor = ProcessPoolExecutor(
                     max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_init_process, initargs=(self.settings.agent_nice, self.settings.policy_cache))
+                    initializer=_init_process,
+                    initargs=(os.getpid(), self.settings.agent_nice, self.settings.policy_cache))
             return self._executor
 
     def _broken(self, executor: ProcessPoolExecutor) -> None:
