@@ -212,32 +212,8 @@ class RawConnection(_RawConnection):
         super().__init__(host, port)
         self.ip = ip
 
-    async def request(self, method: str, path: str, body: dict | None = None) -> tuple[int, dict]:
-        if self.writer is None:
-            self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
-        payload = b"" if body is None else json.dumps(body).encode()
-        head = (f"{method} {path} HTTP/1.1\r\nHost: {self.host}\r\nX-Forwarded-For: {self.ip}\r\n"
-                f"Content-Length: {len(payload)}\r\n")
-        if body is not None:
-            head += "Content-Type: application/json\r\n"
-        try:
-            self.writer.write(head.encode() + b"\r\n" + payload)
-            status_line = await self.reader.readline()
-            if not status_line:
-                raise ConnectionError("the server closed the connection")
-            length = 0
-            while (line := await self.reader.readline()) not in (b"\r\n", b""):
-                name, _, value = line.decode("latin-1").partition(":")
-                if name.lower() == "content-length":
-                    length = int(value)
-            data = await self.reader.readexactly(length)
-        except (OSError, asyncio.IncompleteReadError, ConnectionError):
-            await self.close()
-            raise ConnectionError(f"{method} {path}: connection lost") from None
-        try:
-            return int(status_line.split()[1]), json.loads(data)
-        except ValueError:  # uvicorn's own 503 (concurrency limit) is plain text
-            return int(status_line.split()[1]), {"detail": data.decode("latin-1")}
+    def extra_headers(self) -> str:
+        return f"X-Forwarded-For: {self.ip}\r\n"
 
 
 async def players(url: str, n: int, seconds: float, think_s: float) -> tuple[list[float], Counter]:

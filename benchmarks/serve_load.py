@@ -96,7 +96,7 @@ class RawConnection:
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
         payload = b"" if body is None else json.dumps(body).encode()
-        head = f"{method} {path} HTTP/1.1\r\nHost: {self.host}\r\nContent-Length: {len(payload)}\r\n"
+        head = f"{method} {path} HTTP/1.1\r\nHost: {self.host}\r\n{self.extra_headers()}Content-Length: {len(payload)}\r\n"
         if body is not None:
             head += "Content-Type: application/json\r\n"
         try:
@@ -113,7 +113,14 @@ class RawConnection:
         except (OSError, asyncio.IncompleteReadError, ConnectionError):
             await self.close()
             raise ConnectionError(f"{method} {path}: connection lost") from None
-        return int(status_line.split()[1]), json.loads(data)
+        try:
+            return int(status_line.split()[1]), json.loads(data)
+        except ValueError:  # uvicorn's own 503 (concurrency limit) is plain text
+            return int(status_line.split()[1]), {"detail": data.decode("latin-1")}
+
+    def extra_headers(self) -> str:
+        """Header lines (each ending in CRLF) that a subclass adds to every request."""
+        return ""
 
     async def close(self) -> None:
         if self.writer is not None:
