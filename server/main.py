@@ -15,6 +15,7 @@ from pathlib import Path
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi_offline import FastAPIOffline
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
@@ -307,7 +308,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         jobs.stop()
         db.dispose()
 
-    app = FastAPI(
+    # FastAPIOffline serves Swagger UI's and ReDoc's assets from the package, not a CDN, so /docs
+    # works on a lab machine without internet
+    app = FastAPIOffline(
         title="vsearch",
         version=__version__,
         description="Visual search with RL agents and with people: environments, episodes, evaluations, "

@@ -362,3 +362,13 @@ def test_results_lists_the_shipped_policies(client):
             assert client.get(row["curve"]).content[:4] == b"\x89PNG"
     assert client.get("/api/results/policies/..__x.png").status_code == 404
     assert client.get("/api/results/policies/nope.png").status_code == 404
+
+
+def test_docs_work_offline(client):
+    """Swagger UI's assets come from the server itself, never a CDN."""
+    page = client.get("/docs")
+    assert page.status_code == 200 and "cdn.jsdelivr" not in page.text and "unpkg" not in page.text
+    for asset in ("swagger-ui-bundle.js", "swagger-ui.css"):
+        assert f"/static-offline-docs/{asset}" in page.text
+        got = client.get(f"/static-offline-docs/{asset}")
+        assert got.status_code == 200 and len(got.content) > 10_000

@@ -169,3 +169,22 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     expect(page.get_by_test_id("consent-accept")).to_be_visible()
     assert "pid=guest-" in page.url
     assert page.errors == []
+
+
+def test_api_docs_render_with_the_network_blocked(page, live_server):
+    """Issue 12: /docs needs no CDN; every request that leaves the server is refused here."""
+    local = live_server.url.rstrip("/")
+    refused = []
+
+    def only_local(route):
+        if route.request.url.startswith(local):
+            route.continue_()
+        else:
+            refused.append(route.request.url)
+            route.abort()
+
+    page.route("**/*", only_local)
+    page.goto("/docs")
+    expect(page.locator(".swagger-ui .info .title")).to_contain_text("vsearch", timeout=20_000)
+    expect(page.locator(".opblock").first).to_be_visible()
+    assert refused == []
