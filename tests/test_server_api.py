@@ -372,3 +372,11 @@ def test_docs_work_offline(client):
         assert f"/static-offline-docs/{asset}" in page.text
         got = client.get(f"/static-offline-docs/{asset}")
         assert got.status_code == 200 and len(got.content) > 10_000
+
+
+def test_favicon_and_a_cut_short_play_link(client):
+    icon = client.get("/favicon.ico")
+    assert icon.status_code == 200 and icon.content[:4] == b"\x89PNG"
+    for path in ("/play/", "/play"):
+        page = client.get(path)
+        assert page.status_code == 200 and "text/html" in page.headers["content-type"]

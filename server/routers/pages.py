@@ -23,6 +23,8 @@ def _page(name: str):
 PAGES = {
     "/": "home.html",
     "/play/{slug}": "play.html",
+    "/play/": "play.html",  # a study link cut short: the page says what a link looks like
+    "/play": "play.html",
     "/replays/compare": "replay.html",
     "/replays/{replay_id}": "replay.html",
     "/results": "results.html",
@@ -41,6 +43,13 @@ for _path, _name in PAGES.items():
 
 
 STATIC_PATH_MAX = 255
+
+
+@router.get("/favicon.ico")
+def favicon():
+    """Browsers ask for /favicon.ico before reading the pages' <link rel=icon>; a PNG does."""
+    return FileResponse(WEBUI_DIR / "static" / "favicon.png", media_type="image/png",
+                        headers={"Cache-Control": "public, max-age=86400"})
 
 
 @router.get("/static/{path:path}")

@@ -100,3 +100,16 @@ def test_visited_cells_aid_shades_where_the_participant_has_been(page, live_serv
     assert page.evaluate(pixel, far) == [255, 255, 255]
     assert start_colour != [255, 255, 255] and start_colour[2] > start_colour[0], start_colour
     screenshot(page, "play-visited-aid")
+
+
+def test_broken_links_say_what_to_do(page, live_server):
+    """Issue 12: /play/ and an unusable pid get advice a participant can act on, not "reload"."""
+    page.goto("/play/")
+    card = page.get_by_test_id("play-error")
+    expect(card).to_contain_text("incomplete")
+    expect(card).to_contain_text("/play/<study>?pid=")
+    page.goto("/play/demo?pid=" + "x" * 300)  # longer than any panel id
+    card = page.get_by_test_id("play-error")
+    expect(card).to_contain_text("cannot be used")
+    expect(card).not_to_contain_text("Reload")
+    assert page.evaluate("() => document.querySelector('link[rel=icon]').href").endswith("/static/favicon.png")

@@ -137,7 +137,8 @@ async function connect(pid) {
     }
   }
   if (!new RegExp(`^${PID_PATTERN}$`).test(pid)) {
-    throw new Error(`the participant ID “${pid}” is not valid: use up to 128 letters, digits and _ . @ : -`);
+    // as the server would answer it (422): the link itself is unusable, so a reload cannot help
+    throw new ApiError(422, `the participant ID “${pid.slice(0, 40)}${pid.length > 40 ? "…" : ""}” is not valid: use up to 128 letters, digits and _ . @ : -`);
   }
   // the panel's session id (Prolific SESSION_ID, MTurk assignmentId) proves a return visit from
   // another browser; without it or the stored token, a taken pid starts afresh as someone new
@@ -313,7 +314,10 @@ class PlayPage {
 async function main() {
   const pid = (params.get("pid") || "").trim();
   if (!slug) {
-    clear(root).append(h("p", { class: "error" }, "No study in the address; expected /play/<study>?pid=<your id>."));
+    clear(root).append(h("div", { class: "card", testid: "play-error" },
+      h("h1", {}, "This study link is incomplete"),
+      h("p", {}, "A study link looks like /play/<study>?pid=<your id>. Open the link your study panel or the researcher gave you again."),
+      h("p", { class: "muted" }, h("a", { href: "/" }, "vsearch home"))));
     return;
   }
   if (!pid) return askForPid();
@@ -334,6 +338,18 @@ async function main() {
   await page.show(session);
 }
 
+/** What a participant can do about a failure: a link that cannot work needs a new link, not a reload. */
+function failureAdvice(err) {
+  if (err instanceof ApiError && (err.status === 429 || err.status === 503)) {
+    return ["The study server is busy right now", `${err.message}. Wait a minute, then reload this page; you will continue where you stopped.`];
+  }
+  if (err instanceof ApiError && err.status >= 400 && err.status < 500) {
+    return ["This study link cannot be used", `${err.message}. Go back to your study panel and open the study link again, or contact the researcher with this message.`];
+  }
+  return ["Something went wrong", `${err.message}. Reload the page to continue where you stopped.`];
+}
+
 main().catch((err) => {
-  clear(root).append(h("p", { class: "error", role: "alert" }, `Something went wrong: ${err.message}. Reload the page to continue where you stopped.`));
+  const [title, advice] = failureAdvice(err);
+  clear(root).append(h("div", { class: "card", role: "alert", testid: "play-error" }, h("h1", {}, title), h("p", { class: "error" }, advice)));
 });
