@@ -7,8 +7,9 @@ import numpy as np
 
 from .scenes.base import VIEW
 
-START_RGB = (0, 200, 0)
-FOUND_RGB = (255, 215, 0)
+# every mark has a colour of its own, apart from the path's purple → yellow (webui/static/replay.js)
+START_RGB = (255, 255, 255)
+FOUND_RGB = (0, 220, 255)
 TARGET_FOUND_RGB = (0, 200, 0)  # a found target's box: green, as the practice feedback's caption says
 TARGET_MISSED_RGB = (255, 0, 0)  # one not found (yet, at step `upto`): red
 
@@ -53,6 +54,7 @@ def draw_path(
     found_cells = set()
     if pos:
         cv2.circle(out, centre(pos[0]), max(4, int(cell_w // 8)), START_RGB, -1, cv2.LINE_AA)
+        cv2.circle(out, centre(pos[0]), max(4, int(cell_w // 8)), (0, 0, 0), 1, cv2.LINE_AA)
         for s in found_steps:
             if s < len(pos):
                 cell = pos[s - 1] if s >= 1 else pos[0]  # INDICATE does not move: the cell of the press

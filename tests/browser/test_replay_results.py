@@ -126,6 +126,11 @@ def test_compare_mode_and_memory_map(page, live_server, screenshot, tmp_path):
         "() => { const img = document.querySelector('[data-testid=memory-map]'); return img.complete && img.naturalWidth > 0; }"
     )
     screenshot(page, "replay-compare")
+    # issue 12: the legend's swatches are all different colours
+    swatches = page.evaluate("""() => [...document.querySelectorAll('.legend .swatch')].map((e) => {
+        const s = getComputedStyle(e);
+        return s.backgroundColor !== 'rgba(0, 0, 0, 0)' ? s.backgroundColor : s.borderTopColor; })""")
+    assert len(swatches) >= 6 and len(set(swatches)) == len(swatches), swatches
     assert page.errors == []
 
 

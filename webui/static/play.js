@@ -300,7 +300,8 @@ class PlayPage {
         h("a", { href: session.redirect_url, testid: "completion-redirect" }, "continue now")));
       setTimeout(() => location.assign(session.redirect_url), 4000);
     }
-    const replays = session.replays || [];
+    // with a panel redirect pending, links away would cancel it: the replays are offered only without one
+    const replays = session.redirect_url ? [] : session.replays || [];
     if (replays.length) {
       card.append(h("p", {}, "Watch your searches again: ",
         replays.map((id, i) => [i ? ", " : "", h("a", { href: `/replays/${encodeURIComponent(id)}`, testid: "own-replay" }, `search ${i + 1}`)])));

@@ -5,9 +5,11 @@
 import { api, h, clear, formatMetric, loadImage } from "/static/common.js";
 
 const root = document.getElementById("app");
-const START_RGB = "rgb(0, 200, 0)";
-const FOUND_RGB = "rgb(255, 215, 0)";
-const TARGET_RGB = "rgb(255, 0, 0)";
+// every mark has a colour of its own, apart from the path's purple → yellow (vsearch_core/viz.py)
+const START_RGB = "rgb(255, 255, 255)";
+const FOUND_RGB = "rgb(0, 220, 255)";
+const TARGET_FOUND_RGB = "rgb(0, 200, 0)";
+const TARGET_MISSED_RGB = "rgb(255, 0, 0)";
 
 /** Early steps dark purple, late steps yellow, so time reads off the colour. */
 function pathColour(fraction) {
@@ -67,12 +69,17 @@ class ReplayPanel {
     ctx.drawImage(this.scene, 0, 0);
 
     ctx.lineWidth = 2;
-    ctx.strokeStyle = TARGET_RGB;
-    for (const [tr, tc] of r.target_cells) ctx.strokeRect(tc * cw + 2, tr * ch + 2, cw - 4, ch - 4);
+    // green once an INDICATE in its cell (by this step) found it, red until then
+    const foundCells = new Set(r.found_steps.filter((s) => s <= upto).map((s) => String(r.positions[s])));
+    for (const [tr, tc] of r.target_cells) {
+      ctx.strokeStyle = foundCells.has(String([tr, tc])) ? TARGET_FOUND_RGB : TARGET_MISSED_RGB;
+      ctx.strokeRect(tc * cw + 2, tr * ch + 2, cw - 4, ch - 4);
+    }
 
     ctx.lineWidth = Math.max(3, cw / 12);
     ctx.lineCap = "round";
-    const n = Math.max(this.steps, 1);
+    // one colour scale for every panel of a comparison (the longest replay's), so colours compare in time
+    const n = Math.max(this.colourSteps || this.steps, 1);
     for (let i = 1; i <= upto; i++) {
       const a = r.positions[i - 1];
       const b = r.positions[i];
@@ -86,9 +93,12 @@ class ReplayPanel {
     }
 
     ctx.fillStyle = START_RGB;
+    ctx.strokeStyle = "#000000";
+    ctx.lineWidth = 2;
     ctx.beginPath();
     ctx.arc(...centre(r.positions[0]), Math.max(4, cw / 8), 0, 2 * Math.PI);
     ctx.fill();
+    ctx.stroke();
 
     for (const s of r.found_steps) {
       if (s <= upto) star(ctx, ...centre(r.positions[s]), Math.max(6, cw / 4));
@@ -135,6 +145,7 @@ class Timeline {
   constructor(panels) {
     this.panels = panels;
     this.max = Math.max(...panels.map((p) => p.steps));
+    for (const panel of panels) panel.colourSteps = this.max;
     this.t = 0;
     this.timer = null;
     this.slider = h("input", { type: "range", min: 0, max: this.max, value: 0, step: 1, testid: "replay-scrubber",
@@ -164,8 +175,9 @@ class Timeline {
       h("span", { class: "swatch", style: `background:${START_RGB}` }), "start  ",
       h("span", { class: "swatch", style: `background:${pathColour(0)}` }), "early → ",
       h("span", { class: "swatch", style: `background:${pathColour(1)}` }), "late  ",
-      h("span", { class: "swatch", style: `background:${FOUND_RGB}` }), "target found  ",
-      h("span", { class: "swatch", style: `border:2px solid ${TARGET_RGB}` }), "target cell");
+      h("span", { class: "swatch", style: `background:${FOUND_RGB}` }), "INDICATE that found  ",
+      h("span", { class: "swatch", style: `border:2px solid ${TARGET_FOUND_RGB}` }), "target found  ",
+      h("span", { class: "swatch", style: `border:2px solid ${TARGET_MISSED_RGB}` }), "target not found");
     return h("div", {}, h("div", { class: "controls" }, this.button, this.slider, this.label, this.speed), marks, legend);
   }
 
