@@ -48,7 +48,19 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
         actions = plan_search(oracle["position"], oracle["target_cells"])
         keys = KEYS_ARROWS if k % 2 == 0 else KEYS_WASD
         half = len(actions) // 2
-        press_all(page, actions[:half], keys)
+        if k == 0:  # issue 12: a found target is marked in the live view while one stands on its cell
+            hit = actions.index("INDICATE") + 1
+            badge = page.get_by_test_id("found-badge")
+            press_all(page, actions[:hit - 1], keys)
+            wait_for_text(page, "step-count", str(hit - 1))
+            expect(badge).to_be_hidden()
+            press_all(page, actions[hit - 1:hit], keys)
+            wait_for_text(page, "step-count", str(hit))
+            expect(badge).to_be_visible()
+            half = max(half, hit)  # the rest of the plan goes on from here
+            press_all(page, actions[hit:half], keys)
+        else:
+            press_all(page, actions[:half], keys)
         if kind == "trial" and index == 0:
             wait_for_text(page, "step-count", str(half))
             wait_view_loaded(page, half)

@@ -63,7 +63,9 @@ export class EpisodeScreen {
       gridCanvas: makeGridCanvas(this.grid),
       feedback: h("div", { class: "feedback" }),
     };
-    this.el.frame = h("div", { class: "view-frame" }, this.el.view);
+    // a cell whose targets were found keeps a mark on the view for as long as one stands there
+    this.el.frame = h("div", { class: "view-frame" }, this.el.view,
+      h("span", { class: "found-badge", testid: "found-badge", "aria-live": "polite" }, "✓ found here"));
     clear(this.root).append(
       h("h1", {}, this.el.index),
       h("div", { class: "play-layout" },
@@ -154,6 +156,8 @@ export class EpisodeScreen {
     this.el.found.textContent = String(this.found);
     this.el.position.textContent = `row ${this.position[0] + 1}, col ${this.position[1] + 1}`;
     this.el.frame.dataset.step = String(this.step);
+    const here = this.foundCells.some((c) => c[0] === this.position[0] && c[1] === this.position[1]);
+    this.el.frame.classList.toggle("found-here", here);
     drawGrid(this.el.gridCanvas, this.grid, this.position, {
       visited: this.study.visited_aid ? [...this.visited.values()] : [],
       found: this.foundCells,
