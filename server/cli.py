@@ -27,13 +27,24 @@ def _check_url(url: str) -> None:
         raise CliError(f"--db is not a database URL ({err}); for example sqlite:///./vsearch.db") from None
 
 
-def _open_db(args: argparse.Namespace):
-    """(settings, database) for a study command; creates the tables on a new database."""
-    from .main import init_database
+def _init_database(settings):
+    """main.init_database, with a database newer than this vsearch as a one-line error."""
+    from vsearch_core.cli import CliError
 
+    from .main import init_database
+    from .migrate import DatabaseTooNew
+
+    try:
+        return init_database(settings)
+    except DatabaseTooNew as err:
+        raise CliError(str(err)) from None
+
+
+def _open_db(args: argparse.Namespace):
+    """(settings, database) for a study command; creates or upgrades the tables."""
     settings = _settings(args.db)
     _check_url(settings.database_url)
-    db, _ = init_database(settings)
+    db, _ = _init_database(settings)
     return settings, db
 
 
@@ -60,7 +71,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from vsearch_core.cli import CliError
 
     from .jobs import JobRunner
-    from .main import announce_token, create_app, init_database
+    from .main import announce_token, create_app
+    from .migrate import DatabaseTooNew
 
     if not 1 <= args.workers <= 64:
         raise CliError("--workers must be between 1 and 64")
@@ -82,12 +94,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
                  timeout_keep_alive=args.keep_alive, backlog=args.backlog, h11_max_incomplete_event_size=args.max_header_bytes,
                  http=HeaderDeadlineH11Protocol, timeout_graceful_shutdown=10)
     if args.workers == 1:
-        app = create_app(settings)
+        try:
+            app = create_app(settings)  # upgrades the schema first
+        except DatabaseTooNew as err:
+            raise CliError(str(err)) from None
         admin = app.state.admin
         app.state.token_announced = True
     else:
         # the state lives in the database, so worker processes share it; the parent sets it up once
-        db, admin = init_database(settings)
+        db, admin = _init_database(settings)  # upgrades the schema before any worker starts
         JobRunner(db, settings.resolved_data_dir()).recover(settings.resume_jobs, submit=False)
         db.dispose()
         os.environ.update(VSEARCH_DATABASE_URL=settings.database_url, VSEARCH_JOBS_RECOVERED="true",
@@ -181,6 +196,124 @@ def cmd_study_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _db_url(args: argparse.Namespace, *, must_exist: bool) -> str:
+    from sqlalchemy.engine import make_url
+
+    from vsearch_core.cli import CliError
+
+    url = _settings(args.db).database_url
+    _check_url(url)
+    parsed = make_url(url)
+    if must_exist and parsed.get_backend_name() == "sqlite":
+        if not parsed.database or parsed.database == ":memory:":
+            raise CliError("an in-memory SQLite database has nothing to read; give --db sqlite:///FILE")
+        if not Path(parsed.database).is_file():
+            raise CliError(f"no database file {parsed.database}")
+    return url
+
+
+def cmd_db_upgrade(args: argparse.Namespace) -> int:
+    from vsearch_core.cli import CliError
+
+    from .db import Database
+    from .main import private_sqlite_file
+    from .migrate import DatabaseTooNew
+
+    url = _db_url(args, must_exist=False)
+    private_sqlite_file(url)
+    db = Database(url)
+    try:
+        before, after = db.upgrade()
+    except DatabaseTooNew as err:
+        raise CliError(str(err)) from None
+    finally:
+        db.dispose()
+    if before == after:
+        print(f"{url}: already at {after} (head)")
+    else:
+        print(f"{url}: upgraded from {before or 'no revision'} to {after} (head)")
+    return 0
+
+
+def cmd_db_current(args: argparse.Namespace) -> int:
+    from sqlalchemy import create_engine
+
+    from . import migrate
+
+    url = _db_url(args, must_exist=True)
+    engine = create_engine(url)
+    try:
+        revision, tables = migrate.state(engine)
+    finally:
+        engine.dispose()
+    head = migrate.head()
+    if revision is None:
+        print("no revision: written before migrations (`vsearch db upgrade` or `vsearch serve` stamps and upgrades it)"
+              if tables else "no revision: an empty database")
+    elif revision == head:
+        print(f"{revision} (head)")
+    elif revision in {r for r, _, _ in migrate.history()}:
+        print(f"{revision} (behind head {head}; `vsearch db upgrade`)")
+    else:
+        print(f"{revision} (unknown here: written by a newer vsearch, whose schema this one's head {head} predates)")
+    return 0
+
+
+def cmd_db_history(args: argparse.Namespace) -> int:
+    from . import migrate
+
+    head = migrate.head()
+    for revision, down, message in migrate.history():
+        print(f"{down or '<base>'} -> {revision}{' (head)' if revision == head else ''}: {message}")
+    return 0
+
+
+def cmd_db_backup(args: argparse.Namespace) -> int:
+    import os
+    import shutil
+    import sqlite3
+    import subprocess
+
+    from sqlalchemy.engine import make_url
+
+    from vsearch_core.cli import CliError
+
+    url = _db_url(args, must_exist=True)
+    parsed = make_url(url)
+    out = Path(args.file)
+    if out.exists():
+        raise CliError(f"{out} exists; give a new file name")
+    if parsed.get_backend_name() == "sqlite":
+        # SQLite's online backup: a consistent snapshot while servers keep writing
+        source = sqlite3.connect(parsed.database, timeout=30)
+        target = sqlite3.connect(out)
+        try:
+            source.backup(target)  # in one step: a read snapshot, which in WAL mode never blocks writers
+            ok = target.execute("PRAGMA quick_check").fetchone()[0]
+        finally:
+            target.close()
+            source.close()
+        if ok != "ok":
+            raise CliError(f"the copy {out} failed SQLite's quick_check: {ok}")
+        os.chmod(out, 0o600)
+        print(f"{out}: a consistent copy of {parsed.database} ({out.stat().st_size} bytes)")
+        return 0
+    if parsed.get_backend_name() == "postgresql":
+        pg_dump = shutil.which("pg_dump")
+        if pg_dump is None:
+            raise CliError("backing up PostgreSQL needs pg_dump (Debian: apt-get install postgresql-client)")
+        env = dict(os.environ)
+        if parsed.password:
+            env["PGPASSWORD"] = str(parsed.password)
+        dsn = parsed.set(drivername="postgresql", password=None).render_as_string(hide_password=False)
+        done = subprocess.run([pg_dump, "--format=custom", f"--file={out}", f"--dbname={dsn}"], env=env)
+        if done.returncode != 0:
+            raise CliError(f"pg_dump exited with status {done.returncode}")
+        print(f"{out}: pg_dump of {parsed.render_as_string()} (restore with pg_restore)")
+        return 0
+    raise CliError(f"backup knows SQLite and PostgreSQL, not {parsed.get_backend_name()}")
+
+
 def _protocol_errors(func):
     """Report a bad protocol file as a one-line CLI error."""
 
@@ -221,6 +354,21 @@ def register(subparsers) -> None:
     t.add_argument("--reset", action="store_true", help="generate a new token, print it once and store its hash")
     t.add_argument("--db", default=None, help="SQLAlchemy database URL")
     t.set_defaults(func=cmd_admin_token)
+
+    database = subparsers.add_parser("db", help="upgrade, inspect and back up the server's database")
+    dbsub = database.add_subparsers(dest="db_command", required=True, metavar="ACTION")
+    u = dbsub.add_parser("upgrade", help="create or migrate the schema to this vsearch's newest revision")
+    u.add_argument("--db", default=None, help=f"SQLAlchemy database URL (default $VSEARCH_DATABASE_URL or {DEFAULT_DB})")
+    u.set_defaults(func=cmd_db_upgrade)
+    cu = dbsub.add_parser("current", help="the database's schema revision")
+    cu.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    cu.set_defaults(func=cmd_db_current)
+    h = dbsub.add_parser("history", help="the schema revisions this vsearch knows, oldest first")
+    h.set_defaults(func=cmd_db_history)
+    b = dbsub.add_parser("backup", help="an online, consistent copy (SQLite's backup API, or pg_dump for PostgreSQL)")
+    b.add_argument("file", help="the new file to write")
+    b.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    b.set_defaults(func=cmd_db_backup)
 
     study = subparsers.add_parser("study", help="create, list and export human-baseline studies")
     sub = study.add_subparsers(dest="study_command", required=True, metavar="ACTION")

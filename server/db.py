@@ -6,12 +6,9 @@ import contextlib
 import threading
 from typing import Iterator
 
-from sqlalchemy import create_engine, event, inspect, text
+from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine, make_url
-from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
-
-from .models import Base
 
 
 class Database:
@@ -51,39 +48,14 @@ class Database:
         self.sessions = sessionmaker(self.engine, expire_on_commit=False, autoflush=False)
         self._write_lock = threading.Lock() if self.is_sqlite else None
 
-    def create_all(self) -> None:
-        try:
-            Base.metadata.create_all(self.engine)
-        except OperationalError:  # another worker created a table between our check and our CREATE
-            Base.metadata.create_all(self.engine)
-        self.add_missing_columns()
+    def upgrade(self) -> tuple[str | None, str]:
+        """Create or migrate the schema to this vsearch's newest revision (server.migrate).
 
-    def add_missing_columns(self) -> None:
-        """Columns (and their indexes) added to the models since a database was created: ALTER TABLE ADD.
-
-        Only additive changes: every added column is nullable or has a server default.
+        Raises server.migrate.DatabaseTooNew for a database a newer vsearch wrote.
         """
-        existing = inspect(self.engine)
-        for table in Base.metadata.sorted_tables:
-            if not existing.has_table(table.name):
-                continue
-            have = {c["name"] for c in existing.get_columns(table.name)}
-            added = [c for c in table.columns if c.name not in have]
-            for column in added:
-                ddl = f"ALTER TABLE {table.name} ADD COLUMN {column.name} {column.type.compile(self.engine.dialect)}"
-                if column.server_default is not None:
-                    ddl += f" DEFAULT {column.server_default.arg}"
-                try:
-                    with self.engine.begin() as conn:
-                        conn.execute(text(ddl))
-                except OperationalError:  # another worker added it first
-                    pass
-            if added:
-                for index in table.indexes:
-                    try:
-                        index.create(self.engine, checkfirst=True)
-                    except OperationalError:
-                        pass
+        from . import migrate
+
+        return migrate.upgrade(self.engine, self.url)
 
     @contextlib.contextmanager
     def writing(self) -> Iterator[None]:

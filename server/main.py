@@ -271,7 +271,7 @@ def ensure_demo_study(db: Database) -> None:
 def init_database(settings: Settings) -> tuple[Database, AdminToken]:
     private_sqlite_file(settings.database_url)
     db = Database(settings.database_url, sqlite_synchronous=settings.sqlite_synchronous)
-    db.create_all()
+    db.upgrade()  # raises migrate.DatabaseTooNew before touching a newer database
     admin = admin_token(db, settings)
     if settings.create_demo:
         ensure_demo_study(db)

@@ -1,0 +1,190 @@
+"""Schema migrations: a database the release before migrations wrote upgrades with nothing lost,
+the migrations at head match the models, a newer database is refused, and `vsearch db`."""
+
+from __future__ import annotations
+
+import sqlite3
+import threading
+from pathlib import Path
+
+import pytest
+from alembic.autogenerate import compare_metadata
+from alembic.runtime.migration import MigrationContext
+from fastapi.testclient import TestClient
+from sqlalchemy import create_engine, text
+
+from server import migrate
+from server.db import Database
+from server.main import create_app
+from server.models import Base
+from server.settings import Settings
+from vsearch_core.cli import main as vsearch
+
+RELEASE_SQL = Path(__file__).parent / "data" / "release-32e42b9.sql"
+ADMIN = {"Authorization": "Bearer test-admin"}
+TABLES = ["server_config", "studies", "participants", "episodes", "steps", "events", "evaluations", "replays", "policies"]
+
+
+def release_db(path: Path) -> str:
+    """A copy of the database as the release at 32e42b9 wrote it (see tests/data/make_release_32e42b9.py)."""
+    conn = sqlite3.connect(path)
+    conn.executescript(RELEASE_SQL.read_text())
+    conn.close()
+    return f"sqlite:///{path}"
+
+
+def rows(path: Path) -> dict[str, tuple[list[str], list[tuple]]]:
+    conn = sqlite3.connect(path)
+    try:
+        out = {}
+        for table in TABLES:
+            cur = conn.execute(f"SELECT * FROM {table} ORDER BY 1")
+            out[table] = ([d[0] for d in cur.description], cur.fetchall())
+        return out
+    finally:
+        conn.close()
+
+
+def test_release_database_upgrades_with_nothing_lost(tmp_path):
+    path = tmp_path / "old.db"
+    url = release_db(path)
+    before = rows(path)
+    counts = {t: len(r) for t, (_, r) in before.items()}
+    assert counts["participants"] == 3 and counts["steps"] > 100 and counts["replays"] >= 6 and counts["events"] == 2
+    db = Database(url)
+    assert migrate.state(db.engine) == (None, True)  # written before migrations
+    assert db.upgrade() == (None, migrate.head())
+    db.dispose()
+    after = rows(path)
+    for table, (columns, old_rows) in before.items():
+        new_columns, new_rows = after[table]
+        keep = [new_columns.index(c) for c in columns]
+        assert [tuple(r[i] for i in keep) for r in new_rows] == old_rows, table
+    participants = dict(zip(after["participants"][0], zip(*after["participants"][1])))
+    assert participants["events"] == (0, 0, 0) and participants["claimed_pid"] == (None, None, None)
+
+    # the upgraded database serves: the finished participant's export, replays and human row
+    app = create_app(Settings(database_url=url, admin_token="test-admin", data_dir=str(tmp_path / "data")))
+    with TestClient(app) as client:
+        export = client.get("/api/studies/demo/export", headers=ADMIN).json()
+        assert len(export["steps"]) == sum(1 for r in before["steps"][1] if r[1] in {e["episode_id"] for e in export["episodes"]})
+        assert {s["slug"]: s["completed"] for s in client.get("/api/studies", headers=ADMIN).json()}["demo"] == 1
+        replay = before["replays"][1][0][0]
+        assert client.get(f"/api/replays/{replay}").status_code == 200
+        # and takes new participants, with the columns the upgrade added
+        joined = client.post("/api/studies/demo/participants", json={"pid": "P004"})
+        assert joined.status_code == 201
+        assert client.post("/api/session/consent", headers={"X-Participant-Token": joined.json()["token"]}).status_code == 200
+
+
+def test_database_that_added_columns_itself_upgrades(tmp_path):
+    """Between 32e42b9 and migrations the server added missing columns at start-up (nullable, no index)."""
+    path = tmp_path / "mid.db"
+    url = release_db(path)
+    conn = sqlite3.connect(path)
+    conn.executescript("ALTER TABLE participants ADD COLUMN panel_session VARCHAR(64);"
+                       "ALTER TABLE participants ADD COLUMN events INTEGER DEFAULT 0;"
+                       "ALTER TABLE evaluations ADD COLUMN client VARCHAR(64);")
+    conn.close()
+    db = Database(url)
+    assert db.upgrade()[1] == migrate.head()
+    with db.engine.connect() as c:
+        assert c.execute(text("SELECT count(*) FROM participants WHERE events = 0 AND claimed_pid IS NULL")).scalar() == 3
+    db.dispose()
+
+
+def test_migrations_at_head_match_the_models(tmp_path):
+    """A model change without a migration fails here (alembic revision --autogenerate writes one)."""
+    db = Database(f"sqlite:///{tmp_path / 'new.db'}")
+    db.upgrade()
+    with db.engine.connect() as conn:
+        ctx = MigrationContext.configure(conn, opts={"compare_type": True, "compare_server_default": True})
+        assert compare_metadata(ctx, Base.metadata) == []
+    db.dispose()
+
+
+def test_newer_database_is_refused(tmp_path, capsys):
+    url = f"sqlite:///{tmp_path / 'future.db'}"
+    db = Database(url)
+    db.upgrade()
+    with db.engine.begin() as conn:
+        conn.execute(text("UPDATE alembic_version SET version_num = '9999_from_the_future'"))
+    with pytest.raises(migrate.DatabaseTooNew, match="9999_from_the_future"):
+        db.upgrade()
+    db.dispose()
+    capsys.readouterr()
+    assert vsearch(["serve", "--db", url, "--port", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "newer vsearch" in err and "9999_from_the_future" in err
+    assert vsearch(["db", "upgrade", "--db", url]) == 2
+    assert vsearch(["db", "current", "--db", url]) == 0
+    assert "newer vsearch" in capsys.readouterr().out
+
+
+def test_db_commands(tmp_path, capsys):
+    url = release_db(tmp_path / "old.db")
+    assert vsearch(["db", "current", "--db", url]) == 0
+    assert capsys.readouterr().out.startswith("no revision: written before migrations")
+    assert vsearch(["db", "upgrade", "--db", url]) == 0
+    assert f"upgraded from no revision to {migrate.head()}" in capsys.readouterr().out
+    assert vsearch(["db", "upgrade", "--db", url]) == 0
+    assert "already at" in capsys.readouterr().out
+    assert vsearch(["db", "current", "--db", url]) == 0
+    assert capsys.readouterr().out.strip() == f"{migrate.head()} (head)"
+    assert vsearch(["db", "history"]) == 0
+    history = capsys.readouterr().out.splitlines()
+    assert history[0].startswith("<base> -> 0001_baseline") and history[-1].startswith(f"0001_baseline -> {migrate.head()} (head)")
+    assert vsearch(["db", "current", "--db", f"sqlite:///{tmp_path / 'missing.db'}"]) == 2
+    assert "no database file" in capsys.readouterr().err
+    assert not (tmp_path / "missing.db").exists()
+
+
+def test_sqlite_synchronous_full_keeps_wal(tmp_path):
+    db = Database(f"sqlite:///{tmp_path / 'full.db'}", sqlite_synchronous="FULL")
+    with db.engine.connect() as conn:
+        assert conn.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        assert conn.exec_driver_sql("PRAGMA synchronous").scalar() == 2  # FULL
+    db.dispose()
+
+
+def test_backup_while_the_server_writes(tmp_path, capsys):
+    """An online copy taken during a burst of steps is consistent: every episode's step count matches its steps."""
+    url = f"sqlite:///{tmp_path / 'live.db'}"
+    app = create_app(Settings(database_url=url, admin_token="test-admin", create_demo=False))
+    stop = threading.Event()
+    with TestClient(app) as client:
+        def play():
+            while not stop.is_set():
+                eid = client.post("/api/episodes", json={"env": "gaussian", "level": 3}).json()["id"]
+                for seq in range(1, 30):
+                    if stop.is_set():
+                        return
+                    client.post(f"/api/episodes/{eid}/steps", json={"seq": seq, "action": "UP" if seq % 2 else "DOWN"})
+
+        player = threading.Thread(target=play)
+        player.start()
+        try:
+            while _steps(tmp_path / "live.db") < 20:
+                stop.wait(0.05)
+            capsys.readouterr()
+            assert vsearch(["db", "backup", str(tmp_path / "copy.db"), "--db", url]) == 0
+            assert "a consistent copy" in capsys.readouterr().out
+        finally:
+            stop.set()
+            player.join()
+    copy = sqlite3.connect(tmp_path / "copy.db")
+    assert copy.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    mismatched = copy.execute("SELECT count(*) FROM episodes e WHERE e.step != "
+                              "(SELECT count(*) FROM steps s WHERE s.episode_id = e.id)").fetchone()[0]
+    assert mismatched == 0 and copy.execute("SELECT count(*) FROM steps").fetchone()[0] >= 20
+    assert copy.execute("SELECT version_num FROM alembic_version").fetchone()[0] == migrate.head()
+    copy.close()
+    assert vsearch(["db", "backup", str(tmp_path / "copy.db"), "--db", url]) == 2  # never overwrites
+
+
+def _steps(path: Path) -> int:
+    conn = sqlite3.connect(path)
+    try:
+        return conn.execute("SELECT count(*) FROM steps").fetchone()[0]
+    finally:
+        conn.close()
