@@ -396,6 +396,14 @@ def current_view(session: Session, lives: LiveEpisodes, episode: models.Episode)
     return image[0]
 
 
+def view_at(session: Session, lives: LiveEpisodes, episode: models.Episode, row: int, col: int) -> np.ndarray:
+    """The 64×64 RGB view of one cell of the episode's level (a cell the participant has entered)."""
+    entry = lives.entry(episode.id)
+    with entry.lock:
+        engine = entry.engine_at(session, episode)
+        return engine.pool.views[int(engine.slot[0]), row, col].copy()
+
+
 def visited_cells(session: Session, episode: models.Episode) -> list[list[int]]:
     rows = session.execute(select(models.Step.row, models.Step.col).where(models.Step.episode_id == episode.id))
     cells = {(episode.start_row, episode.start_col)} | {(r, c) for r, c in rows}

@@ -339,6 +339,9 @@ class SessionStepPublic(BaseModel):
     truncated: bool
     done: bool
     target_cells: list[Cell] | None = None
+    view: str | None = None
+    """The view at `position` as a data:image/png;base64 URL, so that a key press costs one round trip.
+    Only the cell just entered is ever sent: no view of a cell the participant has not paid a step for."""
 
 
 class EventIn(Strict):

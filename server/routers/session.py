@@ -6,6 +6,7 @@ cells only for an episode that is over. All calls need the participant's token.
 
 from __future__ import annotations
 
+import base64
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Response
@@ -22,7 +23,7 @@ from .. import models
 from ..db import Database
 from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
 from ..limits import RateLimited
-from ..live import apply_step, current_view, start_episode, visited_cells
+from ..live import apply_step, current_view, start_episode, view_at, visited_cells
 from ..schemas import (EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode, SessionState,
                        SessionStepCreate, SessionStepPublic)
 from ..study_store import protocol_of
@@ -185,8 +186,10 @@ def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, sessio
     episode, s = apply_step(db, session, lives, e.id, body.seq, body.action, body.client_ts,
                             kinds=("practice", "trial"))
     done = s.terminated or s.truncated
+    view = "data:image/png;base64," + base64.b64encode(encode_png(view_at(session, lives, e, s.row, s.col))).decode()
     return SessionStepPublic(seq=s.seq, position=[s.row, s.col], found=s.found, step=s.seq, terminated=s.terminated,
-                             truncated=s.truncated, done=done, target_cells=episode.target_cells if done else None)
+                             truncated=s.truncated, done=done, target_cells=episode.target_cells if done else None,
+                             view=view)
 
 
 @router.post("/next", response_model=SessionState)

@@ -113,3 +113,23 @@ def test_broken_links_say_what_to_do(page, live_server):
     expect(card).to_contain_text("cannot be used")
     expect(card).not_to_contain_text("Reload")
     assert page.evaluate("() => document.querySelector('link[rel=icon]').href").endswith("/static/favicon.png")
+
+
+def test_one_request_per_key_press(page, live_server):
+    """Issue 12: the step's answer carries the new view, so a press is one round trip, nothing else."""
+    pid = "browser-one-trip"
+    start_study(page, pid)
+    participant = participant_id(live_server, "demo", pid)
+    episode = oracle_episode(live_server, participant)
+    wait_view_loaded(page, 0)
+    requests: list[str] = []
+    page.on("request", lambda r: requests.append(r.url) if "/api/" in r.url else None)
+    moves = moves_away_from_edges(episode["position"], 5)
+    press_all(page, moves, KEYS_ARROWS)
+    wait_for_text(page, "step-count", "5")
+    page.wait_for_function("() => document.querySelector('[data-testid=view]').dataset.step === '5'")
+    steps = [u for u in requests if u.endswith("/api/session/steps")]
+    others = [u for u in requests if u not in steps and "/api/session/events" not in u]  # the event log flushes on its own clock
+    assert len(steps) == 5 and others == [], requests  # no view.png, nothing else per press
+    src = page.evaluate("() => document.querySelector('[data-testid=view]').src")
+    assert src.startswith("data:image/png;base64,")

@@ -132,8 +132,20 @@ export class EpisodeScreen {
       this.flash("flash-miss"); // Space where no unfound target is: a step spent
     }
     this.updateStats();
-    this.refreshView();
+    if (answer.view) this.showView(answer.view, answer.step, answer.position); // one round trip per key
+    else this.refreshView();
     if (answer.done || answer.terminated || answer.truncated) this.finish(answer);
+  }
+
+  /** A view that came with a step's answer: it shows `position`, whatever else is in flight. */
+  showView(url, step, position) {
+    if (step < Number(this.el.view.dataset.step || -1)) return; // a late answer to an older press
+    const old = this.viewUrl;
+    this.viewUrl = url;
+    this.el.view.src = url;
+    this.el.view.dataset.step = String(step);
+    this.seen.set(`${position[0]},${position[1]}`, url);
+    if (old && old.startsWith("blob:") && ![...this.seen.values()].includes(old)) URL.revokeObjectURL(old);
   }
 
   async resync() {
