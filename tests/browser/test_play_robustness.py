@@ -133,3 +133,38 @@ def test_one_request_per_key_press(page, live_server):
     assert len(steps) == 5 and others == [], requests  # no view.png, nothing else per press
     src = page.evaluate("() => document.querySelector('[data-testid=view]').src")
     assert src.startswith("data:image/png;base64,")
+
+
+def test_a_touch_device_is_told_before_consent(browser, live_server):
+    """Issue 12: a phone gets a clear message, and no participant is created for it."""
+    context = browser.new_context(viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True,
+                                  base_url=live_server.url)
+    try:
+        phone = context.new_page()
+        phone.goto("/play/demo?pid=browser-phone")
+        expect(phone.get_by_test_id("device-blocked")).to_contain_text("keyboard")
+        expect(phone.get_by_test_id("consent-accept")).to_have_count(0)
+    finally:
+        context.close()
+    rows = live_server.admin.get("/api/admin/participants", params={"study": "demo"}).json()
+    assert "browser-phone" not in {r["pid"] for r in rows}
+
+
+def test_a_second_tab_stops_the_first(page, live_server):
+    """Issue 12: the study opened again in another tab; the old tab stops and cannot step."""
+    pid = "browser-two-tabs"
+    start_study(page, pid)
+    wait_view_loaded(page, 0)
+    second = page.context.new_page()
+    try:
+        second.goto(f"/play/demo?pid={pid}")
+        expect(page.get_by_test_id("tab-taken-over")).to_be_visible()
+        sent: list[str] = []
+        page.on("request", lambda r: sent.append(r.url) if r.url.endswith("/api/session/steps") else None)
+        page.keyboard.press("ArrowDown")
+        page.keyboard.press("Space")
+        page.wait_for_timeout(500)
+        assert sent == []  # the stale tab sends nothing
+        expect(second.get_by_test_id("step-count")).to_have_text("0")
+    finally:
+        second.close()

@@ -312,8 +312,49 @@ class PlayPage {
   }
 }
 
+// The study is played with a keyboard in a window big enough for the view, the map and the counters.
+const MIN_WIDTH = 800;
+const MIN_HEIGHT = 500;
+
+/** Why this device cannot take part, or null: touch-only devices and small windows are told before consent. */
+function deviceProblem() {
+  const touchOnly = matchMedia("(pointer: coarse)").matches && !matchMedia("(any-pointer: fine)").matches;
+  if (touchOnly) return "This study is played with the arrow keys of a keyboard, so it cannot be done on a phone or tablet.";
+  if (innerWidth < MIN_WIDTH || innerHeight < MIN_HEIGHT) {
+    return `This study needs a browser window of at least ${MIN_WIDTH}×${MIN_HEIGHT} pixels (this one is ${innerWidth}×${innerHeight}). Enlarge the window, or use a computer, then reload.`;
+  }
+  return null;
+}
+
+/**
+ * One tab per participant: a tab that opens the study tells the others (BroadcastChannel), and
+ * they stop taking key presses, so no press is ever sent from a view the participant no longer sees.
+ */
+function guardOneTab(pid) {
+  if (typeof BroadcastChannel === "undefined") return;
+  const channel = new BroadcastChannel(`vsearch-play:${slug}:${pid}`);
+  const me = `${Date.now()}-${Math.random()}`;
+  let stopped = false;
+  window.addEventListener("keydown", (event) => { if (stopped) event.stopImmediatePropagation(); }, true);
+  channel.onmessage = (event) => {
+    if (event.data?.type !== "opened" || event.data.tab === me || stopped) return;
+    stopped = true;
+    clear(root).append(h("div", { class: "card", role: "alert", testid: "tab-taken-over" },
+      h("h1", {}, "The study is open in another tab"),
+      h("p", {}, "You opened this study again in another tab or window, so this one has stopped. Continue there."),
+      h("p", {}, h("button", { type: "button", onclick: () => location.reload() }, "Continue in this tab instead"))));
+  };
+  channel.postMessage({ type: "opened", tab: me });
+}
+
 async function main() {
   const pid = (params.get("pid") || "").trim();
+  const problem = deviceProblem();
+  if (problem) {
+    clear(root).append(h("div", { class: "card", role: "alert", testid: "device-blocked" },
+      h("h1", {}, "Please use a computer with a keyboard"), h("p", {}, problem)));
+    return;
+  }
   if (!slug) {
     clear(root).append(h("div", { class: "card", testid: "play-error" },
       h("h1", {}, "This study link is incomplete"),
@@ -331,6 +372,7 @@ async function main() {
     return;
   }
   document.title = `${study.title} · vsearch`;
+  guardOneTab(pid);
   const { client, session } = await connect(pid);
   const log = new EventLog(client);
   log.watchWindow();
