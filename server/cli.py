@@ -268,6 +268,14 @@ def cmd_db_history(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_db_revision(args: argparse.Namespace) -> int:
+    from . import migrate
+
+    path = migrate.new_revision(args.message)
+    print(f"{path}: read it, edit what autogenerate cannot know (renames, data), and add a test")
+    return 0
+
+
 def cmd_db_backup(args: argparse.Namespace) -> int:
     import os
     import shutil
@@ -365,6 +373,9 @@ def register(subparsers) -> None:
     cu.set_defaults(func=cmd_db_current)
     h = dbsub.add_parser("history", help="the schema revisions this vsearch knows, oldest first")
     h.set_defaults(func=cmd_db_history)
+    r = dbsub.add_parser("revision", help="for developers: write the next migration from the models' difference to head")
+    r.add_argument("message", help="what changed, e.g. 'participants: browser language'")
+    r.set_defaults(func=cmd_db_revision)
     b = dbsub.add_parser("backup", help="an online, consistent copy (SQLite's backup API, or pg_dump for PostgreSQL)")
     b.add_argument("file", help="the new file to write")
     b.add_argument("--db", default=None, help="SQLAlchemy database URL")

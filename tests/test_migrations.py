@@ -11,7 +11,7 @@ import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from fastapi.testclient import TestClient
-from sqlalchemy import create_engine, text
+from sqlalchemy import Column, MetaData, String, Table, text
 
 from server import migrate
 from server.db import Database
@@ -94,13 +94,27 @@ def test_database_that_added_columns_itself_upgrades(tmp_path):
 
 
 def test_migrations_at_head_match_the_models(tmp_path):
-    """A model change without a migration fails here (alembic revision --autogenerate writes one)."""
+    """A model change without a migration fails here (`vsearch db revision "what changed"` drafts one)."""
     db = Database(f"sqlite:///{tmp_path / 'new.db'}")
     db.upgrade()
     with db.engine.connect() as conn:
         ctx = MigrationContext.configure(conn, opts={"compare_type": True, "compare_server_default": True})
-        assert compare_metadata(ctx, Base.metadata) == []
+        diff = compare_metadata(ctx, Base.metadata)
     db.dispose()
+    assert diff == [], f"the models differ from the migrations at head: {diff}; write a migration"
+
+
+def test_a_model_change_without_a_migration_is_caught(tmp_path):
+    changed = MetaData()
+    for table in Base.metadata.tables.values():
+        table.to_metadata(changed)
+    Table("participants", changed, Column("language", String(16)), extend_existing=True)
+    db = Database(f"sqlite:///{tmp_path / 'new.db'}")
+    db.upgrade()
+    with db.engine.connect() as conn:
+        diff = compare_metadata(MigrationContext.configure(conn), changed)
+    db.dispose()
+    assert [d[0] for d in diff] == ["add_column"] and diff[0][3].name == "language"
 
 
 def test_newer_database_is_refused(tmp_path, capsys):
@@ -188,3 +202,19 @@ def _steps(path: Path) -> int:
         return conn.execute("SELECT count(*) FROM steps").fetchone()[0]
     finally:
         conn.close()
+
+
+def test_db_revision_drafts_the_next_migration(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    scratch = tmp_path / "migrations"
+    shutil.copytree(migrate.MIGRATIONS, scratch, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(migrate, "MIGRATIONS", scratch)
+    n, before = len(migrate.history()), migrate.head()
+    assert vsearch(["db", "revision", "Participants: browser language"]) == 0
+    drafted = scratch / "versions" / f"{n + 1:04d}_participants_browser_language.py"
+    assert str(drafted) in capsys.readouterr().out
+    source = drafted.read_text()
+    assert f"down_revision = '{before}'" in source
+    assert migrate.head() == drafted.stem  # the models match head, so the draft is empty
+    assert "op." not in source.split("def upgrade")[1].split("def downgrade")[0]
