@@ -380,3 +380,17 @@ def test_favicon_and_a_cut_short_play_link(client):
     for path in ("/play/", "/play"):
         page = client.get(path)
         assert page.status_code == 200 and "text/html" in page.headers["content-type"]
+
+
+def test_a_fresh_server_has_a_replay_to_watch(client):
+    """Issue 12: the home page's tile works on a fresh server; the replay is on a training level."""
+    from server.routers.replays import SHOWCASE
+
+    first = client.get("/api/replays/random?player=agent")
+    assert first.status_code == 200, first.text
+    replay = client.get(first.json()["url"].replace("/replays/", "/api/replays/")).json()
+    assert (replay["env"], replay["agent"], replay["level"]) == SHOWCASE and replay["player"] == "agent"
+    assert replay["level"] < 1_000_000_000  # never a test level (the demo study's trials are test levels)
+    again = client.get("/api/replays/random?player=agent").json()
+    assert again["id"] == first.json()["id"]  # recorded once, not per request
+    assert len(client.get("/api/replays").json()) == 1

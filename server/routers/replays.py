@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import random
 import threading
@@ -12,6 +13,7 @@ import numpy as np
 from fastapi import APIRouter, HTTPException, Path, Query, Request, Response
 from fastapi.responses import RedirectResponse
 from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
 
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.replay import memory_from_bytes
@@ -19,7 +21,7 @@ from vsearch_core.scenes.base import Scene
 from vsearch_core.viz import draw_path, encode_png, pca_colour_maps, upscale_map
 
 from .. import models
-from ..deps import AdminDep, SessionDep
+from ..deps import AdminDep, DbDep, SessionDep
 from ..schemas import ReplayPublic, ReplayRef, ReplaySummary
 
 router = APIRouter(prefix="/replays", tags=["replays"])
@@ -98,8 +100,34 @@ def list_replays(
     return [summary(r) for r in rows]
 
 
+# A fresh server records one replay for its home page's "watch an agent search" tile: the
+# exhaustive sweep on a training level, so that it shows no study's trial and no test level.
+SHOWCASE = ("gaussian", "exhaustive", 7)
+
+
+def record_showcase(db, session) -> bool:
+    """Record the showcase replay once in the database's life; False if it was recorded before."""
+    from vsearch_core.policies import make_policy
+
+    from ..players import play_agent, record_to_rows
+
+    if session.get(models.ServerConfig, "showcase_recorded") is not None:
+        return False
+    env, agent, level = SHOWCASE
+    spec = make_spec(env)
+    episode, steps, replay = record_to_rows(spec, play_agent(spec, make_policy(agent, spec, seed=0), level, 0), agent)
+    with contextlib.suppress(IntegrityError), db.writing():
+        session.add(models.ServerConfig(key="showcase_recorded", value="1"))
+        session.add(episode)
+        session.flush()
+        session.add_all(steps)
+        session.add(replay)
+        session.commit()
+    return True
+
+
 @router.get("/random", response_model=ReplayRef, responses={307: {"description": "redirect to the replay page"}})
-def random_replay(request: Request, session: SessionDep,
+def random_replay(request: Request, session: SessionDep, db: DbDep,
                   player: Annotated[Literal["agent"], Query()] = "agent",
                   env: Annotated[str | None, Query(max_length=32)] = None):
     """A random agent replay: JSON `{"id", "url"}`, or a redirect to its page for a browser."""
@@ -107,6 +135,8 @@ def random_replay(request: Request, session: SessionDep,
     if env is not None:
         q = q.where(models.Replay.env == env)
     n = session.scalar(select(func.count()).select_from(q.subquery())) or 0
+    if n == 0 and env in (None, SHOWCASE[0]) and record_showcase(db, session):
+        n = session.scalar(select(func.count()).select_from(q.subquery())) or 0
     if n == 0:
         raise HTTPException(404, "no agent replays yet: run an evaluation or POST /api/episodes with an agent")
     replay_id = session.scalar(q.order_by(models.Replay.id).offset(random.randrange(n)).limit(1))

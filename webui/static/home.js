@@ -13,7 +13,7 @@ async function pickReplay() {
   } catch {
     tile.removeAttribute("href");
     document.getElementById("replay-note").textContent =
-      "No agent replays recorded yet: evaluate an agent (vsearch evaluate, or POST /api/evaluations) to make some.";
+      "No agent replays recorded yet: start an evaluation (POST /api/evaluations) or an agent episode (POST /api/episodes) on this server to make some.";
   }
 }
 
