@@ -193,3 +193,15 @@ def test_api_docs_render_with_the_network_blocked(page, live_server):
     expect(page.locator(".swagger-ui .info .title")).to_contain_text("vsearch", timeout=20_000)
     expect(page.locator(".opblock").first).to_be_visible()
     assert refused == []
+
+
+@pytest.mark.parametrize("width, height", [(1024, 640), (1366, 768)])
+def test_results_fit_without_sideways_scrolling(page, live_server, width, height):
+    """Issue 12: /results fits a 1024 px screen; the source column is a short label with details on hover."""
+    page.set_viewport_size({"width": width, "height": height})
+    page.goto("/results")
+    expect(page.get_by_test_id("results-table")).to_be_visible()
+    expect(page.get_by_test_id("policies-table")).to_be_visible()
+    overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
+    widths = page.evaluate("() => [...document.querySelectorAll('table, .curves, figure, img, pre, h1, p')].filter(e => e.scrollWidth > window.innerWidth - 30).map(e => e.tagName + '.' + e.className + ' ' + e.scrollWidth + ' ' + e.getBoundingClientRect().width)")
+    assert overflow <= 0, f"{overflow} px of sideways scroll at {width} px: {widths}"

@@ -56,13 +56,15 @@ function runsText(row) {
   return `${runs} ${unit}${runs === 1 ? "" : "s"} × ${row.episodes ?? "?"}`;
 }
 
+/** A short label for where a row came from; the whole source is its hover text. */
 function sourceCell(source) {
   if (!source) return "";
   const text = String(source);
   const evaluation = /^evaluation (\S+)$/.exec(text);
-  if (evaluation) return h("a", { href: `/api/evaluations/${encodeURIComponent(evaluation[1])}` }, text);
-  if (text.startsWith("/") || text.startsWith("http")) return h("a", { href: text }, text);
-  return text;
+  if (evaluation) return h("a", { href: `/api/evaluations/${encodeURIComponent(evaluation[1])}`, title: text }, "evaluation");
+  if (text.startsWith("/") || text.startsWith("http")) return h("a", { href: text, title: text }, "link");
+  const label = text.startsWith("vsearch reproduce") ? "shipped table" : text.startsWith("study ") ? text : text.split(" (")[0];
+  return h("span", { title: text }, label);
 }
 
 function buildTable(rows, thesis) {
@@ -98,7 +100,7 @@ function buildTable(rows, thesis) {
         row.verdict ? h("span", { class: `verdict ${row.verdict}`, title: VERDICT_TEXT[row.verdict] }, MARKS[row.verdict]) : ""),
       h("td", {}, row.missing ? "" : runsText(row)),
       h("td", { class: "source" }, row.missing ? "not run yet" : [sourceCell(row.source),
-        row.note ? h("div", { class: "note" }, row.note) : null]));
+        row.note ? h("details", { class: "note" }, h("summary", {}, "note"), row.note) : null]));
     previousEnv = row.env;
     body.append(tr);
   }
