@@ -168,3 +168,25 @@ def test_a_second_tab_stops_the_first(page, live_server):
         expect(second.get_by_test_id("step-count")).to_have_text("0")
     finally:
         second.close()
+
+
+def _in_view(page, testid: str) -> bool:
+    box = page.get_by_test_id(testid).first.bounding_box()
+    size = page.viewport_size
+    return box is not None and box["y"] >= 0 and box["y"] + box["height"] <= size["height"] and box["x"] + box["width"] <= size["width"]
+
+
+@pytest.mark.parametrize("width, height", [(1024, 640), (1366, 768)])
+def test_pages_fit_without_scrolling(page, live_server, width, height):
+    """Issue 12: at both laptop sizes, every button that moves the study on, the view and the counters are on screen."""
+    page.set_viewport_size({"width": width, "height": height})
+    page.goto(f"/play/demo?pid=browser-fit-{width}")
+    expect(page.get_by_test_id("consent-accept")).to_be_visible()
+    assert _in_view(page, "consent-accept"), "consent button below the fold"
+    page.get_by_test_id("consent-accept").click()
+    expect(page.get_by_test_id("instructions-continue")).to_be_visible()
+    assert _in_view(page, "instructions-continue"), "the instructions' start button below the fold"
+    page.get_by_test_id("instructions-continue").click()
+    wait_view_loaded(page)
+    for testid in ("view", "step-count", "found-count"):
+        assert _in_view(page, testid), f"{testid} below the fold"

@@ -205,3 +205,17 @@ def test_results_fit_without_sideways_scrolling(page, live_server, width, height
     overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
     widths = page.evaluate("() => [...document.querySelectorAll('table, .curves, figure, img, pre, h1, p')].filter(e => e.scrollWidth > window.innerWidth - 30).map(e => e.tagName + '.' + e.className + ' ' + e.scrollWidth + ' ' + e.getBoundingClientRect().width)")
     assert overflow <= 0, f"{overflow} px of sideways scroll at {width} px: {widths}"
+
+
+def test_a_replay_page_fits_a_laptop_screen(page, live_server):
+    """Issue 12: at 1366×768 the scene, the timeline controls and the metrics need no scrolling."""
+    page.set_viewport_size({"width": 1366, "height": 768})
+    ref = live_server.public.get("/api/replays/random?player=agent").json()
+    page.goto(ref["url"])
+    page.wait_for_function("() => document.querySelector('[data-testid=replay-canvas]')?.dataset.step !== undefined")
+    for testid in ("replay-canvas", "replay-scrubber", "replay-play"):
+        box = page.get_by_test_id(testid).first.bounding_box()
+        assert box is not None and box["y"] + box["height"] <= 768 and box["x"] + box["width"] <= 1366, (testid, box)
+    tall = page.evaluate("""() => [...document.querySelectorAll('main *')].filter(e => e.getBoundingClientRect().bottom > window.innerHeight)
+        .map(e => `${e.tagName}.${e.className} ${Math.round(e.getBoundingClientRect().bottom)}`).slice(0, 6)""")
+    assert tall == [], tall  # nothing of the page's content sits below the fold
