@@ -1,9 +1,15 @@
 """Schema migrations: a database the release before migrations wrote upgrades with nothing lost,
-the migrations at head match the models, a newer database is refused, and `vsearch db`."""
+the migrations at head match the models, a newer database is refused, and `vsearch db`.
+
+The PostgreSQL cases start a throwaway server (tests/postgres_server.py) and are skipped, with
+the reason, where one cannot start."""
 
 from __future__ import annotations
 
+import contextlib
+import shutil
 import sqlite3
+import subprocess
 import threading
 from pathlib import Path
 
@@ -19,6 +25,8 @@ from server.main import create_app
 from server.models import Base
 from server.settings import Settings
 from vsearch_core.cli import main as vsearch
+
+from postgres_server import new_database, postgres_server, why_not
 
 RELEASE_SQL = Path(__file__).parent / "data" / "release-32e42b9.sql"
 ADMIN = {"Authorization": "Bearer test-admin"}
@@ -93,9 +101,30 @@ def test_database_that_added_columns_itself_upgrades(tmp_path):
     db.dispose()
 
 
-def test_migrations_at_head_match_the_models(tmp_path):
+@pytest.fixture(scope="module")
+def postgres():
+    reason = why_not()
+    if reason:
+        pytest.skip(f"PostgreSQL cannot start here: {reason}")
+    with contextlib.ExitStack() as stack:
+        try:
+            template = stack.enter_context(postgres_server())
+        except subprocess.CalledProcessError as err:
+            pytest.skip(f"PostgreSQL did not start: {(err.stderr or b'').decode().strip().splitlines()[-1:]}")
+        yield template
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def new_url(request, tmp_path):
+    """An empty database on each backend."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'new.db'}"
+    return new_database(request.getfixturevalue("postgres"))
+
+
+def test_migrations_at_head_match_the_models(new_url):
     """A model change without a migration fails here (`vsearch db revision "what changed"` drafts one)."""
-    db = Database(f"sqlite:///{tmp_path / 'new.db'}")
+    db = Database(new_url)
     db.upgrade()
     with db.engine.connect() as conn:
         ctx = MigrationContext.configure(conn, opts={"compare_type": True, "compare_server_default": True})
@@ -218,3 +247,52 @@ def test_db_revision_drafts_the_next_migration(tmp_path, monkeypatch, capsys):
     assert f"down_revision = '{before}'" in source
     assert migrate.head() == drafted.stem  # the models match head, so the draft is empty
     assert "op." not in source.split("def upgrade")[1].split("def downgrade")[0]
+
+
+def test_release_rows_upgrade_on_postgresql(tmp_path, postgres):
+    """The release database's rows, copied into a PostgreSQL database with the release's schema
+    and no alembic_version (as that release's create_all left it), survive the upgrade."""
+    from sqlalchemy import select
+
+    old = Database(release_db(tmp_path / "old.db"))
+    url = new_database(postgres)
+    pg = Database(url)
+    migrate.upgrade(pg.engine, url, revision="0001_baseline")
+    with pg.engine.begin() as conn:
+        conn.execute(text("DROP TABLE alembic_version"))
+    old_columns = {t: set(cols) for t, (cols, _) in rows(tmp_path / "old.db").items()}
+
+    def snapshot(engine):
+        out = {}
+        with engine.connect() as conn:
+            for table in Base.metadata.sorted_tables:
+                cols = [c for c in table.columns if c.name in old_columns[table.name]]
+                out[table.name] = conn.execute(select(*cols).order_by(*table.primary_key.columns)).all()
+        return out
+
+    before = snapshot(old.engine)
+    with pg.engine.begin() as conn:
+        plain = MetaData()  # the old columns only, without the models' Python-side defaults
+        for table in Base.metadata.sorted_tables:
+            cols = [Column(c.name, c.type) for c in table.columns if c.name in old_columns[table.name]]
+            if before[table.name]:
+                conn.execute(Table(table.name, plain, *cols).insert(), [dict(zip([c.name for c in cols], r)) for r in before[table.name]])
+        conn.execute(text("SELECT setval('studies_id_seq', (SELECT max(id) FROM studies))"))
+    assert migrate.state(pg.engine) == (None, True)
+    assert pg.upgrade() == (None, migrate.head())
+    assert snapshot(pg.engine) == before
+    with pg.engine.connect() as conn:
+        ctx = MigrationContext.configure(conn, opts={"compare_type": True, "compare_server_default": True})
+        assert compare_metadata(ctx, Base.metadata) == []
+        assert conn.execute(text("SELECT count(*) FROM participants WHERE events = 0")).scalar() == 3
+    pg.dispose()
+    old.dispose()
+
+    # and it serves, then backs up through pg_dump
+    app = create_app(Settings(database_url=url, admin_token="test-admin", data_dir=str(tmp_path / "data")))
+    with TestClient(app) as client:
+        assert {s["slug"]: s["completed"] for s in client.get("/api/studies", headers=ADMIN).json()}["demo"] == 1
+        assert client.post("/api/studies/demo/participants", json={"pid": "P004"}).status_code == 201
+    if shutil.which("pg_dump"):
+        assert vsearch(["db", "backup", str(tmp_path / "pg.dump"), "--db", url]) == 0
+        assert (tmp_path / "pg.dump").read_bytes()[:5] == b"PGDMP"
