@@ -39,6 +39,9 @@ def test_participant_completes_demo_by_key_presses(page, live_server, screenshot
     for k in range(episodes):
         kind = "practice" if k < study["n_practice"] else "trial"
         index = k if kind == "practice" else k - study["n_practice"]
+        if kind == "trial" and index == 0 and study["n_practice"]:  # issue 12: a screen says the real trials begin
+            expect(page.get_by_test_id("trials-begin")).to_contain_text("real searches begin now")
+            page.get_by_test_id("trials-start").click()
         trial_index = page.get_by_test_id("trial-index")
         expect(trial_index).to_have_attribute("data-kind", kind)
         expect(trial_index).to_have_attribute("data-index", str(index))

@@ -190,8 +190,12 @@ class PlayPage {
     switch (session.phase) {
       case "consent": return this.consent();
       case "instructions": return this.instructions();
-      case "practice":
-      case "trials": return this.episode(session);
+      case "practice": return this.episode(session);
+      case "trials":
+        // after a practice, say plainly that what follows counts (once, and never mid-search)
+        if (session.n_practice > 0 && session.trial_index === 0 && !(session.episode && session.episode.step > 0)
+            && !this.trialsAnnounced) return this.trialsBegin(session);
+        return this.episode(session);
       case "questionnaire": return this.questionnaire();
       case "complete": return this.complete(session);
       default: throw new Error(`unknown phase ${session.phase}`);
@@ -224,11 +228,29 @@ class PlayPage {
         : h("p", {}, "You see one small part of the scene at a time. Move with the arrow keys or ",
           h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
           ", and press ", h("kbd", {}, "Space"), " when a target is in your view. Find every target in as few steps as you can."),
+      h("ul", { class: "rules", testid: "instruction-rules" },
+        h("li", {}, "One key press is one step: holding a key down still moves you one cell."),
+        h("li", {}, "A target is a small red square in your view. Press ", h("kbd", {}, "Space"),
+          " while it is in view; the counter goes up and the view is marked “✓ found here”."),
+        h("li", {}, "Two targets can share one cell: one press of ", h("kbd", {}, "Space"), " there finds both."),
+        h("li", {}, "A press of ", h("kbd", {}, "Space"), " where no target is costs a step, like a move.")),
       examples.length ? h("h2", {}, "Example scenes (targets marked)") : null,
       examples.length ? h("div", { class: "examples" }, examples) : null,
       h("p", { class: "muted" },
         `${s.n_practice || 0} practice search${s.n_practice === 1 ? "" : "es"} with feedback, then ${s.n_trials} search${s.n_trials === 1 ? "" : "es"}.`),
       h("p", {}, go)));
+  }
+
+  trialsBegin(session) {
+    this.trialsAnnounced = true;
+    const go = h("button", { type: "button", testid: "trials-start" }, "Start the first search");
+    go.addEventListener("click", () => this.episode(session));
+    clear(root).append(h("div", { class: "card", testid: "trials-begin" },
+      h("h1", {}, "The practice is over: the real searches begin now"),
+      h("p", {}, `${session.n_trials} search${session.n_trials === 1 ? "" : "es"} follow. They count, and there is no feedback between them. `,
+        "Find every target in as few steps as you can."),
+      h("p", {}, go)));
+    go.focus();
   }
 
   async episode(session) {
