@@ -21,12 +21,13 @@ from alembic import command
 from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
-from sqlalchemy import inspect
+from sqlalchemy import inspect, text
 from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.exc import IntegrityError, OperationalError
 
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 BASELINE = "0001_baseline"
+_PG_LOCK = 0x76736561726368  # "vsearch"
 
 
 class DatabaseTooNew(RuntimeError):
@@ -77,12 +78,22 @@ def check_not_newer(engine: Engine, url: str) -> str | None:
 
 @contextlib.contextmanager
 def _migration_lock(engine: Engine) -> Iterator[None]:
-    """One migrating process at a time on an SQLite file: an flock on the file itself.
+    """One migrating process at a time: an advisory lock on PostgreSQL, an flock on an SQLite file.
 
     pysqlite runs DDL outside transactions, so two processes starting on a new file could
     otherwise interleave their CREATE TABLEs. (SQLite's own locks are fcntl locks, which
     are independent of flock on Linux.)
     """
+    if engine.url.get_backend_name() == "postgresql":  # a session-level advisory lock, held on its own connection
+        with engine.connect() as conn:
+            conn.execute(text("SELECT pg_advisory_lock(:key)"), {"key": _PG_LOCK})
+            conn.commit()
+            try:
+                yield
+            finally:
+                conn.execute(text("SELECT pg_advisory_unlock(:key)"), {"key": _PG_LOCK})
+                conn.commit()
+        return
     database = engine.url.database if engine.url.get_backend_name() == "sqlite" else None
     if not database or database == ":memory:" or database.startswith("file:"):
         yield

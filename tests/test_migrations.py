@@ -296,3 +296,15 @@ def test_release_rows_upgrade_on_postgresql(tmp_path, postgres):
     if shutil.which("pg_dump"):
         assert vsearch(["db", "backup", str(tmp_path / "pg.dump"), "--db", url]) == 0
         assert (tmp_path / "pg.dump").read_bytes()[:5] == b"PGDMP"
+
+
+def test_concurrent_upgrades_of_a_new_database(new_url):
+    """Server processes starting together on a new database: one migrates, the others wait and find it done."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    dbs = [Database(new_url) for _ in range(4)]
+    with ThreadPoolExecutor(len(dbs)) as pool:
+        results = list(pool.map(lambda db: db.upgrade(), dbs))
+    assert sorted(results, key=str) == sorted([(None, migrate.head())] + [(migrate.head(), migrate.head())] * 3, key=str)
+    for db in dbs:
+        db.dispose()
