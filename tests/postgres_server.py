@@ -14,6 +14,8 @@ import uuid
 from pathlib import Path
 from typing import Iterator
 
+import pytest
+
 
 def _bin(name: str) -> str | None:
     found = sorted(glob.glob(f"/usr/lib/postgresql/*/bin/{name}"))
@@ -49,7 +51,8 @@ def postgres_server() -> Iterator[str]:
     try:
         subprocess.run([*as_user, _bin("initdb"), "-D", str(data), "-U", "postgres", "-A", "trust", "--no-sync",
                         "-E", "UTF8"], **run)
-        opts = f"-c listen_addresses='' -c unix_socket_directories={root} -c fsync=off -c full_page_writes=off"
+        opts = (f"-c listen_addresses='' -c unix_socket_directories={root} -c fsync=off -c full_page_writes=off"
+                " -c max_connections=300")
         subprocess.run([*as_user, _bin("pg_ctl"), "-D", str(data), "-o", opts, "-l", str(root / "log"), "-w", "start"], **run)
         try:
             yield f"postgresql+psycopg://postgres@/{{database}}?host={root}"
@@ -68,3 +71,17 @@ def new_database(template: str) -> str:
     with psycopg.connect(dbname="postgres", user="postgres", host=host, autocommit=True) as conn:
         conn.execute(f'CREATE DATABASE "{name}"')
     return template.format(database=name)
+
+
+@pytest.fixture(scope="module")
+def postgres():
+    """A throwaway server for a test module (its URL template); skips, saying why, where none can start."""
+    reason = why_not()
+    if reason:
+        pytest.skip(f"PostgreSQL cannot start here: {reason}")
+    with contextlib.ExitStack() as stack:
+        try:
+            template = stack.enter_context(postgres_server())
+        except subprocess.CalledProcessError as err:
+            pytest.skip(f"PostgreSQL did not start: {(err.stderr or b'').decode().strip().splitlines()[-1:]}")
+        yield template

@@ -6,10 +6,8 @@ the reason, where one cannot start."""
 
 from __future__ import annotations
 
-import contextlib
 import shutil
 import sqlite3
-import subprocess
 import threading
 from pathlib import Path
 
@@ -26,7 +24,7 @@ from server.models import Base
 from server.settings import Settings
 from vsearch_core.cli import main as vsearch
 
-from postgres_server import new_database, postgres_server, why_not
+from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 
 RELEASE_SQL = Path(__file__).parent / "data" / "release-32e42b9.sql"
 ADMIN = {"Authorization": "Bearer test-admin"}
@@ -99,19 +97,6 @@ def test_database_that_added_columns_itself_upgrades(tmp_path):
     with db.engine.connect() as c:
         assert c.execute(text("SELECT count(*) FROM participants WHERE events = 0 AND claimed_pid IS NULL")).scalar() == 3
     db.dispose()
-
-
-@pytest.fixture(scope="module")
-def postgres():
-    reason = why_not()
-    if reason:
-        pytest.skip(f"PostgreSQL cannot start here: {reason}")
-    with contextlib.ExitStack() as stack:
-        try:
-            template = stack.enter_context(postgres_server())
-        except subprocess.CalledProcessError as err:
-            pytest.skip(f"PostgreSQL did not start: {(err.stderr or b'').decode().strip().splitlines()[-1:]}")
-        yield template
 
 
 @pytest.fixture(params=["sqlite", "postgresql"])
