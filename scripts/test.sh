@@ -6,6 +6,10 @@ if ! command -v chromium >/dev/null 2>&1; then
   # Debian's Chromium drives the browser tests (Playwright's own download cannot reach the net here)
   (apt-get install -y -q chromium || (apt-get update -q && apt-get install -y -q chromium)) >/dev/null
 fi
+if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 && ! command -v initdb >/dev/null 2>&1; then
+  # Debian's PostgreSQL server: the database tests also run against a throwaway one (tests/postgres_server.py)
+  (apt-get install -y -q postgresql || (apt-get update -q && apt-get install -y -q postgresql)) >/dev/null
+fi
 pip install -q torch==2.13.0
 pip install -q -e '.[dev]'
 python -m pytest -q "$@"
