@@ -185,6 +185,8 @@ def test_pages_fit_without_scrolling(page, live_server, width, height):
     assert _in_view(page, "consent-accept"), "consent button below the fold"
     page.get_by_test_id("consent-accept").click()
     expect(page.get_by_test_id("instructions-continue")).to_be_visible()
+    page.wait_for_function(  # measure the laid-out page, with its example scenes loaded
+        "() => [...document.querySelectorAll('[data-testid=example-scene]')].every((img) => img.complete && img.naturalWidth > 0)")
     boxes = page.evaluate("() => [...document.querySelectorAll('.card > *')].map(e => `${e.tagName}.${e.className} ${Math.round(e.getBoundingClientRect().top)}-${Math.round(e.getBoundingClientRect().bottom)}`)")
     assert _in_view(page, "instructions-continue"), f"the instructions' start button below the fold: {boxes}"
     page.get_by_test_id("instructions-continue").click()

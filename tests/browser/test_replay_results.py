@@ -211,8 +211,11 @@ def test_a_replay_page_fits_a_laptop_screen(page, live_server):
     """Issue 12: at 1366×768 the scene, the timeline controls and the metrics need no scrolling."""
     page.set_viewport_size({"width": 1366, "height": 768})
     ref = live_server.public.get("/api/replays/random?player=agent").json()
-    page.goto(ref["url"])
+    # the tallest side panel is a spatial agent's, with its memory map: use one where the module made one
+    with_memory = [r for r in live_server.admin.get("/api/replays").json() if r.get("has_memory")]
+    page.goto(f"/replays/{with_memory[0]['id']}" if with_memory else ref["url"])
     page.wait_for_function("() => document.querySelector('[data-testid=replay-canvas]')?.dataset.step !== undefined")
+    page.wait_for_timeout(300)  # one more layout after the scene is drawn
     for testid in ("replay-canvas", "replay-scrubber", "replay-play"):
         box = page.get_by_test_id(testid).first.bounding_box()
         assert box is not None and box["y"] + box["height"] <= 768 and box["x"] + box["width"] <= 1366, (testid, box)

@@ -221,8 +221,10 @@ class PlayPage {
     }
     const go = h("button", { testid: "instructions-continue" }, s.n_practice ? "Start the practice" : "Start the first search");
     this.onPress(go, () => this.post("/api/session/instructions"));
+    // the start button sits beside the title, so that it is on screen at 1024×640 whatever the text's length
     clear(root).append(h("div", { class: "card" },
-      h("h1", {}, "How to search"),
+      h("div", { class: "title-row" }, h("h1", {}, "How to search"), go),
+      h("div", { class: "instructions-grid" }, h("div", {},
       s.instructions_html
         ? h("div", { class: "instructions", html: s.instructions_html })
         : h("p", {}, "You see one small part of the scene at a time. Move with the arrow keys or ",
@@ -233,12 +235,10 @@ class PlayPage {
         h("li", {}, "A target is a small red square in your view. Press ", h("kbd", {}, "Space"),
           " while it is in view; the counter goes up and the view is marked “✓ found here”."),
         h("li", {}, "Two targets can share one cell: one press of ", h("kbd", {}, "Space"), " there finds both."),
-        h("li", {}, "A press of ", h("kbd", {}, "Space"), " where no target is costs a step, like a move.")),
-      examples.length ? h("h2", {}, "Example scenes (targets marked)") : null,
-      examples.length ? h("div", { class: "examples" }, examples) : null,
+        h("li", {}, "A press of ", h("kbd", {}, "Space"), " where no target is costs a step, like a move."))),
+      examples.length ? h("div", {}, h("h2", {}, "Example scenes (targets marked)"), h("div", { class: "examples" }, examples)) : null),
       h("p", { class: "muted" },
-        `${s.n_practice || 0} practice search${s.n_practice === 1 ? "" : "es"} with feedback, then ${s.n_trials} search${s.n_trials === 1 ? "" : "es"}.`),
-      h("p", {}, go)));
+        `${s.n_practice || 0} practice search${s.n_practice === 1 ? "" : "es"} with feedback, then ${s.n_trials} search${s.n_trials === 1 ? "" : "es"}.`)));
   }
 
   trialsBegin(session) {

@@ -54,7 +54,7 @@ class ReplayPanel {
             row("success", m.success === undefined ? "–" : m.success ? "yes" : "no"),
             row("shortest", m.shortest === undefined ? "–" : String(m.shortest)),
             row("SPL", formatMetric(m.spl, 3)))),
-          h("p", { class: "muted" }, "In the 3D viewer:", h("br"), h("code", { testid: "viewer-command" }, `vsearch view --replay ${this.id}`)),
+          h("p", { class: "muted" }, "3D: ", h("code", { testid: "viewer-command" }, `vsearch view --replay ${this.id}`)),
           compare ? h("p", {}, h("a", { href: `/replays/${encodeURIComponent(this.id)}` }, "open this replay alone")) : null)));
   }
 
