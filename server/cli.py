@@ -140,6 +140,64 @@ def cmd_admin_token(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study_database(args: argparse.Namespace):
+    """The settings a study command uses, resolved as `vsearch serve` does; says which on stderr."""
+    import os
+
+    from sqlalchemy.engine import make_url
+
+    settings = _settings(args.db)
+    _check_url(settings.database_url)
+    if args.db:
+        source = "from --db"
+    elif any(k.upper() == "VSEARCH_DATABASE_URL" for k in os.environ):  # pydantic-settings ignores case
+        source = "from VSEARCH_DATABASE_URL"
+    else:
+        source = "default; set VSEARCH_DATABASE_URL or --db to use the server's"
+    shown = make_url(settings.database_url).render_as_string(hide_password=True)
+    print(f"database: {shown} ({source})", file=sys.stderr)
+    return settings, shown
+
+
+def _open_existing_db(args: argparse.Namespace):
+    """(database, its URL as shown) for a reading command: never creates a file or tables.
+
+    The schema is brought to head, as `vsearch serve` does, so the ORM can read an older one.
+    """
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import DBAPIError
+
+    from vsearch_core.cli import CliError
+
+    from . import migrate
+    from .db import Database
+
+    settings, shown = _study_database(args)
+    parsed = make_url(settings.database_url)
+    if parsed.get_backend_name() == "sqlite":
+        if not parsed.database or parsed.database == ":memory:":
+            raise CliError("an in-memory SQLite database has no studies; give --db sqlite:///FILE")
+        if not Path(parsed.database).is_file():
+            raise CliError(f"no database file {parsed.database} ({shown}); give the server's with --db or "
+                           "VSEARCH_DATABASE_URL")
+    db = Database(settings.database_url, sqlite_synchronous=settings.sqlite_synchronous)
+    try:
+        _, has_tables = migrate.state(db.engine)
+        if not has_tables:
+            raise CliError(f"{shown} has no vsearch tables (no server has used it)")
+        db.upgrade()
+    except migrate.DatabaseTooNew as err:
+        db.dispose()
+        raise CliError(str(err)) from None
+    except DBAPIError as err:  # no server to connect to, or a file that is not a database
+        db.dispose()
+        raise CliError(f"cannot read {shown}: {' '.join(str(err.orig).split())}") from None
+    except CliError:
+        db.dispose()
+        raise
+    return db, shown
+
+
 def cmd_study_create(args: argparse.Namespace) -> int:
     from studies.protocol import load_protocol
     from vsearch_core.cli import CliError
@@ -147,12 +205,16 @@ def cmd_study_create(args: argparse.Namespace) -> int:
     from .study_store import StudyExists, create_study
 
     protocol, text = load_protocol(args.file)
-    settings, db = _open_db(args)
-    with db.session() as session:
-        try:
-            create_study(db, session, text)
-        except StudyExists:
-            raise CliError(f"a study with slug {protocol.slug!r} already exists in {settings.database_url}") from None
+    settings, shown = _study_database(args)
+    db, _ = _init_database(settings)
+    try:
+        with db.session() as session:
+            try:
+                create_study(db, session, text)
+            except StudyExists:
+                raise CliError(f"a study with slug {protocol.slug!r} already exists in {shown}") from None
+    finally:
+        db.dispose()
     print(f"created study {protocol.slug!r}: {len(protocol.practice_levels)} practice, {len(protocol.trial_levels)} trials; "
           f"play it at /play/{protocol.slug}?pid=<participant id>")
     return 0
@@ -164,34 +226,49 @@ def cmd_study_list(args: argparse.Namespace) -> int:
     from . import models
     from .study_store import study_counts
 
-    _, db = _open_db(args)
-    with db.session() as session:
-        print(f"{'slug':<24}{'participants':>14}{'trials done':>13}{'completed':>11}")
-        for study in session.scalars(select(models.Study).order_by(models.Study.slug)):
-            c = study_counts(session, study)
-            print(f"{study.slug:<24}{c['participants']:>14}{c['trials_done']:>13}{c['completed']:>11}")
+    db, shown = _open_existing_db(args)
+    try:
+        with db.session() as session:
+            studies = list(session.scalars(select(models.Study).order_by(models.Study.slug)))
+            print(f"{'slug':<24}{'participants':>14}{'trials done':>13}{'completed':>11}")
+            for study in studies:
+                c = study_counts(session, study)
+                print(f"{study.slug:<24}{c['participants']:>14}{c['trials_done']:>13}{c['completed']:>11}")
+    finally:
+        db.dispose()
+    if not studies:
+        print(f"no studies in {shown}", file=sys.stderr)
     return 0
 
 
 def cmd_study_export(args: argparse.Namespace) -> int:
     from sqlalchemy import select
 
-    from studies.export import to_json, write_export
+    from studies.export import export_view, to_json, write_export
     from vsearch_core.cli import CliError
 
     from . import models
-    from .study_store import export_tables
+    from .study_store import export_tables, protocol_of
 
-    settings, db = _open_db(args)
-    with db.session() as session:
-        study = session.scalar(select(models.Study).where(models.Study.slug == args.slug))
-        if study is None:
-            raise CliError(f"no study {args.slug!r} in {settings.database_url}")
-        tables = export_tables(session, study)
-    if args.out is None and args.format == "json":
-        print(to_json(tables, study=args.slug))
+    db, shown = _open_existing_db(args)
+    try:
+        with db.session() as session:
+            study = session.scalar(select(models.Study).where(models.Study.slug == args.slug))
+            if study is None:
+                slugs = list(session.scalars(select(models.Study.slug).order_by(models.Study.slug)))
+                has = f"it has {', '.join(slugs)}" if slugs else "it has no studies"
+                raise CliError(f"no study {args.slug!r} in {shown}; {has}")
+            questions = {q.id: q.text for q in protocol_of(study).questionnaire}
+            tables = export_tables(session, study)
+    finally:
+        db.dispose()
+    if not tables["participants"]:
+        print(f"warning: study {args.slug!r} has no participants yet in {shown}", file=sys.stderr)
+    fmt = args.format or ("csv" if args.out else "json")
+    if args.out is None and fmt == "json":
+        print(to_json(export_view(tables, list(questions)), study=args.slug))
         return 0
-    for path in write_export(Path(args.out or "."), args.slug, tables, args.format):
+    for path in write_export(Path(args.out or "."), args.slug, tables, fmt, questionnaire=questions):
         print(path)
     return 0
 
@@ -385,14 +462,17 @@ def register(subparsers) -> None:
     sub = study.add_subparsers(dest="study_command", required=True, metavar="ACTION")
     c = sub.add_parser("create", help="create a study from a protocol TOML file")
     c.add_argument("file", help="protocol file, e.g. studies/protocols/gaussian-baseline.toml")
-    c.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    study_db = f"SQLAlchemy database URL (default $VSEARCH_DATABASE_URL, as `vsearch serve`, else {DEFAULT_DB})"
+    c.add_argument("--db", default=None, help=study_db)
     c.set_defaults(func=_protocol_errors(cmd_study_create))
     ls = sub.add_parser("list", help="list studies with their progress")
-    ls.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    ls.add_argument("--db", default=None, help=study_db)
     ls.set_defaults(func=cmd_study_list)
-    e = sub.add_parser("export", help="export a study's participants, episodes, steps and events")
+    e = sub.add_parser("export", help="export a study's tables (participants, episodes, steps, events, trials) "
+                                      "with their codebook")
     e.add_argument("slug", help="the study's slug")
-    e.add_argument("--format", choices=["csv", "json"], default="json")
-    e.add_argument("--out", default=None, help="folder for the files (JSON goes to stdout without it)")
-    e.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    e.add_argument("--format", choices=["csv", "json"], default=None,
+                   help="csv: one file per table; json: one file (default: csv with --out, else JSON to stdout)")
+    e.add_argument("--out", default=None, help="folder for the files and the codebook (JSON goes to stdout without it)")
+    e.add_argument("--db", default=None, help=study_db)
     e.set_defaults(func=cmd_study_export)

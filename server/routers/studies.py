@@ -15,7 +15,7 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
 from studies.assignment import new_order_seed
-from studies.export import TABLES, to_csv, to_json
+from studies.export import TABLES, codebook_markdown, export_view, to_csv, to_json
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.viz import draw_path, encode_png
 
@@ -147,16 +147,26 @@ def join(slug: Slug, body: ParticipantCreate, request: Request, response: Respon
     raise HTTPException(409, "could not create the participant; try again")
 
 
-@router.get("/{slug}/export", responses={200: {"content": {"application/json": {}, "text/csv": {}}}})
+@router.get("/{slug}/export", responses={200: {"content": {"application/json": {}, "text/csv": {}, "text/markdown": {}}}})
 def export(slug: Slug, _: AdminDep, session: SessionDep,
-           format: Annotated[Literal["json", "csv"], Query()] = "json",
-           table: Annotated[Literal["participants", "episodes", "steps", "events"] | None, Query()] = None) -> Response:
-    """The study's data: JSON (all tables, or one) or CSV (one table, participants by default)."""
+           format: Annotated[Literal["json", "csv", "codebook"], Query()] = "json",
+           table: Annotated[Literal["participants", "episodes", "steps", "events", "trials"] | None, Query()] = None
+           ) -> Response:
+    """The study's data: JSON (all tables, or one), CSV (one table, participants by default), or the
+    codebook (Markdown: every column's type, unit and meaning; one table's with `table`).
+
+    `trials` is the tidy table: one row per trial episode with its participant's answers.
+    """
     study = study_by_slug(session, slug)
-    tables = export_tables(session, study)
+    questions = {q.id: q.text for q in protocol_of(study).questionnaire}
+    if format == "codebook":
+        text = codebook_markdown(questions, study=slug, tables=(table,) if table else TABLES)
+        return PlainTextResponse(text, media_type="text/markdown",
+                                 headers={"Content-Disposition": f'inline; filename="{slug}-codebook.md"'})
+    tables = export_view(export_tables(session, study), list(questions))
     if format == "csv":
         name = table or "participants"
-        return PlainTextResponse(to_csv(name, tables[name]), media_type="text/csv",
+        return PlainTextResponse(to_csv(name, tables[name], questionnaire_ids=list(questions)), media_type="text/csv",
                                  headers={"Content-Disposition": f'attachment; filename="{slug}-{name}.csv"'})
     chosen = {table: tables[table]} if table else {t: tables[t] for t in TABLES}
     return Response(to_json(chosen, study=slug), media_type="application/json")
