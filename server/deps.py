@@ -66,13 +66,26 @@ def admin_authorized(expected_hash: str, authorization: str | None) -> bool:
     return hmac.compare_digest(token_hash(token).encode(), expected_hash.encode())
 
 
+ADMIN_COOKIE = "vsearch_admin"
+
+
+def admin_cookie_value(expected_hash: str) -> str:
+    """What the /admin login cookie holds: derived from the token's hash, never the token itself."""
+    return hashlib.sha256(f"vsearch-admin-cookie:{expected_hash}".encode()).hexdigest()
+
+
 def is_admin(request: Request) -> bool:
-    return admin_authorized(request.app.state.admin_token_hash, request.headers.get("authorization"))
+    """The admin token as a bearer header, or the cookie of an /admin login."""
+    expected = request.app.state.admin_token_hash
+    if admin_authorized(expected, request.headers.get("authorization")):
+        return True
+    cookie = request.cookies.get(ADMIN_COOKIE)
+    return bool(cookie) and hmac.compare_digest(cookie.encode(), admin_cookie_value(expected).encode())
 
 
 def require_admin(request: Request, authorization: Annotated[str | None, Header()] = None) -> None:
-    """Admin endpoints take `Authorization: Bearer <admin token>`."""
-    if not admin_authorized(request.app.state.admin_token_hash, authorization):
+    """Admin endpoints take `Authorization: Bearer <admin token>` (or the cookie of an /admin login)."""
+    if not is_admin(request):
         raise HTTPException(401, "admin token required: send 'Authorization: Bearer <token>'",
                             headers={"WWW-Authenticate": "Bearer"})
 

@@ -136,6 +136,11 @@ class JobRunner:
                 return
             agent = job.agent
             episodes, runs = job.episodes, job.runs
+            levels = None
+            if job.study_id is not None:  # a human-vs-agent comparison: the study's private trial levels
+                study = session.get(models.Study, job.study_id)
+                levels = list(study.protocol["trial_levels"]) if study is not None else []
+                episodes = len(levels)
 
         done = 0
         last_write = time.monotonic()
@@ -161,7 +166,7 @@ class JobRunner:
             self._set(job_id, done=done)
 
         try:
-            result = evaluate(spec, policy, episodes=episodes, runs=runs, seed=seed,
+            result = evaluate(spec, policy, episodes=episodes, runs=runs, seed=seed, levels=levels,
                               record_memory=True, on_episode_done=on_episode, on_run_done=on_run)
         except Exception as err:
             log.error("evaluation %s failed: %s", job_id, traceback.format_exc())

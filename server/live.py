@@ -9,6 +9,8 @@ because a step's answer is sent only after its row is committed.
 
 from __future__ import annotations
 
+import dataclasses
+
 import sys
 import threading
 from collections import OrderedDict
@@ -38,7 +40,10 @@ def new_engine(spec: EnvSpec, level: int) -> SearchEngine:
 
 
 def spec_of(episode: models.Episode | models.Replay) -> EnvSpec:
-    return make_spec(episode.env, (episode.grid_h, episode.grid_w))
+    """The episode's env; a study's step limit replaces the env's, so the engine itself truncates there."""
+    spec = make_spec(episode.env, (episode.grid_h, episode.grid_w))
+    max_steps = getattr(episode, "max_steps", None)
+    return dataclasses.replace(spec, max_steps=max_steps) if max_steps else spec
 
 
 def as_utc(dt: datetime) -> datetime:
@@ -205,8 +210,13 @@ class LiveEpisodes:
 
 
 def start_episode(spec: EnvSpec, level: int, *, kind: str, agent: str | None = None,
-                  participant_id: str | None = None, index: int | None = None) -> tuple[models.Episode, SearchEngine]:
-    """A new episode row (not yet added to a session) and its engine at step 0."""
+                  participant_id: str | None = None, index: int | None = None,
+                  max_steps: int | None = None) -> tuple[models.Episode, SearchEngine]:
+    """A new episode row (not yet added to a session) and its engine at step 0.
+
+    `max_steps` is a study's step limit, below the env's own."""
+    if max_steps:
+        spec = dataclasses.replace(spec, max_steps=min(int(max_steps), spec.max_steps))
     engine = new_engine(spec, level)
     start = engine.start[0]
     targets = engine.targets[0]
@@ -231,6 +241,7 @@ def start_episode(spec: EnvSpec, level: int, *, kind: str, agent: str | None = N
         shortest=shortest_search_length(start, targets, spec.grid, spec.wrap_cols),
         terminated=False,
         truncated=False,
+        max_steps=spec.max_steps if max_steps else None,
         created_at=models.utcnow(),
     )
     return episode, engine
@@ -374,6 +385,30 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             entry.engine = None
             raise
         return episode, step
+
+
+def truncate_episode(db: Database, session: Session, lives: LiveEpisodes, episode_id: str) -> models.Episode:
+    """End an open episode as truncated where it stands (a study's time limit ran out) and record its replay."""
+    entry = lives.entry(episode_id)
+    with entry.lock:
+        episode = load_episode(session, episode_id)
+        if episode is None or episode.done:
+            return episode
+        episode.truncated = True
+        episode.finished_at = models.utcnow()
+        replay = replay_of(session, episode, *replay_player(episode))
+        episode.replay_id = replay.id
+        with db.writing():
+            # only if no step ended it meanwhile (another worker process)
+            ended = session.execute(
+                update(_EPISODES).where(_EPISODES.c.id == episode_id, _EPISODES.c.terminated.is_(False),
+                                        _EPISODES.c.truncated.is_(False))
+                .values(truncated=True, finished_at=episode.finished_at, replay_id=replay.id)).rowcount == 1
+            if ended:
+                session.add(replay)
+            session.commit()
+        entry.engine = None
+        return load_episode(session, episode_id)
 
 
 def _stored_retry(session: Session, episode: models.Episode, seq: int, code: int) -> models.Step:

@@ -9,7 +9,7 @@ import secrets
 from datetime import datetime, timezone
 from typing import Any
 
-from sqlalchemy import JSON, BigInteger, ForeignKey, Index, LargeBinary, String, Text, UniqueConstraint
+from sqlalchemy import JSON, BigInteger, ForeignKey, Index, LargeBinary, String, Text, UniqueConstraint, false
 from sqlalchemy.orm import DeclarativeBase, Mapped, deferred, mapped_column
 
 
@@ -40,7 +40,10 @@ class Study(Base):
     slug: Mapped[str] = mapped_column(String(64), unique=True)
     title: Mapped[str] = mapped_column(String(200))
     protocol_toml: Mapped[str] = mapped_column(Text)
-    protocol: Mapped[dict[str, Any]] = mapped_column(JSON)  # the validated protocol as plain data
+    protocol: Mapped[dict[str, Any]] = mapped_column(JSON)  # the validated protocol as plain data (private levels too)
+    state: Mapped[str] = mapped_column(String(16), default="open", server_default="open")  # open | closed
+    # whether its trial levels' scenes, replays and agent comparisons may be served publicly
+    published: Mapped[bool] = mapped_column(default=False, server_default=false())
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
@@ -62,11 +65,22 @@ class Participant(Base):
     trial_index: Mapped[int] = mapped_column(default=0)
     completion_code: Mapped[str | None] = mapped_column(String(64))
     answers: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    # active | complete | excluded | withdrawn | declined | preview; only complete ones of counting studies count
+    status: Mapped[str] = mapped_column(String(16), default="active", server_default="active")
+    status_reason: Mapped[str | None] = mapped_column(Text)  # why the admin excluded them
+    condition: Mapped[str | None] = mapped_column(String(64))  # the between-subject condition, if any
+    panel_study: Mapped[str | None] = mapped_column(String(128))  # Prolific STUDY_ID
+    panel_session_id: Mapped[str | None] = mapped_column(String(128))  # Prolific SESSION_ID
+    panel_assignment: Mapped[str | None] = mapped_column(String(128))  # MTurk assignmentId
+    panel_hit: Mapped[str | None] = mapped_column(String(128))  # MTurk hitId
+    comprehension_attempts: Mapped[int] = mapped_column(default=0, server_default="0")
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     consent_at: Mapped[datetime | None]
     instructions_at: Mapped[datetime | None]
     trials_done_at: Mapped[datetime | None]
     completed_at: Mapped[datetime | None]
+    declined_at: Mapped[datetime | None]
+    withdrawn_at: Mapped[datetime | None]
 
 
 class Episode(Base):
@@ -96,6 +110,7 @@ class Episode(Base):
     terminated: Mapped[bool] = mapped_column(default=False)
     truncated: Mapped[bool] = mapped_column(default=False)
     replay_id: Mapped[str | None] = mapped_column(String(32))
+    max_steps: Mapped[int | None]  # a study's per-trial step limit (the env's own limit otherwise)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     finished_at: Mapped[datetime | None]
 
@@ -161,6 +176,7 @@ class Evaluation(Base):
     error: Mapped[str | None] = mapped_column(Text)
     attempts: Mapped[int] = mapped_column(default=0)
     client: Mapped[str | None] = mapped_column(String(64), index=True)  # who queued it ("admin" or an address)
+    study_id: Mapped[int | None]  # on a study's private trial levels (no FK: see migration 0003)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None]
     finished_at: Mapped[datetime | None]

@@ -256,6 +256,12 @@ class QuestionPublic(BaseModel):
     required: bool = False
 
 
+class ComprehensionPublic(BaseModel):
+    id: str
+    text: str
+    options: list[str]
+
+
 class StudyPublic(BaseModel):
     slug: str
     title: str
@@ -267,7 +273,14 @@ class StudyPublic(BaseModel):
     n_practice: int
     n_trials: int
     visited_aid: bool
+    """The protocol's own setting; with conditions, each participant's session says theirs."""
     questionnaire: list[QuestionPublic]
+    comprehension: list[ComprehensionPublic] = []
+    """Questions on the instructions (their answers stay on the server)."""
+    step_limit: int | None = None
+    time_limit_s: float | None = None
+    open: bool = True
+    """False when the study takes no new participants (closed by the admin, or full)."""
 
 
 class StudyAdmin(StudyPublic):
@@ -275,6 +288,13 @@ class StudyAdmin(StudyPublic):
     participants: int
     completed: int
     trials_done: int
+    counting: int = 0
+    """Complete participants whose data enter the human rows (none in a preview study)."""
+    excluded: int = 0
+    withdrawn: int = 0
+    state: str = "open"
+    preview: bool = False
+    published: bool = False
 
 
 PanelId = Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.@:-]+$")]
@@ -288,6 +308,12 @@ class ParticipantCreate(Strict):
     panel_session: PanelId | None = None
     """The panel's session id (Prolific SESSION_ID, MTurk assignmentId) from the play URL. Stored at the
     first join; sent again, it resumes that participant."""
+    panel_study: PanelId | None = None
+    """Prolific's STUDY_ID from the play URL (stored for the export)."""
+    assignment_id: PanelId | None = None
+    """MTurk's assignmentId (stored for the export)."""
+    hit_id: PanelId | None = None
+    """MTurk's hitId (stored for the export)."""
 
 
 class ParticipantJoined(BaseModel):
@@ -312,9 +338,14 @@ class SessionEpisode(BaseModel):
     truncated: bool
     visited: list[Cell] | None = None
     target_cells: list[Cell] | None = None
+    step_limit: int | None = None
+    """The trial ends after this many steps (a study's limit)."""
+    time_left_s: float | None = None
+    """Seconds until the trial ends by the study's time limit (counted from when it was first shown)."""
 
 
-Phase = Literal["consent", "instructions", "practice", "trials", "questionnaire", "complete"]
+Phase = Literal["consent", "instructions", "comprehension", "practice", "trials", "questionnaire", "complete",
+                "declined", "withdrawn"]
 
 
 class SessionState(BaseModel):
@@ -327,7 +358,23 @@ class SessionState(BaseModel):
     completion_code: str | None = None
     redirect_url: str | None = None
     replays: list[str] | None = None
-    """Replay ids of this participant's finished episodes (once complete)."""
+    """Replay ids of this participant's finished episodes (once complete; trial replays only where the
+    study's levels are published)."""
+    visited_aid: bool = False
+    """Whether this participant sees the visited-cells aid (their condition's setting)."""
+    comprehension_failed: bool = False
+    """True right after a comprehension check with a wrong answer: read the instructions again."""
+    comprehension_attempts: int = 0
+
+
+class ComprehensionCreate(Strict):
+    answers: dict[Annotated[str, Field(max_length=64)], Annotated[str, Field(max_length=2000)]]
+
+
+class ParticipantStatusUpdate(Strict):
+    status: Literal["excluded", "restored"]
+    """`excluded` takes the participant out of the human rows; `restored` undoes an exclusion."""
+    reason: Annotated[str, Field(max_length=2000)] | None = None
 
 
 class SessionStepPublic(BaseModel):
@@ -396,3 +443,7 @@ class ParticipantAdmin(BaseModel):
     created_at: datetime
     completed_at: datetime | None
     completion_code: str | None
+    status: str = "active"
+    status_reason: str | None = None
+    condition: str | None = None
+    flags: list[str] = []

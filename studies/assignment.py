@@ -36,11 +36,13 @@ def assign(protocol: Protocol, order_seed: int) -> Assignment:
     return Assignment(practice=practice, trials=trials)
 
 
+def random_code() -> str:
+    return "".join(secrets.choice(CODE_ALPHABET) for _ in range(10))
+
+
 def completion_code(protocol: Protocol) -> str:
     """The protocol's fixed code (as panels expect), or a fresh random one."""
-    if protocol.completion_code:
-        return protocol.completion_code
-    return "".join(secrets.choice(CODE_ALPHABET) for _ in range(10))
+    return protocol.completion_code or random_code()
 
 
 def redirect_for(protocol: Protocol, code: str) -> str | None:

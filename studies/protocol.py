@@ -10,16 +10,39 @@ example_levels = [...]        # optional; training levels (default 500000, 50000
 visited_aid = false           # the visited-cells aid (off in the thesis)
 completion_code = "ABC123"    # shown at the end; a random code per participant if left out
 redirect_url = "https://..."  # optional; "{code}" is replaced by the completion code
+decline_code = "NOCONSENT"    # shown when consent is declined; random if left out
+decline_redirect_url = "..."  # optional; "{code}" as above
+withdraw = "delete"           # withdrawing deletes the participant's data ("delete") or keeps it marked ("mark")
+withdraw_code = "WITHDRAWN"   # shown after a withdrawal; random if left out
+preview = false               # a preview study's data never count toward the human rows
+max_participants = 40         # optional; joins beyond it are refused ("the study is full")
+open = true                   # a closed study takes no new participants (the admin can reopen it)
 consent_html = "..."
 instructions_html = "..."
+
+[[conditions]]                # optional between-subject conditions, assigned balanced at join
+name = "aid"
+visited_aid = true
+[[conditions]]
+name = "no-aid"
+visited_aid = false
+
+[[comprehension]]             # optional check after the instructions; a wrong answer loops back
+id = "space"
+text = "What does Space do?"
+options = ["moves", "marks a target in view"]
+answer = "marks a target in view"
 
 [practice]
 levels = [11, 12]             # training levels, played first with feedback
 randomise = false
 
 [trials]
-levels = [1000000000, ...]    # held-out test levels
+count = 20                    # drawn privately per study from the study range (never a public level)
+# levels = [...]              # or an explicit list, from the study range (>= 2**62) only
 randomise = true              # order shuffled per participant with a stored seed
+step_limit = 300              # optional: a trial ends (truncated) after this many steps
+time_limit_s = 120            # optional: a trial ends (truncated) this long after it is shown
 
 [[questionnaire]]
 id = "strategy"
@@ -33,17 +56,22 @@ from __future__ import annotations
 
 import re
 import tomllib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from vsearch_core.envs.specs import TEST_LEVEL_START, SpecError, check_level, make_spec
+import secrets
+
+from vsearch_core.envs.specs import STUDY_LEVEL_START, TEST_LEVEL_START, SpecError, check_level, make_spec
 
 SLUG_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,62}$")
 QUESTION_KINDS = ("text", "likert", "choice")
 DEFAULT_EXAMPLE_START = 500_000
 MAX_LEVELS = 200
 MAX_TEXT = 20_000
+MAX_CONDITIONS = 8
+WITHDRAW_MODES = ("delete", "mark")
+CODE_RE = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
 class ProtocolError(ValueError):
@@ -57,6 +85,24 @@ class Question:
     kind: str = "text"
     options: list[str] | None = None
     required: bool = False
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One between-subject condition: a name and what it changes."""
+
+    name: str
+    visited_aid: bool = False
+
+
+@dataclass(frozen=True)
+class ComprehensionItem:
+    """A multiple-choice check of the instructions; `answer` is never sent to the participant."""
+
+    id: str
+    text: str
+    options: list[str]
+    answer: str
 
 
 @dataclass(frozen=True)
@@ -76,10 +122,45 @@ class Protocol:
     consent_html: str = ""
     instructions_html: str = ""
     questionnaire: list[Question] = field(default_factory=list)
+    trial_count: int = 0  # > 0: the trial levels are drawn privately when the study is created
+    step_limit: int | None = None
+    time_limit_s: float | None = None
+    decline_code: str | None = None
+    decline_redirect_url: str | None = None
+    withdraw: str = "delete"
+    withdraw_code: str | None = None
+    preview: bool = False
+    max_participants: int | None = None
+    open: bool = True
+    conditions: list[Condition] = field(default_factory=list)
+    comprehension: list[ComprehensionItem] = field(default_factory=list)
 
     @property
     def n_examples(self) -> int:
         return len(self.example_levels)
+
+    @property
+    def n_trials(self) -> int:
+        return len(self.trial_levels) or self.trial_count
+
+    def condition(self, name: str | None) -> Condition:
+        """The named condition, or the protocol's own settings when it has none (or the name is unknown)."""
+        for c in self.conditions:
+            if c.name == name:
+                return c
+        return Condition(name="", visited_aid=self.visited_aid)
+
+    def with_private_levels(self) -> "Protocol":
+        """The protocol with its `count` trial levels drawn from the study range by a secret draw."""
+        if self.trial_levels or not self.trial_count:
+            return self
+        span = 2**63 - STUDY_LEVEL_START
+        levels: list[int] = []
+        while len(levels) < self.trial_count:
+            level = STUDY_LEVEL_START + secrets.randbelow(span)
+            if level not in levels:
+                levels.append(level)
+        return replace(self, trial_levels=levels)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -88,9 +169,12 @@ class Protocol:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "Protocol":
+        """From `to_dict` output, including that of older versions (new keys take their defaults)."""
         d = dict(d)
         d["grid"] = tuple(d["grid"])
         d["questionnaire"] = [Question(**q) for q in d.get("questionnaire", [])]
+        d["conditions"] = [Condition(**c) for c in d.get("conditions", [])]
+        d["comprehension"] = [ComprehensionItem(**c) for c in d.get("comprehension", [])]
         return cls(**d)
 
 
@@ -113,6 +197,7 @@ def _bool(raw: dict, key: str, default: bool) -> bool:
 
 
 def _levels(raw: Any, where: str, *, test: bool) -> list[int]:
+    """Validated levels: training levels (test=False), or study-range levels for trials (test=True)."""
     if not isinstance(raw, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in raw):
         raise ProtocolError(f"{where} must be a list of integer levels")
     if len(raw) > MAX_LEVELS:
@@ -122,8 +207,13 @@ def _levels(raw: Any, where: str, *, test: bool) -> list[int]:
             check_level(v)
         except SpecError as err:
             raise ProtocolError(f"{where}: {err}") from None
+        if test and TEST_LEVEL_START <= v < STUDY_LEVEL_START:
+            raise ProtocolError(
+                f"{where}: level {v} is a public test level, whose scene and targets anyone can fetch; "
+                f"use `count = N` to draw private trial levels, or list levels from the study range (>= 2**62)")
         if test and v < TEST_LEVEL_START:
-            raise ProtocolError(f"{where}: level {v} is a training level; trials use held-out test levels (>= {TEST_LEVEL_START})")
+            raise ProtocolError(f"{where}: level {v} is a training level; trials use private study levels "
+                                f"(`count = N`, or levels >= 2**62)")
         if not test and v >= TEST_LEVEL_START:
             raise ProtocolError(f"{where}: level {v} is a test level; practice and examples use training levels (< {TEST_LEVEL_START})")
     if len(set(raw)) != len(raw):
@@ -157,10 +247,87 @@ def _question(raw: Any, i: int) -> Question:
     return Question(id=qid, text=text, kind=kind, options=options, required=_bool(raw, "required", False))
 
 
+def _code(raw: dict, key: str) -> str | None:
+    code = _str(raw, key, limit=64)
+    if code is not None and not CODE_RE.fullmatch(code):
+        raise ProtocolError(f"{key} must be 1-64 letters, digits, '_' or '-'")
+    return code
+
+
+def _url(raw: dict, key: str) -> str | None:
+    url = _str(raw, key, limit=2000)
+    if url and not re.match(r"^https?://", url):
+        raise ProtocolError(f"{key} must start with http:// or https://")
+    return url or None
+
+
+def _positive(raw: dict, key: str, *, kind: type, limit: float) -> Any:
+    value = raw.get(key)
+    if value is None:
+        return None
+    ok = isinstance(value, (int, float) if kind is float else int) and not isinstance(value, bool)
+    if not ok or not 0 < value <= limit:
+        raise ProtocolError(f"{key} must be a positive {'number' if kind is float else 'integer'} up to {limit:g}")
+    return kind(value)
+
+
+def _conditions(raw: Any) -> list[Condition]:
+    if not isinstance(raw, list):
+        raise ProtocolError("conditions must be an array of tables ([[conditions]])")
+    if len(raw) == 1 or len(raw) > MAX_CONDITIONS:
+        raise ProtocolError(f"a study has no conditions, or 2 to {MAX_CONDITIONS}; this one lists {len(raw)}")
+    out = []
+    for i, c in enumerate(raw):
+        where = f"conditions[{i}]"
+        if not isinstance(c, dict):
+            raise ProtocolError(f"{where} must be a table with a name")
+        name = c.get("name")
+        if not isinstance(name, str) or not CODE_RE.fullmatch(name):
+            raise ProtocolError(f"{where}.name must be 1-64 letters, digits, '_' or '-'")
+        unknown = set(c) - {"name", "visited_aid"}
+        if unknown:
+            raise ProtocolError(f"{where}: unknown keys {', '.join(sorted(unknown))} (a condition sets visited_aid)")
+        out.append(Condition(name=name, visited_aid=_bool(c, "visited_aid", False)))
+    if len({c.name for c in out}) != len(out):
+        raise ProtocolError("condition names must be unique")
+    return out
+
+
+def _comprehension(raw: Any) -> list[ComprehensionItem]:
+    if not isinstance(raw, list):
+        raise ProtocolError("comprehension must be an array of tables ([[comprehension]])")
+    out = []
+    for i, c in enumerate(raw):
+        where = f"comprehension[{i}]"
+        if not isinstance(c, dict):
+            raise ProtocolError(f"{where} must be a table with id, text, options and answer")
+        unknown = set(c) - {"id", "text", "options", "answer"}
+        if unknown:
+            raise ProtocolError(f"{where}: unknown keys {', '.join(sorted(unknown))}")
+        cid = c.get("id")
+        if not isinstance(cid, str) or not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", cid):
+            raise ProtocolError(f"{where}.id must be 1-64 letters, digits, '_' or '-'")
+        text = _str(c, "text", "")
+        options = c.get("options")
+        if not text:
+            raise ProtocolError(f"{where}.text is required")
+        if not isinstance(options, list) or len(options) < 2 or not all(isinstance(o, str) for o in options):
+            raise ProtocolError(f"{where}: needs a list of at least two string options")
+        if c.get("answer") not in options:
+            raise ProtocolError(f"{where}.answer must be one of its options")
+        out.append(ComprehensionItem(id=cid, text=text, options=options, answer=c["answer"]))
+    if len({c.id for c in out}) != len(out):
+        raise ProtocolError("comprehension ids must be unique")
+    return out
+
+
 TOP_KEYS = {
     "slug", "title", "env", "grid", "n_examples", "example_levels", "visited_aid", "completion_code",
     "redirect_url", "consent_html", "instructions_html", "practice", "trials", "questionnaire",
+    "decline_code", "decline_redirect_url", "withdraw", "withdraw_code", "preview", "max_participants", "open",
+    "conditions", "comprehension",
 }
+TRIAL_KEYS = {"levels", "count", "randomise", "step_limit", "time_limit_s"}
 
 
 def parse_protocol(text: str) -> Protocol:
@@ -194,16 +361,23 @@ def parse_protocol(text: str) -> Protocol:
     trials = raw.get("trials")
     if not isinstance(practice, dict):
         raise ProtocolError("[practice] must be a table with levels")
-    if not isinstance(trials, dict) or "levels" not in trials:
-        raise ProtocolError("[trials] with levels is required")
-    for name, table in (("practice", practice), ("trials", trials)):
-        extra = set(table) - {"levels", "randomise"}
+    if not isinstance(trials, dict) or ("levels" in trials) == ("count" in trials):
+        raise ProtocolError("[trials] needs `count = N` (private levels drawn for the study) or `levels = [...]`")
+    for name, table, keys in (("practice", practice, {"levels", "randomise"}), ("trials", trials, TRIAL_KEYS)):
+        extra = set(table) - keys
         if extra:
             raise ProtocolError(f"[{name}]: unknown keys {', '.join(sorted(extra))}")
     practice_levels = _levels(practice.get("levels", []), "practice.levels", test=False)
-    trial_levels = _levels(trials["levels"], "trials.levels", test=True)
-    if not trial_levels:
-        raise ProtocolError("trials.levels must list at least one level")
+    trial_count = 0
+    if "count" in trials:
+        trial_count = trials["count"]
+        if not isinstance(trial_count, int) or isinstance(trial_count, bool) or not 1 <= trial_count <= MAX_LEVELS:
+            raise ProtocolError(f"trials.count must be an integer between 1 and {MAX_LEVELS}")
+        trial_levels: list[int] = []
+    else:
+        trial_levels = _levels(trials["levels"], "trials.levels", test=True)
+        if not trial_levels:
+            raise ProtocolError("trials.levels must list at least one level")
 
     n_examples = raw.get("n_examples", 3)
     if not isinstance(n_examples, int) or isinstance(n_examples, bool) or not 0 <= n_examples <= 12:
@@ -218,12 +392,14 @@ def parse_protocol(text: str) -> Protocol:
     if set(example_levels) & set(practice_levels):
         raise ProtocolError("example scenes and practice levels must differ, or practice would be seen twice")
 
-    redirect_url = _str(raw, "redirect_url", limit=2000)
-    if redirect_url and not re.match(r"^https?://", redirect_url):
-        raise ProtocolError("redirect_url must start with http:// or https://")
-    code = _str(raw, "completion_code", limit=64)
-    if code is not None and not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", code):
-        raise ProtocolError("completion_code must be 1-64 letters, digits, '_' or '-'")
+    withdraw = raw.get("withdraw", "delete")
+    if withdraw not in WITHDRAW_MODES:
+        raise ProtocolError(f"withdraw must be \"delete\" (the participant's data are deleted) or \"mark\" "
+                            f"(kept, marked withdrawn), got {withdraw!r}")
+    max_participants = _positive(raw, "max_participants", kind=int, limit=1_000_000)
+    conditions = _conditions(raw.get("conditions", []))
+    if conditions and "visited_aid" in raw:
+        raise ProtocolError("visited_aid is set per condition when a study has conditions; remove the top-level key")
 
     questions_raw = raw.get("questionnaire", [])
     if not isinstance(questions_raw, list):
@@ -243,8 +419,20 @@ def parse_protocol(text: str) -> Protocol:
         randomise_practice=_bool(practice, "randomise", False),
         randomise_trials=_bool(trials, "randomise", True),
         visited_aid=_bool(raw, "visited_aid", False),
-        completion_code=code,
-        redirect_url=redirect_url or None,
+        completion_code=_code(raw, "completion_code"),
+        redirect_url=_url(raw, "redirect_url"),
+        trial_count=trial_count,
+        step_limit=_positive(trials, "step_limit", kind=int, limit=100_000),
+        time_limit_s=_positive(trials, "time_limit_s", kind=float, limit=86_400),
+        decline_code=_code(raw, "decline_code"),
+        decline_redirect_url=_url(raw, "decline_redirect_url"),
+        withdraw=withdraw,
+        withdraw_code=_code(raw, "withdraw_code"),
+        preview=_bool(raw, "preview", False),
+        max_participants=max_participants,
+        open=_bool(raw, "open", True),
+        conditions=conditions,
+        comprehension=_comprehension(raw.get("comprehension", [])),
         consent_html=_str(raw, "consent_html", "") or "",
         instructions_html=_str(raw, "instructions_html", "") or "",
         questionnaire=questions,

@@ -166,7 +166,7 @@ def test_pid_takeover_gets_the_answer_of_an_unknown_pid(server, http):
 
 def test_joins_are_rate_limited(http):
     study = """slug = "rate"\ntitle = "Rate"\nenv = "gaussian"\nn_examples = 0\nconsent_html = "<p>c</p>"
-instructions_html = "<p>i</p>"\n[trials]\nlevels = [1000000005]\n"""
+instructions_html = "<p>i</p>"\n[trials]\ncount = 1\n"""
     assert http.post("/api/studies", json={"protocol": study}, headers=ADMIN).status_code == 201
     codes = [http.post("/api/studies/rate/participants", json={"pid": f"R-{i}"}, headers=client("10.0.7.1")).status_code
              for i in range(6)]

@@ -161,7 +161,8 @@ def test_db_commands(tmp_path, capsys):
     assert capsys.readouterr().out.strip() == f"{migrate.head()} (head)"
     assert vsearch(["db", "history"]) == 0
     history = capsys.readouterr().out.splitlines()
-    assert history[0].startswith("<base> -> 0001_baseline") and history[-1].startswith(f"0001_baseline -> {migrate.head()} (head)")
+    assert history[0].startswith("<base> -> 0001_baseline") and history[-1].startswith(
+        f"{migrate.script().get_revision(migrate.head()).down_revision} -> {migrate.head()} (head)")
     assert vsearch(["db", "current", "--db", f"sqlite:///{tmp_path / 'missing.db'}"]) == 2
     assert "no database file" in capsys.readouterr().err
     assert not (tmp_path / "missing.db").exists()

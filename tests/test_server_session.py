@@ -10,9 +10,10 @@ from fastapi.testclient import TestClient
 
 from server.main import create_app
 from server.settings import Settings
+from studies import PROTOCOLS_DIR
+from vsearch_core.envs.specs import STUDY_LEVEL_START
 
 ADMIN = {"Authorization": "Bearer test-admin"}
-DEMO_TRIALS = {1_000_000_000, 1_000_000_001, 1_000_000_002}
 SECRET_KEYS = {"level", "target_cells", "targets_at", "order_seed", "trial_order"}
 
 
@@ -21,6 +22,19 @@ def client(tmp_path):
     app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'study.db'}", admin_token="test-admin"))
     with TestClient(app) as c:
         yield c
+
+
+def counted_study(client: TestClient, slug: str = "counted") -> str:
+    """The demo protocol as a study that counts toward the human rows (the demo itself is a preview)."""
+    text = (PROTOCOLS_DIR / "demo.toml").read_text().replace('slug = "demo"', f'slug = "{slug}"')
+    r = client.post("/api/studies", json={"protocol": text.replace("preview = true", "preview = false")}, headers=ADMIN)
+    assert r.status_code == 201, r.text
+    return slug
+
+
+def trial_levels(client: TestClient, slug: str) -> set[int]:
+    export = client.get(f"/api/studies/{slug}/export", params={"table": "participants"}, headers=ADMIN).json()
+    return {level for row in export["participants"] for level in row["trial_order"]}
 
 
 class Recorder:
@@ -56,7 +70,9 @@ def oracle_play(client: TestClient, p: Recorder) -> dict:
     for r, c in secret["target_cells"]:
         while pos != [r, c]:
             action = "DOWN" if pos[0] < r else "UP" if pos[0] > r else "RIGHT" if pos[1] < c else "LEFT"
-            last = p.step(action).json()
+            answer = p.step(action)
+            assert answer.status_code == 200, answer.text
+            last = answer.json()
             pos = last["position"]
         if last is None or not last["done"]:
             last = p.step("INDICATE").json()
@@ -87,8 +103,21 @@ def test_demo_study_exists_and_is_public(client):
     assert client.get("/api/studies/nope").status_code == 404
 
 
-def test_full_demo_flow_completes_with_code_and_human_row(client):
-    p = Recorder(client, "P001")
+def test_demo_is_a_preview_whose_data_never_count(client):
+    p = Recorder(client, "P-preview")
+    complete_demo(client, p)
+    done = p.call("POST", "/api/session/questionnaire", json={"answers": {}}).json()
+    assert done["phase"] == "complete" and len(done["replays"]) == 2  # practice only: trial levels stay private
+    assert not [r for r in client.get("/api/results").json()["rows"] if r["kind"] == "human"]
+    (row,) = client.get("/api/admin/participants", params={"study": "demo"}, headers=ADMIN).json()
+    assert row["status"] == "preview"
+    demo = {s["slug"]: s for s in client.get("/api/studies", headers=ADMIN).json()}["demo"]
+    assert demo["preview"] and demo["completed"] == 1 and demo["counting"] == 0
+
+
+def test_full_flow_completes_with_code_and_human_row(client):
+    slug = counted_study(client)
+    p = Recorder(client, "P001", slug=slug)
     assert p.joined["resumed"] is False
     complete_demo(client, p)
     bad = p.call("POST", "/api/session/questionnaire", json={"answers": {"difficulty": "7 impossible"}})
@@ -96,22 +125,23 @@ def test_full_demo_flow_completes_with_code_and_human_row(client):
     unknown = p.call("POST", "/api/session/questionnaire", json={"answers": {"nope": "x"}})
     assert unknown.status_code == 422
     done = p.call("POST", "/api/session/questionnaire", json={"answers": {"difficulty": "2", "strategy": "blue first"}}).json()
-    assert done["phase"] == "complete" and done["completion_code"] == "VSDEMO" and len(done["replays"]) == 5
+    assert done["phase"] == "complete" and done["completion_code"] == "VSDEMO" and len(done["replays"]) == 2
     replay = client.get(f"/api/replays/{done['replays'][-1]}").json()
     assert replay["player"] == "human" and replay["agent"] == p.joined["participant_id"]
     rows = [r for r in client.get("/api/results").json()["rows"] if r["kind"] == "human"]
     assert len(rows) == 1 and rows[0]["runs"] == 1 and rows[0]["episodes"] == 3 and rows[0]["success"]["mean"] == 1.0
-    assert rows[0]["source"] == "study demo"
+    assert rows[0]["source"] == f"study {slug}"
     # every key press is stored, with the client's timestamps
-    steps = client.get("/api/studies/demo/export", params={"table": "steps"}, headers=ADMIN).json()["steps"]
+    steps = client.get(f"/api/studies/{slug}/export", params={"table": "steps"}, headers=ADMIN).json()["steps"]
     step_calls = sum(1 for url, r in p.seen if url == "/api/session/steps")
     assert len(steps) == step_calls and all(s["client_ts"] for s in steps)
-    csv = client.get("/api/studies/demo/export", params={"format": "csv", "table": "episodes"}, headers=ADMIN).text
+    csv = client.get(f"/api/studies/{slug}/export", params={"format": "csv", "table": "episodes"}, headers=ADMIN).text
     assert csv.splitlines()[0].startswith("episode_id,participant_id,kind") and len(csv.splitlines()) == 6
-    levels = {e["level"] for e in client.get("/api/studies/demo/export", headers=ADMIN).json()["episodes"] if e["kind"] == "trial"}
-    assert levels == DEMO_TRIALS
+    levels = {e["level"] for e in client.get(f"/api/studies/{slug}/export", headers=ADMIN).json()["episodes"]
+              if e["kind"] == "trial"}
+    assert len(levels) == 3 and all(level >= STUDY_LEVEL_START for level in levels)
     listed = client.get("/api/studies", headers=ADMIN).json()
-    assert {s["slug"]: s["completed"] for s in listed}["demo"] == 1
+    assert {s["slug"]: (s["completed"], s["counting"]) for s in listed}[slug] == (1, 1)
 
 
 def test_reload_resumes_the_same_episode_and_step(client):
@@ -159,7 +189,7 @@ def test_trial_order_is_randomised_per_participant_and_stable(client):
         p.call("POST", "/api/session/instructions")
     rows = client.get("/api/studies/demo/export", params={"table": "participants"}, headers=ADMIN).json()["participants"]
     for row in rows:
-        assert sorted(row["trial_order"]) == sorted(DEMO_TRIALS)
+        assert sorted(row["trial_order"]) == sorted(rows[0]["trial_order"])
         orders.add(tuple(row["trial_order"]))
     assert len(orders) > 1
 
@@ -220,12 +250,12 @@ grid = [5, 5]
 n_examples = 1
 visited_aid = true
 [trials]
-levels = [1000000005]
+levels = [4611686018427387909]
 """
     r = client.post("/api/studies", json={"protocol": protocol}, headers=ADMIN)
     assert r.status_code == 201 and r.json()["slug"] == "aid"
     assert client.post("/api/studies", json={"protocol": protocol}, headers=ADMIN).status_code == 409
-    bad = client.post("/api/studies", json={"protocol": protocol.replace("1000000005", "5")}, headers=ADMIN)
+    bad = client.post("/api/studies", json={"protocol": protocol.replace("4611686018427387909", "5")}, headers=ADMIN)
     assert bad.status_code == 422 and "training level" in bad.json()["detail"]
     p = Recorder(client, "P-aid", slug="aid")
     p.call("POST", "/api/session/consent")
@@ -244,10 +274,13 @@ def test_reproduce_table_reads_human_rows_from_the_study_database(tmp_path):
 
     url = f"sqlite:///{tmp_path / 'humans.db'}"
     with TestClient(create_app(Settings(database_url=url, admin_token="test-admin"))) as c:
-        p = Recorder(c, "P042")
+        p = Recorder(c, "P042", slug=counted_study(c))
         complete_demo(c, p)
         p.call("POST", "/api/session/questionnaire", json={"answers": {"difficulty": "3"}})
+        guest = Recorder(c, "guest-abc", slug="counted")  # a guest's data never count
+        complete_demo(c, guest)
+        guest.call("POST", "/api/session/questionnaire", json={"answers": {}})
     rows = human_rows(url)
-    assert [(r["env"], r["agent"], r["study"], r["runs"]) for r in rows] == [("gaussian", "human", "demo", 1)]
+    assert [(r["env"], r["agent"], r["study"], r["runs"]) for r in rows] == [("gaussian", "human", "counted", 1)]
     row = compare({**rows[0], "kind": "human"}, "gaussian", "human")
     assert row["kind"] == "human" and row["spl"]["thesis"]["mean"] == 0.23 and row["success"]["ours"]["mean"] == 1.0

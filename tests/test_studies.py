@@ -11,13 +11,14 @@ from studies.analysis import TrialOutcome, human_summary
 from studies.assignment import assign, completion_code, redirect_for
 from studies.export import TABLES, to_csv, write_export
 from studies.protocol import ProtocolError, load_protocol, parse_protocol
-from vsearch_core.envs.specs import TEST_LEVEL_START
+from vsearch_core.envs.specs import STUDY_LEVEL_START, TEST_LEVEL_START
 
+S = STUDY_LEVEL_START  # trial levels come from the private study range
 MINIMAL = """
 slug = "mini"
 env = "gaussian"
 [trials]
-levels = [1000000000, 1000000001, 1000000002, 1000000003]
+levels = [4611686018427387904, 4611686018427387905, 4611686018427387906, 4611686018427387907]
 """
 
 
@@ -25,15 +26,18 @@ levels = [1000000000, 1000000001, 1000000002, 1000000003]
 def test_shipped_protocols_are_valid(path):
     protocol, _ = load_protocol(path)
     assert protocol.slug == path.stem
-    assert all(level >= TEST_LEVEL_START for level in protocol.trial_levels)
+    assert protocol.trial_count and not protocol.trial_levels  # drawn privately when the study is created
+    drawn = protocol.with_private_levels().trial_levels
+    assert len(set(drawn)) == protocol.trial_count and all(level >= STUDY_LEVEL_START for level in drawn)
     assert all(level < TEST_LEVEL_START for level in protocol.practice_levels + protocol.example_levels)
     assert not protocol.visited_aid  # the thesis ran without the aid
 
 
 def test_demo_protocol_shape():
     demo, _ = load_protocol(PROTOCOLS_DIR / "demo.toml")
-    assert demo.env == "gaussian" and 1 <= len(demo.practice_levels) <= 2 and len(demo.trial_levels) == 3
+    assert demo.env == "gaussian" and 1 <= len(demo.practice_levels) <= 2 and demo.n_trials == 3
     assert demo.questionnaire and demo.completion_code
+    assert demo.preview  # the demo's data never count toward the human rows
 
 
 def test_defaults():
@@ -46,9 +50,22 @@ def test_defaults():
 @pytest.mark.parametrize("edit, words", [
     (lambda t: t.replace('slug = "mini"', 'slug = "Bad Slug"'), "slug"),
     (lambda t: t.replace('env = "gaussian"', 'env = "nope"'), "unknown env"),
-    (lambda t: t.replace("1000000000,", "5,"), "training level"),
+    (lambda t: t.replace("4611686018427387904,", "5,"), "training level"),
+    (lambda t: t.replace("4611686018427387904,", "1000000000,"), "public test level"),
+    (lambda t: t.replace("levels = [", "count = 3\nlevels = ["), "count"),
+    (lambda t: t.replace("[trials]", "[trials]\nstep_limit = 0"), "step_limit"),
+    (lambda t: t.replace("[trials]", "[trials]\ntime_limit_s = -5"), "time_limit_s"),
+    (lambda t: 'withdraw = "forget"\n' + t, "withdraw"),
+    (lambda t: 'max_participants = 0\n' + t, "max_participants"),
+    (lambda t: 'decline_code = "no spaces"\n' + t, "decline_code"),
+    (lambda t: t + '[[conditions]]\nname = "only"\n', "2 to"),
+    (lambda t: t + '[[conditions]]\nname = "a"\n[[conditions]]\nname = "a"\n', "unique"),
+    (lambda t: t + '[[conditions]]\nname = "a"\ncolour = 1\n[[conditions]]\nname = "b"\n', "unknown keys"),
+    (lambda t: 'visited_aid = true\n' + t + '[[conditions]]\nname = "a"\n[[conditions]]\nname = "b"\n', "per condition"),
+    (lambda t: t + '[[comprehension]]\nid = "c"\ntext = "?"\noptions = ["x", "y"]\nanswer = "z"\n', "answer"),
+    (lambda t: t + '[[comprehension]]\nid = "c"\ntext = "?"\noptions = ["x"]\nanswer = "x"\n', "two"),
     (lambda t: t + "[practice]\nlevels = [1000000009]\n", "test level"),
-    (lambda t: t.replace("1000000001", "1000000000"), "twice"),
+    (lambda t: t.replace("4611686018427387905", "4611686018427387904"), "twice"),
     (lambda t: 'grid = "big"\n' + t, "grid must be"),
     (lambda t: t.replace('env = "gaussian"', 'env = "gaussian"\ngrid = [40, 40]'), "out of range"),
     (lambda t: t.replace('env = "gaussian"', 'env = "gaussian"\ncolour = 1'), "unknown protocol keys"),
@@ -98,10 +115,51 @@ def test_exports_write_every_table(tmp_path):
     tables = {"participants": [{"participant_id": "p1", "answers": {"q": "x"}}],
               "episodes": [{"episode_id": "e1", "target_cells": [[1, 2]]}], "steps": [], "events": []}
     csv = to_csv("participants", tables["participants"])
-    assert csv.splitlines()[0].startswith("participant_id,pid") and '"{""q"":""x""}"' in csv
+    header, row = csv.splitlines()
+    assert header.startswith("participant_id,pid") and header.endswith(",q_q") and row.endswith(",x")
     paths = write_export(tmp_path, "s", tables, "csv")
-    assert [p.name for p in paths] == [f"s-{t}.csv" for t in TABLES]
-    (path,) = write_export(tmp_path, "s", tables, "json")
+    assert [p.name for p in paths] == [f"s-{t}.csv" for t in TABLES] + ["s-codebook.md", "s-codebook.csv"]
+    path, *_ = write_export(tmp_path, "s", tables, "json")
     assert json.loads(path.read_text())["episodes"][0]["target_cells"] == [[1, 2]]
     with pytest.raises(ValueError):
         to_csv("nope", [])
+
+
+def test_private_trial_levels_are_drawn_once_and_kept():
+    p = parse_protocol(MINIMAL.replace("levels = [4611686018427387904, 4611686018427387905, 4611686018427387906, 4611686018427387907]", "count = 5"))
+    assert p.trial_levels == [] and p.n_trials == 5
+    a, b = p.with_private_levels(), p.with_private_levels()
+    assert len(set(a.trial_levels)) == 5 and a.trial_levels != b.trial_levels  # a secret draw per study
+    assert all(level >= STUDY_LEVEL_START for level in a.trial_levels)
+    again = type(a).from_dict(a.to_dict())
+    assert again == a and again.with_private_levels() == a  # stored, then never drawn again
+
+
+def test_study_controls_parse():
+    text = MINIMAL.replace("[trials]", "[trials]\nstep_limit = 50\ntime_limit_s = 90") + """
+[[conditions]]
+name = "aid"
+visited_aid = true
+[[conditions]]
+name = "plain"
+[[comprehension]]
+id = "space"
+text = "Space?"
+options = ["moves", "marks"]
+answer = "marks"
+"""
+    p = parse_protocol('preview = true\nmax_participants = 20\nwithdraw = "mark"\ndecline_code = "NO1"\n' + text)
+    assert p.step_limit == 50 and p.time_limit_s == 90.0 and p.preview and p.max_participants == 20
+    assert p.withdraw == "mark" and p.decline_code == "NO1"
+    assert [c.name for c in p.conditions] == ["aid", "plain"]
+    assert p.condition("aid").visited_aid and not p.condition("plain").visited_aid
+    assert p.comprehension[0].answer == "marks"
+    assert type(p).from_dict(p.to_dict()) == p
+
+
+def test_old_stored_protocols_still_load():
+    old = parse_protocol(MINIMAL).to_dict()
+    for key in ("trial_count", "step_limit", "conditions", "comprehension", "preview", "withdraw"):
+        old.pop(key)
+    p = type(parse_protocol(MINIMAL)).from_dict(old)
+    assert p.n_trials == 4 and p.withdraw == "delete" and not p.preview and p.conditions == []

@@ -3,30 +3,102 @@
 from __future__ import annotations
 
 import os
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Request
+from pydantic import BaseModel, Field
 from sqlalchemy import select
 
+from vsearch_core.envs.specs import make_spec
+
 from .. import models
-from ..deps import AdminDep, SessionDep
-from ..schemas import AdminEpisode, ParticipantAdmin
-from ..study_store import study_by_slug
+from ..deps import AdminDep, DbDep, JobsDep, SessionDep, SettingsDep
+from ..players import check_agent
+from ..schemas import AdminEpisode, EvaluationAccepted, ParticipantAdmin, ParticipantStatusUpdate, StudyAdmin
+from ..study_store import (delete_participant_data, human_row, protocol_of, quality_flags, restored_status,
+                           set_status, study_by_slug)
+from .studies import Slug, study_admin
 from .session import current_episode
 
 router = APIRouter(prefix="/admin", tags=["admin"])
 
 
+def participant_admin(p: models.Participant, slug: str, flags: list[str]) -> ParticipantAdmin:
+    return ParticipantAdmin(
+        participant_id=p.id, pid=p.pid, claimed_pid=p.claimed_pid, study=slug, phase=p.phase,
+        practice_index=p.practice_index, trial_index=p.trial_index, created_at=p.created_at,
+        completed_at=p.completed_at, completion_code=p.completion_code, status=p.status,
+        status_reason=p.status_reason, condition=p.condition, flags=flags)
+
+
 @router.get("/participants", response_model=list[ParticipantAdmin])
 def participants(_: AdminDep, session: SessionDep,
                  study: Annotated[str | None, Query(max_length=64)] = None) -> list[ParticipantAdmin]:
-    q = select(models.Participant, models.Study.slug).join(models.Study, models.Study.id == models.Participant.study_id)
+    """Every participant (of one study), with status, condition and automatic quality flags to review."""
+    q = select(models.Participant, models.Study).join(models.Study, models.Study.id == models.Participant.study_id)
     if study is not None:
         q = q.where(models.Participant.study_id == study_by_slug(session, study).id)
-    return [ParticipantAdmin(participant_id=p.id, pid=p.pid, claimed_pid=p.claimed_pid, study=slug, phase=p.phase, practice_index=p.practice_index,
-                             trial_index=p.trial_index, created_at=p.created_at, completed_at=p.completed_at,
-                             completion_code=p.completion_code)
-            for p, slug in session.execute(q.order_by(models.Participant.created_at))]
+    flags: dict[int, dict[str, list[str]]] = {}
+    out = []
+    for p, s in session.execute(q.order_by(models.Participant.created_at)):
+        if s.id not in flags:
+            flags[s.id] = quality_flags(session, s)
+        out.append(participant_admin(p, s.slug, flags[s.id].get(p.id, [])))
+    return out
+
+
+def _participant(session, participant_id: str) -> models.Participant:
+    participant = session.get(models.Participant, participant_id)
+    if participant is None:
+        raise HTTPException(404, "no such participant")
+    return participant
+
+
+@router.post("/participants/{participant_id}/status", response_model=ParticipantAdmin)
+def participant_status(participant_id: Annotated[str, Path(max_length=32)], body: ParticipantStatusUpdate,
+                       _: AdminDep, db: DbDep, session: SessionDep) -> ParticipantAdmin:
+    """Exclude a participant from the human rows (with a reason), or restore them."""
+    p = _participant(session, participant_id)
+    study = session.get(models.Study, p.study_id)
+    if p.status in ("withdrawn", "declined"):
+        raise HTTPException(409, f"the participant has {p.status}; their status cannot change")
+    if body.status == "excluded":
+        if not (body.reason or "").strip():
+            raise HTTPException(422, "say why the participant is excluded (reason)")
+        set_status(db, session, p, "excluded", body.reason.strip())
+    elif p.status == "excluded":
+        set_status(db, session, p, restored_status(study, p), None)
+    return participant_admin(p, study.slug, quality_flags(session, study).get(p.id, []))
+
+
+@router.post("/participants/{participant_id}/reset", response_model=ParticipantAdmin)
+def participant_reset(participant_id: Annotated[str, Path(max_length=32)], _: AdminDep, db: DbDep,
+                      session: SessionDep) -> ParticipantAdmin:
+    """Delete a participant's data and send them back to consent (a test run, or a broken session)."""
+    p = _participant(session, participant_id)
+    study = session.get(models.Study, p.study_id)
+    delete_participant_data(db, session, p)
+    with db.writing():
+        p.phase, p.practice_index, p.trial_index, p.comprehension_attempts = "consent", 0, 0, 0
+        p.consent_at = p.instructions_at = p.trials_done_at = p.completed_at = None
+        p.declined_at = p.withdrawn_at = None
+        p.completion_code, p.status_reason = None, None
+        p.status = "preview" if restored_status(study, p) == "preview" else "active"
+        session.commit()
+    return participant_admin(p, study.slug, [])
+
+
+@router.delete("/participants/{participant_id}/data")
+def participant_delete_data(participant_id: Annotated[str, Path(max_length=32)], _: AdminDep, db: DbDep,
+                            session: SessionDep) -> dict:
+    """Delete a participant's data on their request; the row stays, marked withdrawn, so counts stay right."""
+    p = _participant(session, participant_id)
+    deleted = delete_participant_data(db, session, p)
+    if p.status != "withdrawn":
+        with db.writing():
+            p.status, p.withdrawn_at = "withdrawn", p.withdrawn_at or models.utcnow()
+            session.commit()
+    return {"participant_id": p.id, "deleted": deleted}
 
 
 @router.get("/stats")
@@ -62,3 +134,95 @@ def participant_episode(participant_id: Annotated[str, Path(max_length=32)], _: 
         raise HTTPException(404, f"the participant has no open episode (phase {participant.phase!r})")
     return AdminEpisode(episode_id=e.id, participant_id=participant.id, kind=e.kind, index=e.index, level=e.level,
                         position=[e.row, e.col], step=e.step, found=e.found, done=e.done, target_cells=e.target_cells)
+
+
+class StudyState(BaseModel):
+    state: Literal["open", "closed"]
+
+
+class StudyPublish(BaseModel):
+    published: bool
+    """True serves the study's trial levels publicly: scenes, replays, agent comparisons."""
+
+
+class StudyEvaluationCreate(BaseModel):
+    agent: Annotated[str, Field(min_length=1, max_length=128)]
+    runs: Annotated[int, Field(ge=1, le=5)] = 3
+    deterministic: bool = False
+    seed: Annotated[int, Field(ge=0, le=2**31)] = 0
+
+
+@router.post("/studies/{slug}/state", response_model=StudyAdmin)
+def study_state(slug: Slug, body: StudyState, _: AdminDep, db: DbDep, session: SessionDep) -> StudyAdmin:
+    """Open a study to new participants, or close it (those already in it can finish)."""
+    study = study_by_slug(session, slug)
+    with db.writing():
+        study.state = body.state
+        session.commit()
+    return study_admin(session, study)
+
+
+@router.post("/studies/{slug}/publish", response_model=StudyAdmin)
+def study_publish(slug: Slug, body: StudyPublish, _: AdminDep, db: DbDep, session: SessionDep) -> StudyAdmin:
+    """Publish the study's trial levels (once the study is over), or make them private again."""
+    study = study_by_slug(session, slug)
+    with db.writing():
+        study.published = body.published
+        session.commit()
+    return study_admin(session, study)
+
+
+@router.post("/studies/{slug}/evaluations", status_code=202, response_model=EvaluationAccepted)
+def study_evaluation(slug: Slug, body: StudyEvaluationCreate, _: AdminDep, db: DbDep, session: SessionDep,
+                     jobs: JobsDep, settings: SettingsDep) -> EvaluationAccepted:
+    """Evaluate an agent on the study's own trial levels, to compare it with the study's participants."""
+    study = study_by_slug(session, slug)
+    protocol = protocol_of(study)
+    spec = make_spec(protocol.env, protocol.grid)
+    check_agent(session, settings.resolved_data_dir(), body.agent, spec)
+    n = len(protocol.trial_levels)
+    job = models.Evaluation(
+        id=models.new_id(), env=spec.name, grid_h=spec.grid[0], grid_w=spec.grid[1], agent=body.agent,
+        episodes=n, runs=body.runs, seed=body.seed, deterministic=body.deterministic, status="queued", done=0,
+        total=n * body.runs, created_at=models.utcnow(), client="admin", study_id=study.id)
+    with db.writing():
+        session.add(job)
+        session.commit()
+    jobs.submit(job.id)
+    return EvaluationAccepted(id=job.id, status=job.status)
+
+
+@router.get("/studies/{slug}/compare")
+def study_compare(slug: Slug, _: AdminDep, session: SessionDep) -> dict:
+    """Humans and agents on the study's levels: the human row, each agent evaluation's metrics, and per level
+    the participants' and agents' replays (for /replays/compare)."""
+    study = study_by_slug(session, slug)
+    protocol = protocol_of(study)
+    evaluations = list(session.scalars(select(models.Evaluation).where(models.Evaluation.study_id == study.id)
+                                       .order_by(models.Evaluation.created_at)))
+    counted = {p for p, in session.execute(select(models.Participant.id).where(
+        models.Participant.study_id == study.id, models.Participant.status == "complete"))}
+    levels = []
+    for i, level in enumerate(protocol.trial_levels):
+        humans = session.execute(
+            select(models.Episode.replay_id, models.Episode.participant_id, models.Episode.step,
+                   models.Episode.terminated)
+            .join(models.Participant, models.Participant.id == models.Episode.participant_id)
+            .where(models.Participant.study_id == study.id, models.Episode.kind == "trial",
+                   models.Episode.level == level, models.Episode.replay_id.is_not(None))).all()
+        agents = session.execute(
+            select(models.Replay.id, models.Replay.agent, models.Replay.steps, models.Replay.success)
+            .where(models.Replay.level == level, models.Replay.evaluation_id.in_([e.id for e in evaluations]))
+            .order_by(models.Replay.run)).all() if evaluations else []
+        levels.append({
+            "trial": i, "level": level,
+            "humans": [{"replay_id": r, "participant_id": p, "steps": s, "success": bool(t), "counts": p in counted}
+                       for r, p, s, t in humans],
+            "agents": [{"replay_id": r, "agent": a, "steps": s, "success": bool(ok)} for r, a, s, ok in agents],
+        })
+    return {
+        "study": study.slug, "env": protocol.env, "human": human_row(session, study),
+        "evaluations": [{"id": e.id, "agent": e.agent, "status": e.status, "runs": e.runs, "metrics": e.metrics,
+                         "progress": {"done": e.done, "total": e.total}} for e in evaluations],
+        "levels": levels,
+    }

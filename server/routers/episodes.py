@@ -7,7 +7,7 @@ from fastapi.concurrency import run_in_threadpool
 from sqlalchemy import insert, select
 
 from vsearch_core.engine import Action
-from vsearch_core.envs.specs import EnvSpec, make_spec
+from vsearch_core.envs.specs import STUDY_LEVEL_START, EnvSpec, make_spec
 from vsearch_core.metrics import spl_term
 from vsearch_core.viz import encode_png
 
@@ -17,6 +17,7 @@ from ..limits import client_key
 from ..live import apply_step, current_view, start_episode
 from ..players import check_agent
 from ..schemas import EpisodeCreate, EpisodeMetrics, EpisodePublic, StepCreate, StepPublic, StepRecord
+from ..study_store import level_is_private
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
 PNG = {"content": {"image/png": {}}, "description": "a PNG image"}
@@ -71,6 +72,9 @@ async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, sessi
                          settings: SettingsDep, compute: ComputeDep) -> EpisodePublic:
     """Start an episode on (env, level); with `agent`, that agent plays it to the end now (in the agent pool)."""
     spec = play_spec(body, request, settings)
+    if body.level >= STUDY_LEVEL_START and not is_admin(request) and level_is_private(session, body.level):
+        raise HTTPException(403, "levels from 2**62 up belong to human studies and are private; "
+                                 "play a training level, or a test level (from 1000000000)")
     _limit_episodes(request)
     if body.agent is None:
         return await run_in_threadpool(_start_api_episode, spec, body.level, db, session, lives)

@@ -63,24 +63,34 @@ def create_evaluation(body: EvaluationCreate, request: Request, db: DbDep, sessi
     return EvaluationAccepted(id=job.id, status=job.status)
 
 
+def visible(session, request: Request, e: models.Evaluation | None) -> bool:
+    """Evaluations on a study's levels are the admin's, until the study is published."""
+    if e is None:
+        return False
+    if e.study_id is None or is_admin(request):
+        return True
+    study = session.get(models.Study, e.study_id)
+    return study is not None and study.published
+
+
 @router.get("", response_model=list[EvaluationPublic])
-def list_evaluations(session: SessionDep) -> list[EvaluationPublic]:
+def list_evaluations(request: Request, session: SessionDep) -> list[EvaluationPublic]:
     rows = session.scalars(select(models.Evaluation).order_by(models.Evaluation.created_at.desc()).limit(500))
-    return [evaluation_public(e) for e in rows]
+    return [evaluation_public(e) for e in rows if visible(session, request, e)]
 
 
 @router.get("/{evaluation_id}", response_model=EvaluationPublic)
-def get_evaluation(evaluation_id: str, session: SessionDep) -> EvaluationPublic:
+def get_evaluation(evaluation_id: str, request: Request, session: SessionDep) -> EvaluationPublic:
     e = session.get(models.Evaluation, evaluation_id)
-    if e is None:
+    if not visible(session, request, e):
         raise HTTPException(404, "no such evaluation")
     return evaluation_public(e)
 
 
 @router.get("/{evaluation_id}/replays", response_model=list[ReplayRef])
-def evaluation_replays(evaluation_id: str, session: SessionDep) -> list[ReplayRef]:
+def evaluation_replays(evaluation_id: str, request: Request, session: SessionDep) -> list[ReplayRef]:
     """The replay of every episode the job has played so far (run by run, in level order)."""
-    if session.get(models.Evaluation, evaluation_id) is None:
+    if not visible(session, request, session.get(models.Evaluation, evaluation_id)):
         raise HTTPException(404, "no such evaluation")
     ids = session.scalars(select(models.Replay.id).where(models.Replay.evaluation_id == evaluation_id)
                           .order_by(models.Replay.run, models.Replay.level))

@@ -15,14 +15,15 @@ from fastapi.responses import RedirectResponse
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
-from vsearch_core.envs.specs import make_spec
+from vsearch_core.envs.specs import STUDY_LEVEL_START, make_spec
 from vsearch_core.replay import memory_from_bytes
 from vsearch_core.scenes.base import Scene
 from vsearch_core.viz import draw_path, encode_png, pca_colour_maps, upscale_map
 
 from .. import models
-from ..deps import AdminDep, DbDep, SessionDep
+from ..deps import AdminDep, DbDep, SessionDep, is_admin
 from ..schemas import ReplayPublic, ReplayRef, ReplaySummary
+from ..study_store import level_is_private
 
 router = APIRouter(prefix="/replays", tags=["replays"])
 PNG = {200: {"content": {"image/png": {}}, "description": "a PNG image"}}
@@ -65,6 +66,14 @@ _memory_maps = _MapCache()
 def get_replay(session, replay_id: str) -> models.Replay:
     r = session.get(models.Replay, replay_id)
     if r is None:
+        raise HTTPException(404, "no such replay")
+    return r
+
+
+def visible_replay(session, request: Request, replay_id: str) -> models.Replay:
+    """A replay the caller may see: one on a private study level is the admin's only (404 to anyone else)."""
+    r = get_replay(session, replay_id)
+    if level_is_private(session, r.level) and not is_admin(request):
         raise HTTPException(404, "no such replay")
     return r
 
@@ -131,7 +140,8 @@ def random_replay(request: Request, session: SessionDep, db: DbDep,
                   player: Annotated[Literal["agent"], Query()] = "agent",
                   env: Annotated[str | None, Query(max_length=32)] = None):
     """A random agent replay: JSON `{"id", "url"}`, or a redirect to its page for a browser."""
-    q = select(models.Replay.id).where(models.Replay.player == player)
+    # never a study's level: the tile is public, and study levels are private (or few, once published)
+    q = select(models.Replay.id).where(models.Replay.player == player, models.Replay.level < STUDY_LEVEL_START)
     if env is not None:
         q = q.where(models.Replay.env == env)
     n = session.scalar(select(func.count()).select_from(q.subquery())) or 0
@@ -147,16 +157,20 @@ def random_replay(request: Request, session: SessionDep, db: DbDep,
 
 
 @router.get("/{replay_id}", response_model=ReplayPublic)
-def read_replay(replay_id: str, session: SessionDep) -> ReplayPublic:
-    r = get_replay(session, replay_id)
+def read_replay(replay_id: str, request: Request, session: SessionDep) -> ReplayPublic:
+    r = visible_replay(session, request, replay_id)
     return ReplayPublic(id=r.id, created_at=r.created_at, **r.data)
 
 
 @router.get("/{replay_id}/scene.png", response_class=Response, responses=PNG)
-def replay_scene(replay_id: str, session: SessionDep,
+def replay_scene(replay_id: str, request: Request, session: SessionDep,
                  upto: Annotated[int | None, Query(ge=0, le=100_000, description="draw only the first t steps")] = None) -> Response:
     """The full scene with the path overlaid (up to step `upto`), found events and targets marked."""
-    return scene_png(get_replay(session, replay_id), upto)
+    r = visible_replay(session, request, replay_id)
+    response = scene_png(r, upto)
+    if r.level >= STUDY_LEVEL_START:  # never in a shared cache: it may be the admin's only
+        response.headers["Cache-Control"] = "private, no-store"
+    return response
 
 
 def scene_png(r: models.Replay, upto: int | None = None) -> Response:
@@ -170,10 +184,10 @@ def scene_png(r: models.Replay, upto: int | None = None) -> Response:
 
 
 @router.get("/{replay_id}/memory/{t}.png", response_class=Response, responses=PNG)
-def replay_memory(replay_id: str, session: SessionDep, t: Annotated[int, Path(ge=0, le=100_000)],
+def replay_memory(replay_id: str, request: Request, session: SessionDep, t: Annotated[int, Path(ge=0, le=100_000)],
                   cell_px: Annotated[int, Query(ge=1, le=64)] = 32) -> Response:
     """The spatial agent's map at step t as a PCA colour image (one basis for the whole episode)."""
-    r = get_replay(session, replay_id)
+    r = visible_replay(session, request, replay_id)
     if not r.has_memory or r.memory is None:
         raise HTTPException(404, "this replay has no memory maps (only spatial agents record them)")
     maps = _memory_maps.get(r.id, r.memory)

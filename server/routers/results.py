@@ -117,7 +117,9 @@ def curve_files(runs_dir: Path) -> dict[str, Path]:
 def results(session: SessionDep, settings: SettingsDep) -> JudgedResults:
     """Our rows (the best-covered finished evaluation per env × agent, and humans per study) beside the thesis's."""
     best: dict[tuple[str, str], models.Evaluation] = {}
-    for e in session.scalars(select(models.Evaluation).where(models.Evaluation.status == "done")
+    # evaluations on a study's private levels are not on the test set: they appear beside that study's humans
+    for e in session.scalars(select(models.Evaluation).where(models.Evaluation.status == "done",
+                                                             models.Evaluation.study_id.is_(None))
                              .order_by(models.Evaluation.finished_at)):
         key = (env_label(e.env, (e.grid_h, e.grid_w)), e.agent)
         old = best.get(key)

@@ -10,11 +10,11 @@ import base64
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Response
-from sqlalchemy import select, update
+from sqlalchemy import case, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from studies.assignment import assign, completion_code, redirect_for
+from studies.assignment import assign, completion_code, random_code
 from studies.protocol import Protocol
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.viz import encode_png
@@ -23,10 +23,10 @@ from .. import models
 from ..db import Database
 from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
 from ..limits import RateLimited
-from ..live import apply_step, current_view, start_episode, view_at, visited_cells
-from ..schemas import (EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode, SessionState,
-                       SessionStepCreate, SessionStepPublic)
-from ..study_store import protocol_of
+from ..live import apply_step, as_utc, current_view, start_episode, truncate_episode, view_at, visited_cells
+from ..schemas import (ComprehensionCreate, EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode,
+                       SessionState, SessionStepCreate, SessionStepPublic)
+from ..study_store import delete_participant_data, protocol_of
 from .replays import scene_png
 
 router = APIRouter(prefix="/session", tags=["session"])
@@ -53,31 +53,51 @@ def current_episode(session: Session, participant: models.Participant) -> models
         models.Episode.participant_id == participant.id, models.Episode.kind == slot[0], models.Episode.index == slot[1]))
 
 
-def episode_view(session: Session, e: models.Episode, protocol: Protocol) -> SessionEpisode:
+def visited_aid(protocol: Protocol, participant: models.Participant) -> bool:
+    return protocol.condition(participant.condition).visited_aid
+
+
+def time_left(e: models.Episode, protocol: Protocol) -> float | None:
+    """Seconds left on a trial with a time limit (counted from when the episode was first shown)."""
+    if e.kind != "trial" or not protocol.time_limit_s:
+        return None
+    used = (models.utcnow() - as_utc(e.created_at)).total_seconds()
+    return max(0.0, protocol.time_limit_s - used)
+
+
+def episode_view(session: Session, e: models.Episode, protocol: Protocol, aid: bool) -> SessionEpisode:
     done = e.done
+    left = None if done else time_left(e, protocol)
     return SessionEpisode(
         episode_id=e.id, kind=e.kind, index=e.index, grid=[e.grid_h, e.grid_w], position=[e.row, e.col], step=e.step,
         found=e.found, targets=e.num_targets, done=done, terminated=e.terminated, truncated=e.truncated,
-        visited=visited_cells(session, e) if protocol.visited_aid else None,
+        visited=visited_cells(session, e) if aid else None,
         target_cells=e.target_cells if done else None,
+        step_limit=e.max_steps, time_left_s=None if left is None else round(left, 3),
     )
 
 
-def state(session: Session, participant: models.Participant, protocol: Protocol | None = None) -> SessionState:
+def state(session: Session, participant: models.Participant, protocol: Protocol | None = None, **extra: Any) -> SessionState:
     protocol = protocol or _protocol(session, participant)
     e = current_episode(session, participant)
+    aid = visited_aid(protocol, participant)
     out = SessionState(
         phase=participant.phase, practice_index=participant.practice_index, n_practice=len(protocol.practice_levels),
-        trial_index=participant.trial_index, n_trials=len(protocol.trial_levels),
-        episode=episode_view(session, e, protocol) if e is not None else None,
+        trial_index=participant.trial_index, n_trials=protocol.n_trials,
+        episode=episode_view(session, e, protocol, aid) if e is not None else None, visited_aid=aid,
+        comprehension_attempts=participant.comprehension_attempts, **extra,
     )
-    if participant.phase == "complete":
+    if participant.phase in ("complete", "declined", "withdrawn"):
         out.completion_code = participant.completion_code
-        out.redirect_url = redirect_for(protocol, participant.completion_code or "")
-        out.replays = [r for r in session.scalars(
-            select(models.Episode.replay_id).where(models.Episode.participant_id == participant.id,
+        url = {"complete": protocol.redirect_url, "declined": protocol.decline_redirect_url}.get(participant.phase)
+        out.redirect_url = url.replace("{code}", participant.completion_code or "") if url else None
+    if participant.phase == "complete":
+        study = session.get(models.Study, participant.study_id)
+        q = select(models.Episode.replay_id).where(models.Episode.participant_id == participant.id,
                                                    models.Episode.replay_id.is_not(None))
-            .order_by(models.Episode.kind, models.Episode.index))]
+        if not study.published:  # trial levels stay private: practice replays only
+            q = q.where(models.Episode.kind == "practice")
+        out.replays = list(session.scalars(q.order_by(models.Episode.kind, models.Episode.index)))
     return out
 
 
@@ -97,7 +117,16 @@ def after_trials(protocol: Protocol) -> dict[str, Any]:
     now = models.utcnow()
     if protocol.questionnaire:
         return {"phase": "questionnaire", "trials_done_at": now}
-    return {"phase": "complete", "trials_done_at": now, "completed_at": now, "completion_code": completion_code(protocol)}
+    return {"phase": "complete", "trials_done_at": now, **completed(protocol)}
+
+
+def completed(protocol: Protocol) -> dict[str, Any]:
+    """The values that complete a session (a preview participant stays a preview)."""
+    return {"completed_at": models.utcnow(), "completion_code": completion_code(protocol),
+            "status": case((models.Participant.status == "active", "complete"), else_=models.Participant.status)}
+
+
+ENDED = ("complete", "declined", "withdrawn")
 
 
 @router.get("", response_model=SessionState)
@@ -113,15 +142,74 @@ def consent(participant: ParticipantDep, db: DbDep, session: SessionDep) -> Sess
     return state(session, participant)
 
 
+@router.post("/decline", response_model=SessionState)
+def decline(participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
+    """Decline consent: the session ends with the protocol's no-consent code (and redirect)."""
+    protocol = _protocol(session, participant)
+    if participant.phase == "consent":
+        advance(db, session, participant, {"phase": "consent"}, phase="declined", status="declined",
+                declined_at=models.utcnow(), completion_code=protocol.decline_code or random_code())
+    elif participant.phase != "declined":
+        raise HTTPException(409, f"consent was already given (phase {participant.phase!r}); withdraw instead")
+    return state(session, participant, protocol)
+
+
+@router.post("/withdraw", response_model=SessionState)
+def withdraw(participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
+    """Withdraw at any point before the end: the protocol says whether the data are deleted or kept marked."""
+    protocol = _protocol(session, participant)
+    if participant.phase in ("complete", "declined"):
+        raise HTTPException(409, f"the session is over (phase {participant.phase!r}); ask the researcher to delete "
+                                 "your data")
+    if participant.phase != "withdrawn":
+        moved = advance(db, session, participant, {"phase": participant.phase}, phase="withdrawn", status="withdrawn",
+                        withdrawn_at=models.utcnow(),
+                        completion_code=protocol.withdraw_code or random_code())
+        if moved and protocol.withdraw == "delete":
+            delete_participant_data(db, session, participant)
+    return state(session, participant, protocol)
+
+
 @router.post("/instructions", response_model=SessionState)
 def instructions_done(participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
     protocol = _protocol(session, participant)
     if participant.phase == "consent":
         raise HTTPException(409, "give consent first (POST /api/session/consent)")
     if participant.phase == "instructions":
-        phase = "practice" if protocol.practice_levels else "trials"
-        advance(db, session, participant, {"phase": "instructions"}, phase=phase, instructions_at=models.utcnow())
+        if protocol.comprehension:
+            advance(db, session, participant, {"phase": "instructions"}, phase="comprehension",
+                    instructions_at=models.utcnow())
+        else:
+            advance(db, session, participant, {"phase": "instructions"}, phase=first_play_phase(protocol),
+                    instructions_at=models.utcnow())
     return state(session, participant, protocol)
+
+
+def first_play_phase(protocol: Protocol) -> str:
+    return "practice" if protocol.practice_levels else "trials"
+
+
+@router.post("/comprehension", response_model=SessionState)
+def comprehension(body: ComprehensionCreate, participant: ParticipantDep, db: DbDep, session: SessionDep) -> SessionState:
+    """Answer the check on the instructions: all right goes on to play, any wrong answer back to the instructions."""
+    protocol = _protocol(session, participant)
+    if participant.phase != "comprehension":
+        if participant.phase in ("consent", "instructions"):
+            raise HTTPException(409, f"the check follows the instructions; the session is in phase {participant.phase!r}")
+        return state(session, participant, protocol)
+    items = {c.id: c for c in protocol.comprehension}
+    unknown = sorted(set(body.answers) - set(items))
+    if unknown:
+        raise HTTPException(422, f"unknown comprehension items: {', '.join(unknown)}")
+    missing = sorted(set(items) - set(body.answers))
+    if missing:
+        raise HTTPException(422, f"answer every item; missing: {', '.join(missing)}")
+    right = all(body.answers[i] == c.answer for i, c in items.items())
+    attempts = participant.comprehension_attempts + 1
+    phase = first_play_phase(protocol) if right else "instructions"
+    advance(db, session, participant, {"phase": "comprehension", "comprehension_attempts": attempts - 1},
+            phase=phase, comprehension_attempts=attempts)
+    return state(session, participant, protocol, comprehension_failed=not right)
 
 
 @router.post("/episode", response_model=SessionEpisode)
@@ -131,14 +219,16 @@ def open_episode(participant: ParticipantDep, db: DbDep, session: SessionDep, li
     slot = current_slot(participant)
     if slot is None:
         raise HTTPException(409, f"no episode to play in phase {participant.phase!r}")
+    aid = visited_aid(protocol, participant)
     existing = current_episode(session, participant)
     if existing is not None:
-        return episode_view(session, existing, protocol)
+        return episode_view(session, existing, protocol, aid)
     kind, index = slot
     order = assign(protocol, participant.order_seed)
     level = (order.practice if kind == "practice" else order.trials)[index]
     episode, engine = start_episode(make_spec(protocol.env, protocol.grid), level, kind=kind,
-                                    participant_id=participant.id, index=index)
+                                    participant_id=participant.id, index=index,
+                                    max_steps=protocol.step_limit if kind == "trial" else None)
     try:
         with db.writing():
             session.add(episode)
@@ -147,7 +237,7 @@ def open_episode(participant: ParticipantDep, db: DbDep, session: SessionDep, li
     except IntegrityError:  # a parallel call created it first
         session.rollback()
         episode = current_episode(session, participant)
-    return episode_view(session, episode, protocol)
+    return episode_view(session, episode, protocol, aid)
 
 
 def _playing(session: Session, participant: models.Participant) -> models.Episode:
@@ -181,8 +271,13 @@ def scene(participant: ParticipantImgDep, session: SessionDep) -> Response:
 @router.post("/steps", response_model=SessionStepPublic)
 def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, session: SessionDep,
          lives: LivesDep) -> SessionStepPublic:
-    """One key press as one step, idempotent by seq like /api/episodes/{id}/steps."""
+    """One key press as one step, idempotent by seq like /api/episodes/{id}/steps.
+
+    Past a trial's time limit the trial is ended instead (409: fetch the session again)."""
     e = _playing(session, participant)
+    if not e.done and time_left(e, _protocol(session, participant)) == 0.0:
+        truncate_episode(db, session, lives, e.id)
+        raise HTTPException(409, "the time for this search is up; the search has ended")
     episode, s = apply_step(db, session, lives, e.id, body.seq, body.action, body.client_ts,
                             kinds=("practice", "trial"))
     done = s.terminated or s.truncated
@@ -190,6 +285,22 @@ def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, sessio
     return SessionStepPublic(seq=s.seq, position=[s.row, s.col], found=s.found, step=s.seq, terminated=s.terminated,
                              truncated=s.truncated, done=done, target_cells=episode.target_cells if done else None,
                              view=view)
+
+
+@router.post("/expire", response_model=SessionEpisode)
+def expire(participant: ParticipantDep, db: DbDep, session: SessionDep, lives: LivesDep) -> SessionEpisode:
+    """End the current trial when its time limit has run out (the page calls this when its countdown ends)."""
+    protocol = _protocol(session, participant)
+    e = _playing(session, participant)
+    left = time_left(e, protocol)
+    if left is None:
+        raise HTTPException(409, "this search has no time limit")
+    if not e.done:
+        if left > 0.5:  # the page's clock may run a little ahead of the server's
+            raise HTTPException(409, f"{left:.1f} s are left in this search")
+        truncate_episode(db, session, lives, e.id)
+        e = current_episode(session, participant)
+    return episode_view(session, e, protocol, visited_aid(protocol, participant))
 
 
 @router.post("/next", response_model=SessionState)
@@ -207,7 +318,7 @@ def next_episode(participant: ParticipantDep, db: DbDep, session: SessionDep) ->
             advance(db, session, participant, {"phase": "practice", "practice_index": i - 1}, phase="trials")
     else:
         i = participant.trial_index + 1
-        if i < len(protocol.trial_levels):
+        if i < protocol.n_trials:
             advance(db, session, participant, {"phase": "trials", "trial_index": i - 1}, trial_index=i)
         else:
             advance(db, session, participant, {"phase": "trials", "trial_index": i - 1}, **after_trials(protocol))
@@ -274,7 +385,6 @@ def questionnaire(body: QuestionnaireCreate, participant: ParticipantDep, db: Db
     if participant.phase != "questionnaire":
         raise HTTPException(409, f"the questionnaire comes after the trials; the session is in phase {participant.phase!r}")
     check_answers(protocol, body.answers)
-    now = models.utcnow()
     advance(db, session, participant, {"phase": "questionnaire"}, phase="complete", answers=body.answers,
-            completed_at=now, completion_code=completion_code(protocol))
+            **completed(protocol))
     return state(session, participant, protocol)

@@ -23,7 +23,8 @@ from .. import models
 from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
 from ..limits import RateLimited, client_key
 from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
-from ..study_store import StudyExists, create_study, export_tables, protocol_of, study_by_slug, study_counts
+from ..study_store import (StudyExists, create_study, export_tables, join_refusal, pick_condition, protocol_of,
+                           study_by_slug, study_counts)
 from .replays import cached_scene
 
 router = APIRouter(prefix="/studies", tags=["studies"])
@@ -31,19 +32,24 @@ log = logging.getLogger("vsearch.server")
 Slug = Annotated[str, Path(max_length=64)]
 
 
-def study_public(study: models.Study) -> StudyPublic:
+def study_public(study: models.Study, session=None) -> StudyPublic:
     p = protocol_of(study)
     return StudyPublic(
         slug=p.slug, title=p.title, env=p.env, grid=list(p.grid), consent_html=p.consent_html,
         instructions_html=p.instructions_html, n_examples=p.n_examples, n_practice=len(p.practice_levels),
-        n_trials=len(p.trial_levels), visited_aid=p.visited_aid,
+        n_trials=p.n_trials, visited_aid=p.visited_aid,
         questionnaire=[{"id": q.id, "text": q.text, "kind": q.kind, "options": q.options, "required": q.required}
                        for q in p.questionnaire],
+        comprehension=[{"id": c.id, "text": c.text, "options": c.options} for c in p.comprehension],
+        step_limit=p.step_limit, time_limit_s=p.time_limit_s,
+        open=session is None or join_refusal(session, study) is None,
     )
 
 
 def study_admin(session, study: models.Study) -> StudyAdmin:
-    return StudyAdmin(**study_public(study).model_dump(), created_at=study.created_at, **study_counts(session, study))
+    return StudyAdmin(**study_public(study, session).model_dump(), created_at=study.created_at,
+                      state=study.state, preview=protocol_of(study).preview, published=study.published,
+                      **study_counts(session, study))
 
 
 @router.post("", status_code=201, response_model=StudyAdmin)
@@ -63,8 +69,8 @@ def list_studies(_: AdminDep, session: SessionDep) -> list[StudyAdmin]:
 
 @router.get("/{slug}", response_model=StudyPublic)
 def read_study(slug: Slug, session: SessionDep) -> StudyPublic:
-    """What the play page needs before joining: texts, counts, questionnaire. No levels."""
-    return study_public(study_by_slug(session, slug))
+    """What the play page needs before joining: texts, counts, questionnaire. No levels, no answers."""
+    return study_public(study_by_slug(session, slug), session)
 
 
 @router.get("/{slug}/examples/{k}.png", response_class=Response,
@@ -121,6 +127,8 @@ def join(slug: Slug, body: ParticipantCreate, request: Request, response: Respon
     if recent >= settings.joins_per_minute:
         raise RateLimited(f"this study takes at most {settings.joins_per_minute} new participants a minute; "
                           "retry shortly", 10)
+    protocol = protocol_of(study)
+    preview = protocol.preview or body.pid.startswith("guest-")
     for attempt in range(3):
         taken = existing is not None or attempt > 0
         pid = f"{body.pid[:119]}#{secrets.token_hex(4)}" if taken else body.pid
@@ -128,9 +136,16 @@ def join(slug: Slug, body: ParticipantCreate, request: Request, response: Respon
             id=models.new_id(), study_id=study.id, pid=pid, token=secrets.token_urlsafe(24),
             order_seed=new_order_seed(), phase="consent", created_at=models.utcnow(),
             panel_session=_digest(body.panel_session) if body.panel_session else None,
-            claimed_pid=body.pid if taken else None)
+            panel_session_id=body.panel_session, panel_study=body.panel_study,
+            panel_assignment=body.assignment_id, panel_hit=body.hit_id,
+            status="preview" if preview else "active", claimed_pid=body.pid if taken else None)
         try:
             with db.writing():
+                # checked and assigned inside the write lock, so parallel joins see each other
+                refusal = join_refusal(session, study)
+                if refusal is not None:
+                    raise HTTPException(409, refusal + "; thank you for your interest")
+                participant.condition = pick_condition(session, study, secrets.randbits(16))
                 session.add(participant)
                 session.commit()
         except IntegrityError:  # the pid was taken meanwhile (or, vanishingly rarely, the suffix)

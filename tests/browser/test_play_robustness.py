@@ -28,7 +28,7 @@ consent_html = "<p>Test consent.</p>"
 instructions_html = "<p>Test instructions.</p>"
 
 [trials]
-levels = [1000000005]
+count = 1
 """
 
 

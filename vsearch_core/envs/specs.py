@@ -16,6 +16,10 @@ NUM_TEST_LEVELS = 100
 # above every training level: training levels live in [0, N) with N <= VALIDATION_LEVEL_START.
 VALIDATION_LEVEL_START = 999_000_000
 NUM_VALIDATION_LEVELS = 100
+# Human studies draw their trial levels from a private range of their own, with a secret draw
+# per study: a public level's scene and targets can be fetched by anyone (agent episodes,
+# replays), so a trial on one could be looked up. The public API refuses this range.
+STUDY_LEVEL_START = 2**62
 
 
 class SpecError(ValueError):
