@@ -359,11 +359,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def health() -> Health:
         return Health(status="ok", version=__version__)
 
-    from .routers import admin, envs, episodes, evaluations, pages, policies, replays, results, session, studies
+    from .routers import (admin, admin_pages, envs, episodes, evaluations, pages, policies, replays, results, session,
+                          studies)
 
     for module in (envs, episodes, policies, evaluations, replays, results, studies, session, admin):
         app.include_router(module.router, prefix="/api")
     app.include_router(pages.router)
+    app.include_router(admin_pages.router)  # /admin: HTML pages behind the login cookie
     app.add_middleware(BodyLimit, json_limit=settings.json_body_limit, upload_limit=settings.upload_limit,
                        admin_hash=secret.sha256, body_timeout=settings.body_timeout)
     app.add_middleware(ConcurrencyLimit, limit=settings.max_requests, per_client=settings.requests_per_second,
