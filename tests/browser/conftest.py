@@ -74,6 +74,8 @@ class LiveServer:
             "VSEARCH_RUNS_DIR": str(self.runs_dir),
             "VSEARCH_DATA_DIR": str(tmp / "data"),
             "VSEARCH_CREATE_DEMO": "true",
+            # every browser test joins from 127.0.0.1: the per-client join limit is tested in test_hardening
+            "VSEARCH_JOINS_PER_CLIENT_PER_MINUTE": "1000",
             "OMP_NUM_THREADS": "1",
             "MKL_NUM_THREADS": "1",
         }

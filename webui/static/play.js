@@ -114,12 +114,26 @@ function showBanner(text) {
   banner.hidden = !text;
 }
 
-function panelSession() {
-  for (const name of ["SESSION_ID", "session_id", "assignmentId"]) {
+/** The first of `names` in the URL that is a usable panel id (MTurk's preview placeholder is not). */
+function panelParam(...names) {
+  for (const name of names) {
     const value = (params.get(name) || "").trim();
     if (value && value !== "ASSIGNMENT_ID_NOT_AVAILABLE" && new RegExp(`^${PID_PATTERN}$`).test(value)) return value;
   }
   return null;
+}
+
+function panelSession() {
+  return panelParam("SESSION_ID", "session_id", "assignmentId");
+}
+
+/** The participant id a recruitment panel put in the link: ours, Prolific's, or MTurk's. */
+function linkPid() {
+  for (const name of ["pid", "PROLIFIC_PID", "workerId"]) {
+    const value = (params.get(name) || "").trim();
+    if (value) return value;
+  }
+  return "";
 }
 
 /** Resume with the stored token, or join the study (a known pid resumes only with proof: the
@@ -142,8 +156,10 @@ async function connect(pid) {
   }
   // the panel's session id (Prolific SESSION_ID, MTurk assignmentId) proves a return visit from
   // another browser; without it or the stored token, a taken pid starts afresh as someone new
-  const panel = panelSession();
-  const body = panel ? { pid, panel_session: panel } : { pid };
+  const body = { pid };
+  const extra = { panel_session: panelSession(), panel_study: panelParam("STUDY_ID"),
+    assignment_id: panelParam("assignmentId"), hit_id: panelParam("hitId") };
+  for (const [key, value] of Object.entries(extra)) if (value) body[key] = value;
   const joined = await withRetry(
     () => api(`/api/studies/${encodeURIComponent(slug)}/participants`, { method: "POST", body }), "join");
   localStorage.setItem(tokenKey(pid), joined.token);
@@ -187,9 +203,13 @@ class PlayPage {
     this.session = session;
     document.body.dataset.phase = session.phase;
     window.scrollTo(0, 0);
+    this.withdrawBar();
     switch (session.phase) {
       case "consent": return this.consent();
-      case "instructions": return this.instructions();
+      case "instructions": return this.instructions(session);
+      case "comprehension": return this.comprehension();
+      case "declined": return this.ended(session, "You have declined to take part", "Thank you for considering the study. Nothing more will be recorded.");
+      case "withdrawn": return this.ended(session, "You have withdrawn from the study", "Thank you for your time. The study has ended for you.");
       case "practice": return this.episode(session);
       case "trials":
         // after a practice, say plainly that what follows counts (once, and never mid-search)
@@ -204,14 +224,45 @@ class PlayPage {
 
   consent() {
     const accept = h("button", { testid: "consent-accept" }, "I agree to take part");
+    const decline = h("button", { class: "secondary", testid: "consent-decline" }, "I do not agree");
     this.onPress(accept, () => this.post("/api/session/consent"));
+    this.onPress(decline, () => this.post("/api/session/decline"));
     clear(root).append(h("div", { class: "card" },
       h("h1", {}, this.study.title),
       h("div", { class: "consent", html: this.study.consent_html || "" }),
-      h("p", {}, accept)));
+      h("p", {}, accept, " ", decline)));
   }
 
-  instructions() {
+  /** Withdraw at any point: a button, a confirmation, then the session ends with a code. */
+  withdrawBar() {
+    let bar = document.getElementById("withdraw-bar");
+    const ended = ["complete", "declined", "withdrawn"].includes(this.session.phase);
+    if (ended) {
+      if (bar) bar.remove();
+      return;
+    }
+    if (bar) return;
+    const button = h("button", { type: "button", class: "secondary small", testid: "withdraw" }, "Withdraw from the study");
+    button.addEventListener("click", () => this.confirmWithdraw());
+    bar = h("div", { id: "withdraw-bar", class: "withdraw-bar" }, button);
+    root.before(bar);
+  }
+
+  confirmWithdraw() {
+    if (this.screen) this.screen.unmount(); // no key press may step while the question is open
+    this.screen = null;
+    const yes = h("button", { testid: "withdraw-confirm" }, "Yes, withdraw");
+    const no = h("button", { class: "secondary", testid: "withdraw-cancel" }, "No, go back");
+    this.onPress(yes, () => this.post("/api/session/withdraw"));
+    no.addEventListener("click", async () => this.show(await withRetry(() => this.client.call("/api/session"), "session")));
+    clear(root).append(h("div", { class: "card", role: "alertdialog", testid: "withdraw-dialog" },
+      h("h1", {}, "Withdraw from the study?"),
+      h("p", {}, "You can stop at any time and without giving a reason. If you withdraw, the study ends now and you get a code to show you withdrew."),
+      h("p", {}, yes, " ", no)));
+    no.focus();
+  }
+
+  instructions(session) {
     const s = this.study;
     const examples = [];
     for (let k = 0; k < (s.n_examples || 0); k++) {
@@ -219,9 +270,14 @@ class PlayPage {
         h("img", { src: `/api/studies/${encodeURIComponent(slug)}/examples/${k}.png`, alt: `example scene ${k + 1}`, testid: "example-scene" }),
         h("figcaption", {}, `Example ${k + 1}`)));
     }
-    const go = h("button", { testid: "instructions-continue" }, s.n_practice ? "Start the practice" : "Start the first search");
+    const checkFirst = (s.comprehension || []).length > 0;
+    const go = h("button", { testid: "instructions-continue" },
+      checkFirst ? "Go to the questions on the instructions" : s.n_practice ? "Start the practice" : "Start the first search");
     this.onPress(go, () => this.post("/api/session/instructions"));
     // the start button sits beside the title, so that it is on screen at 1024×640 whatever the text's length
+    if (session && session.comprehension_failed) {
+      showBanner("Some answers were not right. Please read the instructions again, then answer the questions once more.");
+    }
     clear(root).append(h("div", { class: "card" },
       h("div", { class: "title-row" }, h("h1", {}, "How to search"), go),
       h("div", { class: "instructions-grid" }, h("div", {},
@@ -239,6 +295,44 @@ class PlayPage {
       examples.length ? h("div", {}, h("h2", {}, "Example scenes (targets marked)"), h("div", { class: "examples" }, examples)) : null),
       h("p", { class: "muted" },
         `${s.n_practice || 0} practice search${s.n_practice === 1 ? "" : "es"} with feedback, then ${s.n_trials} search${s.n_trials === 1 ? "" : "es"}.`)));
+  }
+
+  comprehension() {
+    const items = this.study.comprehension || [];
+    const submit = h("button", { type: "submit", testid: "comprehension-submit" }, "Check my answers");
+    const form = h("form", { class: "questionnaire", testid: "comprehension", onsubmit: async (e) => {
+      e.preventDefault();
+      submit.disabled = true;
+      const data = new FormData(form);
+      const answers = Object.fromEntries(items.map((item) => [item.id, data.get(item.id)]));
+      try {
+        this.show(await this.post("/api/session/comprehension", { answers }));
+      } catch (err) {
+        submit.disabled = false;
+        showBanner(err.message);
+      }
+    } },
+    items.map((item) => h("fieldset", {}, h("legend", {}, item.text),
+      h("div", { class: "choices" }, item.options.map((option) =>
+        h("label", {}, h("input", { type: "radio", name: item.id, value: option, required: true }), option))))),
+    h("p", {}, submit));
+    clear(root).append(h("div", { class: "card" },
+      h("h1", {}, "Before you start: a few questions on the instructions"),
+      h("p", { class: "muted" }, "Answer every question. If an answer is not right, you will see the instructions again."),
+      form));
+  }
+
+  /** The session ended without completing (declined, withdrawn): the code, and the panel's redirect. */
+  ended(session, title, text) {
+    const card = h("div", { class: "card", testid: "session-ended" }, h("h1", {}, title), h("p", {}, text));
+    if (session.completion_code) {
+      card.append(h("p", {}, "Your code:"), h("p", {}, h("span", { class: "code", testid: "end-code" }, session.completion_code)));
+    }
+    if (session.redirect_url) {
+      card.append(h("p", {}, h("a", { href: session.redirect_url, testid: "end-redirect" }, "Return to the study panel")));
+    }
+    clear(root).append(card);
+    this.log.flush();
   }
 
   trialsBegin(session) {
@@ -370,7 +464,7 @@ function guardOneTab(pid) {
 }
 
 async function main() {
-  const pid = (params.get("pid") || "").trim();
+  const pid = linkPid();
   const problem = deviceProblem();
   if (problem) {
     clear(root).append(h("div", { class: "card", role: "alert", testid: "device-blocked" },
@@ -405,6 +499,9 @@ async function main() {
 
 /** What a participant can do about a failure: a link that cannot work needs a new link, not a reload. */
 function failureAdvice(err) {
+  if (err instanceof ApiError && err.status === 409 && /closed|full/.test(err.message)) {
+    return ["This study is not taking new participants", `${err.message}.`];
+  }
   if (err instanceof ApiError && (err.status === 429 || err.status === 503)) {
     return ["The study server is busy right now", `${err.message}. Wait a minute, then reload this page; you will continue where you stopped.`];
   }

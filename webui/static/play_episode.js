@@ -33,6 +33,8 @@ export class EpisodeScreen {
     this.log = log;
     this.onNext = onNext;
     this.grid = episode.grid || study.grid;
+    // the participant's condition decides the aid; the study's own setting is the fallback
+    this.aid = session.visited_aid ?? study.visited_aid;
     this.position = episode.position;
     this.step = episode.step;
     this.found = episode.found;
@@ -58,6 +60,8 @@ export class EpisodeScreen {
       steps: h("span", { testid: "step-count" }, String(this.step)),
       found: h("span", { testid: "found-count" }, String(this.found)),
       targets: h("span", { testid: "target-count" }, String(ep.targets)),
+      stepsLeft: h("span", { testid: "steps-left" }),
+      timeLeft: h("span", { testid: "time-left" }),
       position: h("span", { testid: "position" }),
       status: h("div", { class: "status-line", role: "status", "aria-live": "polite" }),
       gridCanvas: makeGridCanvas(this.grid),
@@ -74,6 +78,8 @@ export class EpisodeScreen {
           h("dl", { class: "stats" },
             h("dt", {}, "Steps"), h("dd", {}, this.el.steps),
             h("dt", {}, "Targets found"), h("dd", {}, this.el.found, " / ", this.el.targets),
+            ep.step_limit ? [h("dt", {}, "Steps left"), h("dd", {}, this.el.stepsLeft)] : null,
+            ep.time_left_s != null && !ep.done ? [h("dt", {}, "Time left"), h("dd", {}, this.el.timeLeft)] : null,
             h("dt", {}, "Position"), h("dd", {}, this.el.position)),
           this.el.feedback,
           this.el.gridCanvas,
@@ -81,7 +87,7 @@ export class EpisodeScreen {
             "Move: ", h("kbd", {}, "←"), h("kbd", {}, "↑"), h("kbd", {}, "→"), h("kbd", {}, "↓"),
             " or ", h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
             h("br"), "Target in view: ", h("kbd", {}, "Space"),
-            this.study.visited_aid ? [h("br"), "Shaded cells: where you have been"] : null),
+            this.aid ? [h("br"), "Shaded cells: where you have been"] : null),
           this.el.status)));
     this.updateStats();
     this.refreshView();
@@ -96,12 +102,48 @@ export class EpisodeScreen {
       onAnswer: (answer, item) => this.onAnswer(answer, item),
       onStatus: (text, offline) => this.setStatus(text, offline),
       onDiscard: (item) => this.log.push("keydown", { key: item.action, discarded: true, episode_id: ep.episode_id }),
-      onFatal: (err) => this.setStatus(`The server refused a step: ${err.message}. Reload the page to continue.`, true),
+      onFatal: (err) => this.onRefused(err),
     });
     window.addEventListener("keydown", this.onKey);
+    if (ep.time_left_s != null) this.startClock(ep.time_left_s);
+  }
+
+  /** A refused step: the search may have ended meanwhile (its time ran out); otherwise say so. */
+  async onRefused(err) {
+    try {
+      if ((await this.resync()) === null && this.finished) return;
+    } catch { /* fall through to the message */ }
+    this.setStatus(`The server refused a step: ${err.message}. Reload the page to continue.`, true);
+  }
+
+  /** The countdown of a trial with a time limit; at zero the server ends the search. */
+  startClock(seconds) {
+    const deadline = performance.now() + seconds * 1000;
+    const tick = async () => {
+      const left = Math.max(0, (deadline - performance.now()) / 1000);
+      const whole = Math.ceil(left);
+      this.el.timeLeft.textContent = `${Math.floor(whole / 60)}:${String(whole % 60).padStart(2, "0")}`;
+      this.el.timeLeft.classList.toggle("warn", left <= 10);
+      if (left > 0 || this.finished) return;
+      clearInterval(this.clock);
+      this.clock = null;
+      if (this.queue) this.queue.stop();
+      window.removeEventListener("keydown", this.onKey);
+      for (let attempt = 0; attempt < 10 && !this.finished; attempt++) {
+        try {
+          const episode = await this.client.call("/api/session/expire", { method: "POST" });
+          if (episode.done) this.finish(episode);
+        } catch {
+          await new Promise((r) => setTimeout(r, 400)); // the server's clock may lag a little
+        }
+      }
+    };
+    this.clock = setInterval(tick, 250);
+    tick();
   }
 
   unmount() {
+    if (this.clock) clearInterval(this.clock);
     window.removeEventListener("keydown", this.onKey);
     if (this.onEnter) window.removeEventListener("keydown", this.onEnter);
     if (this.queue) this.queue.stop();
@@ -165,13 +207,14 @@ export class EpisodeScreen {
 
   updateStats() {
     this.el.steps.textContent = String(this.step);
+    if (this.episode.step_limit) this.el.stepsLeft.textContent = String(Math.max(0, this.episode.step_limit - this.step));
     this.el.found.textContent = String(this.found);
     this.el.position.textContent = `row ${this.position[0] + 1}, col ${this.position[1] + 1}`;
     this.el.frame.dataset.step = String(this.step);
     const here = this.foundCells.some((c) => c[0] === this.position[0] && c[1] === this.position[1]);
     this.el.frame.classList.toggle("found-here", here);
     drawGrid(this.el.gridCanvas, this.grid, this.position, {
-      visited: this.study.visited_aid ? [...this.visited.values()] : [],
+      visited: this.aid ? [...this.visited.values()] : [],
       found: this.foundCells,
       targets: this.targets || [],
       path: this.targets ? this.path : [],
@@ -232,6 +275,7 @@ export class EpisodeScreen {
     if (this.finished) return;
     this.finished = true;
     if (this.queue) this.queue.stop();
+    if (this.clock) clearInterval(this.clock);
     window.removeEventListener("keydown", this.onKey);
     this.targets = state.target_cells || [];
     const total = this.episode.targets;
@@ -239,9 +283,12 @@ export class EpisodeScreen {
     if (success) this.foundCells = this.targets; // after a reload the page knows only the count
     this.updateStats();
     const isPractice = this.episode.kind === "practice";
-    const summary = success
+    const limit = !success && state.truncated && this.episode.step_limit && this.step >= this.episode.step_limit
+      ? "You have used all the steps of this search. "
+      : !success && state.truncated && this.episode.time_left_s != null ? "The time for this search is up. " : "";
+    const summary = limit + (success
       ? `You found all ${total} targets in ${this.step} steps.`
-      : `You found ${this.found} of ${total} targets in ${this.step} steps.`;
+      : `You found ${this.found} of ${total} targets in ${this.step} steps.`);
     const next = h("button", { testid: "episode-continue", onclick: async () => {
       next.disabled = true;
       try {

@@ -1,0 +1,140 @@
+"""Issue 11 in real Chromium against a real `vsearch serve`: Prolific links, declining consent,
+withdrawing mid-trial, the comprehension loop, a trial's step limit, and balanced conditions."""
+
+from __future__ import annotations
+
+import pytest
+from participant import export, participant_id
+from playwright.sync_api import expect
+
+pytestmark = pytest.mark.browser
+
+PROTOCOL = """
+slug = "{slug}"
+env = "gaussian"
+grid = [5, 5]
+n_examples = 0
+decline_code = "NOPE42"
+withdraw_code = "BYE42"
+withdraw = "{withdraw}"
+{extra}
+[trials]
+count = 2
+step_limit = 4
+"""
+COMPREHENSION = """
+[[comprehension]]
+id = "space"
+text = "What does a press of Space do?"
+options = ["It moves the view", "It marks a target in view"]
+answer = "It marks a target in view"
+"""
+CONDITIONS = """
+[[conditions]]
+name = "aid"
+visited_aid = true
+[[conditions]]
+name = "plain"
+visited_aid = false
+"""
+
+
+def study(live_server, slug: str, *, withdraw: str = "delete", extra: str = "") -> str:
+    text = PROTOCOL.format(slug=slug, withdraw=withdraw, extra=extra)
+    response = live_server.admin.post("/api/studies", json={"protocol": text})
+    assert response.status_code == 201, response.text
+    return slug
+
+
+def consent_and_start(page) -> None:
+    page.get_by_test_id("consent-accept").click()
+    page.get_by_test_id("instructions-continue").click()
+
+
+def test_prolific_link_reaches_the_first_trial_and_the_export_has_its_ids(page, live_server):
+    slug = study(live_server, "prolific")
+    page.goto(f"/play/{slug}?PROLIFIC_PID=5f0c1a2b&STUDY_ID=st-77&SESSION_ID=se-99")
+    expect(page.get_by_test_id("consent-accept")).to_be_visible()  # no "Who is taking part?" form
+    assert page.locator("#pid-input").count() == 0
+    consent_and_start(page)
+    expect(page.get_by_test_id("trial-index")).to_have_attribute("data-kind", "trial")
+    expect(page.get_by_test_id("steps-left")).to_have_text("4")
+    for left in ("3", "2", "1", "0"):
+        page.keyboard.press("ArrowUp")
+        expect(page.get_by_test_id("steps-left")).to_have_text(left)
+    expect(page.get_by_test_id("episode-summary")).to_contain_text("used all the steps")
+    (row,) = export(live_server, slug, "participants")
+    assert (row["pid"], row["panel_study"], row["panel_session_id"]) == ("5f0c1a2b", "st-77", "se-99")
+    trials = live_server.admin.get(f"/api/studies/{slug}/export", params={"format": "csv", "table": "trials"}).text
+    assert "st-77" in trials and "se-99" in trials
+
+
+def test_declining_consent_shows_the_no_consent_code(page, live_server):
+    slug = study(live_server, "decline")
+    page.goto(f"/play/{slug}?pid=P-no")
+    page.get_by_test_id("consent-decline").click()
+    expect(page.get_by_test_id("session-ended")).to_contain_text("declined")
+    expect(page.get_by_test_id("end-code")).to_have_text("NOPE42")
+    expect(page.get_by_test_id("withdraw")).to_have_count(0)
+    page.reload()
+    expect(page.get_by_test_id("end-code")).to_have_text("NOPE42")
+    (row,) = export(live_server, slug, "participants")
+    assert row["status"] == "declined" and row["declined_at"]
+
+
+@pytest.mark.parametrize("mode", ["delete", "mark"])
+def test_withdrawing_mid_trial_ends_with_a_code(page, live_server, mode):
+    slug = study(live_server, f"withdraw-{mode}", withdraw=mode)
+    page.goto(f"/play/{slug}?pid=P-wd")
+    consent_and_start(page)
+    expect(page.get_by_test_id("steps-left")).to_have_text("4")
+    page.keyboard.press("ArrowDown")
+    expect(page.get_by_test_id("steps-left")).to_have_text("3")
+    page.get_by_test_id("withdraw").click()
+    expect(page.get_by_test_id("withdraw-dialog")).to_be_visible()
+    page.keyboard.press("ArrowDown")  # the search is paused behind the question: no step is sent
+    page.get_by_test_id("withdraw-cancel").click()
+    expect(page.get_by_test_id("steps-left")).to_have_text("3")  # back in the same search, at the same step
+    page.get_by_test_id("withdraw").click()
+    page.get_by_test_id("withdraw-confirm").click()
+    expect(page.get_by_test_id("end-code")).to_have_text("BYE42")
+    (row,) = export(live_server, slug, "participants")
+    assert row["status"] == "withdrawn"
+    episodes, steps = export(live_server, slug, "episodes"), export(live_server, slug, "steps")
+    if mode == "delete":
+        assert episodes == [] and steps == []
+    else:
+        assert len(episodes) == 1 and len(steps) == 1
+
+
+def test_a_failed_comprehension_check_loops_back_to_the_instructions(page, live_server):
+    slug = study(live_server, "check", extra=COMPREHENSION)
+    page.goto(f"/play/{slug}?pid=P-check")
+    consent_and_start(page)
+    form = page.get_by_test_id("comprehension")
+    form.get_by_label("It moves the view").check()
+    page.get_by_test_id("comprehension-submit").click()
+    expect(page.locator("#banner")).to_contain_text("not right")
+    expect(page.get_by_test_id("instructions-continue")).to_be_visible()  # the instructions again
+    page.get_by_test_id("instructions-continue").click()
+    page.get_by_test_id("comprehension").get_by_label("It marks a target in view").check()
+    page.get_by_test_id("comprehension-submit").click()
+    expect(page.get_by_test_id("trial-index")).to_have_attribute("data-kind", "trial")
+    (row,) = export(live_server, slug, "participants")
+    assert row["comprehension_attempts"] == 2
+
+
+def test_balanced_assignment_over_twenty_participants(page, live_server):
+    slug = study(live_server, "balance", extra=CONDITIONS)
+    shaded = {}
+    for i in range(20):
+        pid = f"P-bal-{i:02d}"
+        page.goto(f"/play/{slug}?pid={pid}")
+        consent_and_start(page)
+        expect(page.get_by_test_id("trial-index")).to_have_attribute("data-kind", "trial")
+        shaded[pid] = "Shaded cells" in page.locator(".keys").inner_text()
+    rows = {r["pid"]: r for r in export(live_server, slug, "participants")}
+    conditions = [r["condition"] for r in rows.values()]
+    assert conditions.count("aid") == 10 and conditions.count("plain") == 10
+    assert all(shaded[pid] == (rows[pid]["condition"] == "aid") for pid in shaded)  # the page follows the condition
+    assert participant_id(live_server, slug, "P-bal-00")
