@@ -68,6 +68,8 @@ def oracle_play(client: TestClient, p: Recorder) -> dict:
     secret = client.get(f"/api/admin/participants/{p.joined['participant_id']}/episode", headers=ADMIN).json()
     pos, last = episode["position"], None
     for r, c in secret["target_cells"]:
+        if last is not None and last["done"]:
+            break  # a cell with two targets ended the episode early
         while pos != [r, c]:
             action = "DOWN" if pos[0] < r else "UP" if pos[0] > r else "RIGHT" if pos[1] < c else "LEFT"
             answer = p.step(action)

@@ -253,6 +253,22 @@ def test_nothing_public_reveals_a_trial_level_or_its_targets(client):
     # the admin sees them, and can compare agents on the study's levels
     assert client.get(f"/api/replays/{trial_replays[0]}", headers=ADMIN).status_code == 200
     assert client.post("/api/admin/studies/demo/evaluations", json={"agent": "exhaustive"}).status_code == 401
-    # once published, the study's levels are public
+    queued = client.post("/api/admin/studies/demo/evaluations", json={"agent": "exhaustive", "runs": 1}, headers=ADMIN)
+    assert queued.status_code == 202
+    job = queued.json()["id"]
+    assert client.get(f"/api/evaluations/{job}").status_code == 404  # the admin's, until published
+    for _ in range(600):
+        if client.get(f"/api/evaluations/{job}", headers=ADMIN).json()["status"] in ("done", "failed"):
+            break
+        import time
+        time.sleep(0.1)
+    compare = client.get("/api/admin/studies/demo/compare", headers=ADMIN).json()
+    assert compare["evaluations"][0]["status"] == "done"
+    assert all(len(lv["agents"]) == 1 for lv in compare["levels"])  # one run on every trial level
+    source = f"evaluation {job} on study demo's levels"
+    assert source not in client.get("/api/results").text
+    # once published, the study's levels are public, and its agents stand beside its humans on /results
     client.post("/api/admin/studies/demo/publish", json={"published": True}, headers=ADMIN)
     assert client.get(f"/api/replays/{trial_replays[0]}").status_code == 200
+    assert client.get(f"/api/evaluations/{job}").status_code == 200
+    assert [r["agent"] for r in client.get("/api/results").json()["rows"] if r["source"] == source] == ["exhaustive"]

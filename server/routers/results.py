@@ -134,9 +134,16 @@ def results(session: SessionDep, settings: SettingsDep) -> JudgedResults:
                                source=f"evaluation {e.id}"))
     for study in session.scalars(select(models.Study).order_by(models.Study.slug)):
         row = human_row(session, study)
+        env = env_label(study.protocol["env"], tuple(study.protocol["grid"]))
         if row is not None:
-            rows.append(judged_row(env_label(row["env"], tuple(study.protocol["grid"])), "human", "human", row,
+            rows.append(judged_row(env, "human", "human", row,
                                    runs=row["runs"], episodes=row["episodes"], source=f"study {study.slug}"))
+        if study.published:  # agents on the study's own levels, beside its humans (admin-only until published)
+            for e in session.scalars(select(models.Evaluation).where(models.Evaluation.study_id == study.id,
+                                                                     models.Evaluation.status == "done")
+                                     .order_by(models.Evaluation.finished_at)):
+                rows.append(judged_row(env, e.agent, kind_of(e.agent), e.metrics or {}, runs=e.runs,
+                                       episodes=e.episodes, source=f"evaluation {e.id} on study {study.slug}'s levels"))
     curves = [f"/api/results/curves/{name}.png" for name in curve_files(settings.runs_dir)]
     return JudgedResults(rows=rows, thesis=thesis_rows(), curves=curves)
 
