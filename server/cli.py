@@ -22,9 +22,54 @@ def _check_url(url: str) -> None:
     from vsearch_core.cli import CliError
 
     try:
-        make_url(url)
+        parsed = make_url(url)
     except ArgumentError as err:
         raise CliError(f"--db is not a database URL ({err}); for example sqlite:///./vsearch.db") from None
+    backend = parsed.get_backend_name()
+    if backend not in SUPPORTED_BACKENDS:
+        raise CliError(f"vsearch stores its data in SQLite or PostgreSQL, not {backend}: use sqlite:///FILE "
+                       "or postgresql://USER@HOST/DB")
+    try:
+        parsed.get_dialect().import_dbapi()
+    except ImportError as err:
+        extra = " (pip install 'vsearch[postgres]')" if backend == "postgresql" else ""
+        raise CliError(f"the database driver for {parsed.drivername} is not installed ({err.name or err}){extra}") from None
+
+
+SUPPORTED_BACKENDS = ("sqlite", "postgresql")
+
+
+def _unreachable(settings, err: Exception) -> Exception:
+    """A database that cannot be opened, as one line that hides the password."""
+    from sqlalchemy.engine import make_url
+
+    from vsearch_core.cli import CliError
+
+    reason = str(getattr(err, "orig", None) or err).strip().splitlines()[0]
+    url = make_url(settings.database_url).render_as_string(hide_password=True)
+    return CliError(f"cannot open the database {url}: {reason}")
+
+
+def _check_port(host: str, port: int) -> None:
+    """A port out of range, or one another process holds, as one line before anything starts."""
+    import socket
+
+    from vsearch_core.cli import CliError
+
+    if not 0 <= port <= 65535:  # 0: the system picks a free one
+        raise CliError(f"--port must be between 1 and 65535 (or 0 for any free port), got {port}")
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as err:
+        raise CliError(f"--host {host} is not an address of this machine ({err.strerror})") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind(address)
+        except OSError as err:
+            raise CliError(f"cannot listen on {host}:{port}: {err.strerror} (another server there? "
+                           "choose another --port)") from None
 
 
 def _init_database(settings):
@@ -34,10 +79,14 @@ def _init_database(settings):
     from .main import init_database
     from .migrate import DatabaseTooNew
 
+    from sqlalchemy.exc import OperationalError
+
     try:
         return init_database(settings)
     except DatabaseTooNew as err:
         raise CliError(str(err)) from None
+    except OperationalError as err:
+        raise _unreachable(settings, err) from None
 
 
 def _open_db(args: argparse.Namespace):
@@ -72,6 +121,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     from .jobs import JobRunner
     from .main import announce_token, create_app
+    from sqlalchemy.exc import OperationalError
+
     from .migrate import DatabaseTooNew
 
     if not 1 <= args.workers <= 64:
@@ -82,6 +133,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     os.environ.setdefault("VSEARCH_AGENT_PREWARM", "true")  # agent processes ready before the first request
     settings = _settings(args.db)
     _check_url(settings.database_url)
+    _check_port(args.host, args.port)
     files = _raise_fd_limit()
     # read by server.protocol in each worker process (spawned workers import it afresh)
     os.environ["VSEARCH_HEADER_TIMEOUT"] = str(args.header_timeout)
@@ -98,6 +150,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
             app = create_app(settings)  # upgrades the schema first
         except DatabaseTooNew as err:
             raise CliError(str(err)) from None
+        except OperationalError as err:
+            raise _unreachable(settings, err) from None
         admin = app.state.admin
         app.state.token_announced = True
     else:

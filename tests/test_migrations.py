@@ -294,3 +294,24 @@ def test_concurrent_upgrades_of_a_new_database(new_url):
     assert sorted(results, key=str) == sorted([(None, migrate.head())] + [(migrate.head(), migrate.head())] * 3, key=str)
     for db in dbs:
         db.dispose()
+
+
+def test_serve_refuses_bad_ports_and_databases_in_one_line(tmp_path, capsys):
+    """A bad port, a port in use, an unsupported or unreachable database: one line each, exit 2, nothing served."""
+    import socket
+
+    url = f"sqlite:///{tmp_path / 'ok.db'}"
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        busy = taken.getsockname()[1]
+        cases = [
+            (["--db", url, "--port", "99999"], "--port must be between 1 and 65535"),
+            (["--db", url, "--port", str(busy)], f"cannot listen on 127.0.0.1:{busy}"),
+            (["--db", "mysql://u@localhost/db"], "SQLite or PostgreSQL, not mysql"),
+            (["--db", "postgresql://u:hunter2@127.0.0.1:1/db"], "cannot open the database postgresql://u:***@127.0.0.1:1/db"),
+        ]
+        for argv, words in cases:
+            assert vsearch(["serve", *argv]) == 2, argv
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and words in err[0] and "hunter2" not in err[0], err
