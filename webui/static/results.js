@@ -60,7 +60,7 @@ function runsText(row) {
 function sourceCell(source) {
   if (!source) return "";
   const text = String(source);
-  const evaluation = /^evaluation (\S+)$/.exec(text);
+  const evaluation = /^evaluation (\S+)( on study .*)?$/.exec(text);
   if (evaluation) return h("a", { href: `/api/evaluations/${encodeURIComponent(evaluation[1])}`, title: text }, "evaluation");
   if (text.startsWith("/") || text.startsWith("http")) return h("a", { href: text, title: text }, "link");
   const label = text.startsWith("vsearch reproduce") ? "shipped table" : text.startsWith("study ") ? text : text.split(" (")[0];
