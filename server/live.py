@@ -439,6 +439,13 @@ def view_at(session: Session, lives: LiveEpisodes, episode: models.Episode, row:
         return engine.pool.views[int(engine.slot[0]), row, col].copy()
 
 
+def episode_path(session: Session, episode: models.Episode) -> list[list[int]]:
+    """The positions the player stood on, from the start, in order (only cells they paid steps to see)."""
+    rows = session.execute(select(models.Step.row, models.Step.col).where(models.Step.episode_id == episode.id)
+                           .order_by(models.Step.seq))
+    return [[episode.start_row, episode.start_col]] + [[r, c] for r, c in rows]
+
+
 def visited_cells(session: Session, episode: models.Episode) -> list[list[int]]:
     rows = session.execute(select(models.Step.row, models.Step.col).where(models.Step.episode_id == episode.id))
     cells = {(episode.start_row, episode.start_col)} | {(r, c) for r, c in rows}

@@ -342,6 +342,8 @@ class SessionEpisode(BaseModel):
     """The trial ends after this many steps (a study's limit)."""
     time_left_s: float | None = None
     """Seconds until the trial ends by the study's time limit (counted from when it was first shown)."""
+    path: list[Cell] | None = None
+    """The participant's own positions from the start, in order, so a reload keeps the path drawn at the end."""
 
 
 Phase = Literal["consent", "instructions", "comprehension", "practice", "trials", "questionnaire", "complete",

@@ -23,7 +23,8 @@ from .. import models
 from ..db import Database
 from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
 from ..limits import RateLimited
-from ..live import apply_step, as_utc, current_view, start_episode, truncate_episode, view_at, visited_cells
+from ..live import (apply_step, as_utc, current_view, episode_path, start_episode, truncate_episode, view_at,
+                    visited_cells)
 from ..schemas import (ComprehensionCreate, EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode,
                        SessionState, SessionStepCreate, SessionStepPublic)
 from ..study_store import delete_participant_data, protocol_of
@@ -74,6 +75,7 @@ def episode_view(session: Session, e: models.Episode, protocol: Protocol, aid: b
         visited=visited_cells(session, e) if aid else None,
         target_cells=e.target_cells if done else None,
         step_limit=e.max_steps, time_left_s=None if left is None else round(left, 3),
+        path=episode_path(session, e),
     )
 
 

@@ -172,3 +172,14 @@ def test_reload_mid_trial_resumes_at_the_same_step(page, live_server, screenshot
     wait_for_text(later, "step-count", str(len(moves) + 1))
     assert later.get_by_test_id("trial-index").inner_text() == index_before
     later.close()
+
+    # finishing after the reload: the map's path at the end still has the moves made before it
+    oracle = oracle_episode(live_server, participant)
+    rest = plan_search(oracle["position"], oracle["target_cells"])
+    page.bring_to_front()
+    page.reload()
+    wait_for_text(page, "step-count", str(oracle["step"]))
+    press_all(page, rest, KEYS_ARROWS)
+    expect(page.get_by_test_id("episode-summary")).to_be_visible()
+    steps = int(page.get_by_test_id("step-count").inner_text())
+    expect(page.get_by_test_id("grid-map")).to_have_attribute("data-path-length", str(steps + 1))

@@ -49,6 +49,7 @@ export function drawGrid(canvas, grid, position, { visited = [], found = [], tar
   ctx.lineWidth = 2;
   ctx.strokeRect(1, 1, cols * CELL - 1, rows * CELL - 1);
 
+  canvas.dataset.pathLength = String(path.length); // what the map draws, for tests and tools
   if (path.length > 1) {
     ctx.strokeStyle = "rgba(36, 86, 201, 0.7)";
     ctx.lineWidth = 2;

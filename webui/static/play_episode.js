@@ -41,7 +41,7 @@ export class EpisodeScreen {
     this.visited = new Map();
     for (const cell of episode.visited || [episode.position]) this.visited.set(`${cell[0]},${cell[1]}`, cell);
     this.foundCells = [];
-    this.path = [episode.position];
+    this.path = episode.path && episode.path.length ? episode.path.slice() : [episode.position];
     this.viewBusy = false;
     this.viewDirty = false;
     this.viewUrl = null;
@@ -196,6 +196,7 @@ export class EpisodeScreen {
     this.step = episode.step;
     this.found = episode.found;
     this.position = episode.position;
+    if (episode.path && episode.path.length) this.path = episode.path.slice(); // steps answered while we were away
     this.updateStats();
     this.refreshView();
     if (episode.done) {
