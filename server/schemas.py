@@ -281,6 +281,10 @@ class StudyPublic(BaseModel):
     time_limit_s: float | None = None
     open: bool = True
     """False when the study takes no new participants (closed by the admin, or full)."""
+    screen_out_code: str | None = None
+    """The code for a device that cannot take part (a phone, tablet or small window), if the study has one."""
+    fullscreen: bool = False
+    """Whether the play page offers full screen before the searches."""
 
 
 class StudyAdmin(StudyPublic):

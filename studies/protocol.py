@@ -14,6 +14,8 @@ decline_code = "NOCONSENT"    # shown when consent is declined; random if left o
 decline_redirect_url = "..."  # optional; "{code}" as above
 withdraw = "delete"           # withdrawing deletes the participant's data ("delete") or keeps it marked ("mark")
 withdraw_code = "WITHDRAWN"   # shown after a withdrawal; random if left out
+screen_out_code = "SCREENED"  # optional: shown to a phone, tablet or small window that cannot take part
+fullscreen = false            # offer full screen before the searches (leaving it is logged, as blur is)
 preview = false               # a preview study's data never count toward the human rows
 max_participants = 40         # optional; joins beyond it are refused ("the study is full")
 open = true                   # a closed study takes no new participants (the admin can reopen it)
@@ -134,6 +136,8 @@ class Protocol:
     open: bool = True
     conditions: list[Condition] = field(default_factory=list)
     comprehension: list[ComprehensionItem] = field(default_factory=list)
+    screen_out_code: str | None = None
+    fullscreen: bool = False
 
     @property
     def n_examples(self) -> int:
@@ -325,7 +329,7 @@ TOP_KEYS = {
     "slug", "title", "env", "grid", "n_examples", "example_levels", "visited_aid", "completion_code",
     "redirect_url", "consent_html", "instructions_html", "practice", "trials", "questionnaire",
     "decline_code", "decline_redirect_url", "withdraw", "withdraw_code", "preview", "max_participants", "open",
-    "conditions", "comprehension",
+    "conditions", "comprehension", "screen_out_code", "fullscreen",
 }
 TRIAL_KEYS = {"levels", "count", "randomise", "step_limit", "time_limit_s"}
 
@@ -433,6 +437,8 @@ def parse_protocol(text: str) -> Protocol:
         open=_bool(raw, "open", True),
         conditions=conditions,
         comprehension=_comprehension(raw.get("comprehension", [])),
+        screen_out_code=_code(raw, "screen_out_code"),
+        fullscreen=_bool(raw, "fullscreen", False),
         consent_html=_str(raw, "consent_html", "") or "",
         instructions_html=_str(raw, "instructions_html", "") or "",
         questionnaire=questions,

@@ -148,7 +148,9 @@ text = "Space?"
 options = ["moves", "marks"]
 answer = "marks"
 """
-    p = parse_protocol('preview = true\nmax_participants = 20\nwithdraw = "mark"\ndecline_code = "NO1"\n' + text)
+    p = parse_protocol('preview = true\nmax_participants = 20\nwithdraw = "mark"\ndecline_code = "NO1"\n'
+                       'screen_out_code = "SO1"\nfullscreen = true\n' + text)
+    assert p.screen_out_code == "SO1" and p.fullscreen
     assert p.step_limit == 50 and p.time_limit_s == 90.0 and p.preview and p.max_participants == 20
     assert p.withdraw == "mark" and p.decline_code == "NO1"
     assert [c.name for c in p.conditions] == ["aid", "plain"]

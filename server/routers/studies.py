@@ -41,7 +41,8 @@ def study_public(study: models.Study, session=None) -> StudyPublic:
         questionnaire=[{"id": q.id, "text": q.text, "kind": q.kind, "options": q.options, "required": q.required}
                        for q in p.questionnaire],
         comprehension=[{"id": c.id, "text": c.text, "options": c.options} for c in p.comprehension],
-        step_limit=p.step_limit, time_limit_s=p.time_limit_s,
+        step_limit=p.step_limit, time_limit_s=p.time_limit_s, screen_out_code=p.screen_out_code,
+        fullscreen=p.fullscreen,
         open=session is None or join_refusal(session, study) is None,
     )
 

@@ -138,3 +138,36 @@ def test_balanced_assignment_over_twenty_participants(page, live_server):
     assert conditions.count("aid") == 10 and conditions.count("plain") == 10
     assert all(shaded[pid] == (rows[pid]["condition"] == "aid") for pid in shaded)  # the page follows the condition
     assert participant_id(live_server, slug, "P-bal-00")
+
+
+def test_a_phone_gets_the_screen_out_code_and_joins_nothing(browser, live_server):
+    slug = study(live_server, "screen", extra='screen_out_code = "SCREEN9"')
+    context = browser.new_context(viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True,
+                                  base_url=live_server.url)
+    try:
+        phone = context.new_page()
+        phone.goto(f"/play/{slug}?PROLIFIC_PID=phone-1")
+        expect(phone.get_by_test_id("device-blocked")).to_contain_text("keyboard")
+        expect(phone.get_by_test_id("screen-out-code")).to_have_text("SCREEN9")
+    finally:
+        context.close()
+    assert export(live_server, slug, "participants") == []
+
+
+def test_leaving_the_window_mid_search_is_warned_and_full_screen_is_offered(page, live_server):
+    slug = study(live_server, "attention", extra="fullscreen = true")
+    page.goto(f"/play/{slug}?pid=P-att")
+    consent_and_start(page)  # the start button asks for full screen
+    expect(page.get_by_test_id("steps-left")).to_have_text("4")
+    page.wait_for_function("() => document.fullscreenElement !== null")
+    page.evaluate("() => document.exitFullscreen()")
+    expect(page.get_by_test_id("fullscreen")).to_be_visible()  # leaving it mid-search offers it again
+    page.evaluate("() => window.dispatchEvent(new Event('blur'))")
+    expect(page.locator("#banner")).to_contain_text("You left the study window")
+    page.evaluate("() => window.dispatchEvent(new Event('focus'))")
+    expect(page.locator("#banner")).to_be_hidden()
+    page.keyboard.press("ArrowUp")
+    expect(page.get_by_test_id("steps-left")).to_have_text("3")
+    page.wait_for_timeout(1200)  # the event log flushes every second
+    events = [e["type"] for e in export(live_server, slug, "events")]
+    assert "fullscreen" in events and "blur" in events

@@ -176,6 +176,35 @@ class PlayPage {
     this.screen = null;
   }
 
+  /** Leaving the window (or full screen) mid-search gets a warning; it is logged as blur either way. */
+  watchAttention() {
+    const playing = () => this.screen && !this.screen.finished && ["practice", "trials"].includes(this.session?.phase);
+    window.addEventListener("blur", () => {
+      if (playing()) showBanner("You left the study window. Click here on the page to go on; time away is recorded.");
+    });
+    window.addEventListener("focus", () => {
+      const banner = document.getElementById("banner");
+      if (banner && banner.textContent.startsWith("You left the study window")) showBanner("");
+    });
+    if (!this.study.fullscreen) return;
+    document.addEventListener("fullscreenchange", () => {
+      const full = Boolean(document.fullscreenElement);
+      this.log.push("fullscreen", { full });
+      if (!full && playing()) this.offerFullscreen("You left full screen.");
+    });
+  }
+
+  /** Full screen needs a click: a banner with a button that asks for it. */
+  offerFullscreen(text) {
+    if (!document.documentElement.requestFullscreen || document.fullscreenElement) return;
+    showBanner("");
+    const banner = document.getElementById("banner");
+    const button = h("button", { type: "button", class: "small", testid: "fullscreen" }, "Go full screen");
+    button.addEventListener("click", () => document.documentElement.requestFullscreen().then(() => showBanner(""), () => {}));
+    banner.append(`${text} This study is best done in full screen. `, button);
+    banner.hidden = false;
+  }
+
   async post(path, body) {
     return withRetry(() => this.client.call(path, { method: "POST", body }), path);
   }
@@ -274,6 +303,9 @@ class PlayPage {
     const go = h("button", { testid: "instructions-continue" },
       checkFirst ? "Go to the questions on the instructions" : s.n_practice ? "Start the practice" : "Start the first search");
     this.onPress(go, () => this.post("/api/session/instructions"));
+    if (s.fullscreen && document.documentElement.requestFullscreen) {
+      go.addEventListener("click", () => document.documentElement.requestFullscreen().catch(() => {}));
+    }
     // the start button sits beside the title, so that it is on screen at 1024×640 whatever the text's length
     if (session && session.comprehension_failed) {
       showBanner("Some answers were not right. Please read the instructions again, then answer the questions once more.");
@@ -463,14 +495,20 @@ function guardOneTab(pid) {
   channel.postMessage({ type: "opened", tab: me });
 }
 
+/** Tell a device that cannot take part, before consent, with the study's screen-out code if it has one. */
+function blockDevice(problem, study) {
+  const card = h("div", { class: "card", role: "alert", testid: "device-blocked" },
+    h("h1", {}, "Please use a computer with a keyboard"), h("p", {}, problem));
+  if (study && study.screen_out_code) {
+    card.append(h("p", {}, "If your study panel asks for a code, use: ",
+      h("span", { class: "code", testid: "screen-out-code" }, study.screen_out_code)));
+  }
+  clear(root).append(card);
+}
+
 async function main() {
   const pid = linkPid();
   const problem = deviceProblem();
-  if (problem) {
-    clear(root).append(h("div", { class: "card", role: "alert", testid: "device-blocked" },
-      h("h1", {}, "Please use a computer with a keyboard"), h("p", {}, problem)));
-    return;
-  }
   if (!slug) {
     clear(root).append(h("div", { class: "card", testid: "play-error" },
       h("h1", {}, "This study link is incomplete"),
@@ -478,15 +516,17 @@ async function main() {
       h("p", { class: "muted" }, h("a", { href: "/" }, "vsearch home"))));
     return;
   }
-  if (!pid) return askForPid();
   let study;
   try {
     study = await withRetry(() => api(`/api/studies/${encodeURIComponent(slug)}`), "study");
   } catch (err) {
+    if (problem) return blockDevice(problem);
     clear(root).append(h("p", { class: "error" },
       err instanceof ApiError && err.status === 404 ? `There is no study called “${slug}”.` : `Cannot load the study: ${err.message}`));
     return;
   }
+  if (problem) return blockDevice(problem, study); // before any participant is created
+  if (!pid) return askForPid();
   document.title = `${study.title} · vsearch`;
   guardOneTab(pid);
   const { client, session } = await connect(pid);
@@ -494,6 +534,7 @@ async function main() {
   log.watchWindow();
   log.push("load", { phase: session.phase, focused: document.hasFocus() });
   const page = new PlayPage(study, client, log);
+  page.watchAttention();
   await page.show(session);
 }
 
