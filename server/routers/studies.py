@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import hmac
 import logging
@@ -15,6 +16,7 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
 from studies.assignment import new_order_seed
+from studies.protocol import DEFAULT_EXAMPLE_START
 from studies.export import TABLES, codebook_markdown, export_view, to_csv, to_json
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.viz import draw_path, encode_png
@@ -22,6 +24,7 @@ from vsearch_core.viz import draw_path, encode_png
 from .. import models
 from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
 from ..limits import RateLimited, client_key
+from ..live import new_engine
 from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
 from ..study_store import (StudyExists, create_study, export_tables, join_refusal, pick_condition, protocol_of,
                            study_by_slug, study_counts)
@@ -87,6 +90,30 @@ def example_scene(slug: Slug, k: Annotated[int, Path(ge=0, le=100)], session: Se
     image = draw_path(scene.image, [], p.grid,
                       target_cells=[tuple(c) for c in scene.target_cells.tolist()], wrap_cols=spec.wrap_cols)
     return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=86400"})
+
+
+@functools.lru_cache(maxsize=32)
+def _example_views(env: str, grid: tuple[int, int], level: int) -> dict[str, bytes]:
+    """One view with a target in it and one without, from an example scene (a training level)."""
+    spec = make_spec(env, grid)
+    engine = new_engine(spec, level)
+    views = engine.pool.views[int(engine.slot[0])]
+    targets = {tuple(int(v) for v in c) for c in engine.targets[0]}
+    with_target = sorted(targets)[0]
+    # the most coloured cell without a target: a likely-looking place can still be empty
+    empty = max(((r, c) for r in range(grid[0]) for c in range(grid[1]) if (r, c) not in targets),
+                key=lambda cell: -float(views[cell].mean()))
+    return {"target": encode_png(views[with_target]), "empty": encode_png(views[empty])}
+
+
+@router.get("/{slug}/example-views/{which}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
+def example_view(slug: Slug, which: Literal["target", "empty"], session: SessionDep) -> Response:
+    """What one view looks like with a target in it, and without (from example scene 0, a training level)."""
+    p = protocol_of(study_by_slug(session, slug))
+    level = p.example_levels[0] if p.example_levels else DEFAULT_EXAMPLE_START
+    png = _example_views(p.env, tuple(p.grid), level)[which]
+    return Response(png, media_type="image/png", headers={"Cache-Control": "public, max-age=86400"})
 
 
 def _digest(value: str) -> str:

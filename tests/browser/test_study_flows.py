@@ -171,3 +171,23 @@ def test_leaving_the_window_mid_search_is_warned_and_full_screen_is_offered(page
     page.wait_for_timeout(1200)  # the event log flushes every second
     events = [e["type"] for e in export(live_server, slug, "events")]
     assert "fullscreen" in events and "blur" in events
+
+
+def test_the_instructions_show_what_a_view_with_a_target_and_without_looks_like(page, live_server, screenshot):
+    page.goto("/play/demo?pid=P-views")
+    page.get_by_test_id("consent-accept").click()
+    views = page.get_by_test_id("example-views")
+    expect(views.locator("img")).to_have_count(3)
+    page.wait_for_function("() => [...document.querySelectorAll('[data-testid=example-views] img')]"
+                           ".every((img) => img.complete && img.naturalWidth === 64)")
+    expect(views).to_contain_text("press Space")
+    expect(views.locator(".found-here .found-badge")).to_be_visible()  # what "found" looks like
+    # the target view has red in it; the empty one none
+    reds = page.evaluate("""() => [...document.querySelectorAll('[data-testid=example-views] img')].map((img) => {
+        const c = document.createElement('canvas'); c.width = c.height = 64;
+        const g = c.getContext('2d'); g.drawImage(img, 0, 0);
+        const d = g.getImageData(0, 0, 64, 64).data; let n = 0;
+        for (let i = 0; i < d.length; i += 4) if (d[i] > 180 && d[i + 1] < 80 && d[i + 2] < 80) n++;
+        return n; })""")
+    assert reds[0] > 20 and reds[1] == reds[0] and reds[2] == 0, reds
+    screenshot(page, "instructions-example-views")

@@ -323,7 +323,8 @@ class PlayPage {
         h("li", {}, "A target is a small red square in your view. Press ", h("kbd", {}, "Space"),
           " while it is in view; the counter goes up and the view is marked “✓ found here”."),
         h("li", {}, "Two targets can share one cell: one press of ", h("kbd", {}, "Space"), " there finds both."),
-        h("li", {}, "A press of ", h("kbd", {}, "Space"), " where no target is costs a step, like a move."))),
+        h("li", {}, "A press of ", h("kbd", {}, "Space"), " where no target is costs a step, like a move.")),
+      this.exampleViews()),
       examples.length ? h("div", {}, h("h2", {}, "Example scenes (targets marked)"), h("div", { class: "examples" }, examples)) : null),
       h("p", { class: "muted" },
         `${s.n_practice || 0} practice search${s.n_practice === 1 ? "" : "es"} with feedback, then ${s.n_trials} search${s.n_trials === 1 ? "" : "es"}.`)));
@@ -365,6 +366,18 @@ class PlayPage {
     }
     clear(root).append(card);
     this.log.flush();
+  }
+
+  /** What one view looks like: a target in it, the same once found, and a likely-looking cell with none. */
+  exampleViews() {
+    const src = (which) => `/api/studies/${encodeURIComponent(slug)}/example-views/${which}.png`;
+    const view = (which, found) => h("div", { class: `view-frame mini${found ? " found-here" : ""}` },
+      h("img", { class: "view", src: src(which), alt: "", width: 64, height: 64 }),
+      h("span", { class: "found-badge" }, "✓ found"));
+    return h("div", { class: "example-views", testid: "example-views" },
+      h("figure", {}, view("target"), h("figcaption", {}, "A target in view: press ", h("kbd", {}, "Space"))),
+      h("figure", {}, view("target", true), h("figcaption", {}, "Found: the view is marked")),
+      h("figure", {}, view("empty"), h("figcaption", {}, "No target here, though it is blue")));
   }
 
   trialsBegin(session) {
