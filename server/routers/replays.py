@@ -15,13 +15,13 @@ from fastapi.responses import RedirectResponse
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
-from vsearch_core.envs.specs import STUDY_LEVEL_START, make_spec
+from vsearch_core.envs.specs import STUDY_LEVEL_START, TEST_LEVEL_START, make_spec
 from vsearch_core.replay import memory_from_bytes
 from vsearch_core.scenes.base import Scene
 from vsearch_core.viz import draw_path, encode_png, pca_colour_maps, upscale_map
 
 from .. import models
-from ..deps import AdminDep, DbDep, SessionDep, is_admin
+from ..deps import AdminDep, ComputeDep, DbDep, SessionDep, SettingsDep, is_admin
 from ..schemas import ReplayPublic, ReplayRef, ReplaySummary
 from ..study_store import level_is_private
 
@@ -156,6 +156,43 @@ def random_replay(request: Request, session: SessionDep, db: DbDep,
     return ReplayRef(id=replay_id, url=url)
 
 
+async def _replay_of(session, db, request: Request, settings, compute, spec, agent: str, level: int) -> str:
+    """The newest replay of `agent` on `level`, played now (seed 0) when there is none yet."""
+    from fastapi.concurrency import run_in_threadpool
+
+    from ..players import check_agent
+    from .episodes import _limit_episodes, _store_agent_episode
+
+    found = session.scalar(select(models.Replay.id).where(
+        models.Replay.env == spec.name, models.Replay.agent == agent, models.Replay.level == level,
+        models.Replay.player == "agent", models.Replay.grid_h == spec.grid[0], models.Replay.grid_w == spec.grid[1])
+        .order_by(models.Replay.created_at.desc()).limit(1))
+    if found is not None:
+        return found
+    _limit_episodes(request)
+    rows = await compute.play(spec.name, tuple(spec.grid), agent, None, level, 0, False,
+                              check=lambda: check_agent(session, settings.resolved_data_dir(), agent, spec))
+    return (await run_in_threadpool(_store_agent_episode, rows, db, session)).replay_id
+
+
+@router.get("/watch", response_model=ReplayRef, responses={307: {"description": "redirect to the replay page"}})
+async def watch(request: Request, session: SessionDep, db: DbDep, settings: SettingsDep, compute: ComputeDep,
+                env: Annotated[str, Query(max_length=32)], agent: Annotated[str, Query(min_length=1, max_length=128)],
+                versus: Annotated[str | None, Query(max_length=128)] = None,
+                level: Annotated[int, Query(ge=TEST_LEVEL_START, lt=STUDY_LEVEL_START)] = TEST_LEVEL_START):
+    """A replay of `agent` on a test level (the first by default), played on first demand; with `versus`,
+    both agents on that level in compare mode. `/results` links its rows here."""
+    spec = make_spec(env)
+    first = await _replay_of(session, db, request, settings, compute, spec, agent, level)
+    url = f"/replays/{first}"
+    if versus:
+        second = await _replay_of(session, db, request, settings, compute, spec, versus, level)
+        url = f"/replays/compare?a={first}&b={second}"
+    if "text/html" in request.headers.get("accept", ""):
+        return RedirectResponse(url, status_code=307)
+    return ReplayRef(id=first, url=url)
+
+
 @router.get("/{replay_id}", response_model=ReplayPublic)
 def read_replay(replay_id: str, request: Request, session: SessionDep) -> ReplayPublic:
     r = visible_replay(session, request, replay_id)
@@ -195,3 +232,4 @@ def replay_memory(replay_id: str, request: Request, session: SessionDep, t: Anno
         raise HTTPException(404, f"step {t} is past the end of this replay (0..{maps.shape[0] - 1})")
     return Response(encode_png(upscale_map(maps[t], cell_px)), media_type="image/png",
                     headers={"Cache-Control": "public, max-age=3600"})
+

@@ -154,6 +154,13 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     policies = page.get_by_test_id("policies-table")
     expect(policies).to_contain_text("gaussian_spatial")
     expect(policies.locator("tbody tr")).to_have_count(6)
+    # issue 12: a row links to its agent's replay on a test level, and beside another agent there
+    greedy = page.locator("tr[data-env=gaussian][data-agent=greedy]").first
+    expect(greedy.get_by_test_id("watch-compare")).to_have_text("vs exhaustive")
+    with page.expect_navigation(url="**/replays/compare?a=*"):
+        greedy.get_by_test_id("watch-compare").click()
+    expect(page.get_by_test_id("replay-canvas")).to_have_count(2)
+    page.go_back()
     page.locator("#curves").scroll_into_view_if_needed()  # the curve images load lazily, below the table
     page.wait_for_function("() => [...document.querySelectorAll('#curves img')].some((img) => img.complete && img.naturalWidth > 0)")
     screenshot(page, "results")

@@ -67,6 +67,16 @@ function sourceCell(source) {
   return h("span", { title: text }, label);
 }
 
+/** Links to watch a row's agent on the first test level, and beside another agent there (played on demand). */
+function watchLinks(row) {
+  if (row.kind === "human" || !["gaussian", "terrain", "camera"].includes(row.env)) return null;
+  const base = `/api/replays/watch?env=${encodeURIComponent(row.env)}&agent=${encodeURIComponent(row.agent)}`;
+  const other = row.agent === "exhaustive" ? "greedy" : "exhaustive";
+  return h("span", { class: "watch" }, " · ",
+    h("a", { href: base, testid: "watch-replay", title: `a replay of ${row.agent} on the first test level` }, "watch"), " · ",
+    h("a", { href: `${base}&versus=${other}`, testid: "watch-compare", title: `${row.agent} beside ${other} on the same level` }, `vs ${other}`));
+}
+
 function buildTable(rows, thesis) {
   const thesisFor = (row) => {
     const agent = thesisAgent(row);
@@ -99,7 +109,7 @@ function buildTable(rows, thesis) {
       h("td", { class: "verdict-cell", testid: "row-verdict" },
         row.verdict ? h("span", { class: `verdict ${row.verdict}`, title: VERDICT_TEXT[row.verdict] }, MARKS[row.verdict]) : ""),
       h("td", {}, row.missing ? "" : runsText(row)),
-      h("td", { class: "source" }, row.missing ? "not run yet" : [sourceCell(row.source),
+      h("td", { class: "source" }, row.missing ? "not run yet" : [sourceCell(row.source), watchLinks(row),
         row.note ? h("details", { class: "note" }, h("summary", {}, "note"), row.note) : null]));
     previousEnv = row.env;
     body.append(tr);
