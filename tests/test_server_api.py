@@ -394,3 +394,22 @@ def test_a_fresh_server_has_a_replay_to_watch(client):
     again = client.get("/api/replays/random?player=agent").json()
     assert again["id"] == first.json()["id"]  # recorded once, not per request
     assert len(client.get("/api/replays").json()) == 1
+
+
+def test_watch_plays_an_agent_on_a_test_level_once_and_compares(client):
+    first = client.get("/api/replays/watch", params={"env": "gaussian", "agent": "greedy", "versus": "exhaustive"})
+    assert first.status_code == 200, first.text
+    body = first.json()
+    a, b = body["url"].removeprefix("/replays/compare?a=").split("&b=")
+    assert a == body["id"] and a != b
+    ra, rb = client.get(f"/api/replays/{a}").json(), client.get(f"/api/replays/{b}").json()
+    assert (ra["agent"], rb["agent"]) == ("greedy", "exhaustive") and ra["level"] == rb["level"] == LEVEL
+    again = client.get("/api/replays/watch", params={"env": "gaussian", "agent": "greedy", "versus": "exhaustive"})
+    assert again.json() == body  # played once, then reused
+    page = client.get("/api/replays/watch", params={"env": "gaussian", "agent": "greedy"},
+                      headers={"accept": "text/html"}, follow_redirects=False)
+    assert page.status_code == 307 and page.headers["location"] == f"/replays/{a}"
+    for params in ({"env": "gaussian", "agent": "nope"}, {"env": "nope", "agent": "greedy"},
+                   {"env": "gaussian", "agent": "greedy", "level": 5},
+                   {"env": "gaussian", "agent": "greedy", "level": 2**62}):
+        assert client.get("/api/replays/watch", params=params).status_code == 422, params
