@@ -1,4 +1,4 @@
-"""The rules of SPEC §1, checked term by term on hand-made cases."""
+"""The rules of docs/RULES.md §1, checked term by term on hand-made cases."""
 
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
 """The trainer's fast path gives the losses and gradients of a plain per-step computation.
 
-The reference below is written from SPEC §5 directly: the encoder on every frame, an
+The reference below is written from docs/RULES.md §6 directly: the encoder on every frame, an
 LSTMCell (temporal) or the read/write/position formulas (spatial) one step at a time. The
 fast path (`forward_sequence` with view dedup, the fused LSTM over segments, the spatial
 core's map-independent parts for all T at once) must match it on a batch with repeated

@@ -1,6 +1,6 @@
 """The batched search engine: B episodes stepped together with a handful of array ops.
 
-This file is the only implementation of the rules (SPEC §1). The gymnasium env, the
+This file is the only implementation of the rules (docs/RULES.md §1). The gymnasium env, the
 vector env, the baselines, the trainer and the server all step through `SearchEngine`.
 """
 
@@ -177,7 +177,7 @@ class LevelSampler:
 
 
 class SearchEngine:
-    """Steps B search episodes at once; every rule of SPEC §1 lives here.
+    """Steps B search episodes at once; every rule of docs/RULES.md §1 lives here.
 
     Episodes do not reset themselves: call `reset(mask=done)` (or with explicit levels)
     to start new ones, so that each face (gym env, vector env, trainer) chooses its own
@@ -274,7 +274,7 @@ class SearchEngine:
 
     # ---- the rules --------------------------------------------------------------------
     def step(self, actions: Sequence[int] | np.ndarray) -> StepResult:
-        """Apply one action per episode (SPEC §1) and return the new observations."""
+        """Apply one action per episode (docs/RULES.md §1) and return the new observations."""
         a = np.asarray(actions)
         if a.shape != (self.num_envs,) or not np.issubdtype(a.dtype, np.integer):
             raise SpecError(f"expected {self.num_envs} integer actions, got shape {a.shape} dtype {a.dtype}")

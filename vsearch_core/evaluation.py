@@ -1,4 +1,4 @@
-"""Play a policy on a set of levels through the engine and score it (SPEC §4 protocol)."""
+"""Play a policy on a set of levels through the engine and score it (docs/RULES.md §4 protocol)."""
 
 from __future__ import annotations
 

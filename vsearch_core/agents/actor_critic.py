@@ -1,4 +1,4 @@
-"""Encoder + memory core + policy and value heads: one recurrent actor-critic (SPEC §5)."""
+"""Encoder + memory core + policy and value heads: one recurrent actor-critic (docs/RULES.md §6)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Nature CNN (Mnih et al. 2015) that turns a 64×64 RGB view into the latent y (SPEC §5)."""
+"""The Nature CNN (Mnih et al. 2015) that turns a 64×64 RGB view into the latent y (docs/RULES.md §6)."""
 
 from __future__ import annotations
 

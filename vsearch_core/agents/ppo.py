@@ -6,7 +6,7 @@ Order of one iteration, as in the paper:
   3. GAE in reverse, bootstrapping from V(final obs) on truncation, never on termination;
   4. epochs over sequence minibatches split by environment: each minibatch replays its
      envs' whole segment from the stored start state, so memories are rebuilt exactly.
-Defaults are Table 3.1 of the thesis (SPEC §5); the config lives in `config.py` so that the
+Defaults are Table 3.1 of the thesis (docs/RULES.md §6); the config lives in `config.py` so that the
 `vsearch` command can list its flags without importing torch.
 """
 

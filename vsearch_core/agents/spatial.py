@@ -1,6 +1,6 @@
 """The spatial memory core: a C×H×W feature map read by a CNN and written at the current cell.
 
-SPEC §5 / thesis 3.3.1. Per step, with z the map before this step's write:
+docs/RULES.md §6 / thesis 3.3.1. Per step, with z the map before this step's write:
     ρ = FC64(conv32(conv32(conv32(z))))          read
     ω = MLP([y, ρ, z(p)]) → C dims                write vector (tanh, so a written cell is
                                                   never confused with an unwritten zero one)

@@ -1,4 +1,4 @@
-"""The temporal memory core: one LSTM(128) over [y, onehot(row), onehot(col)] (SPEC §5)."""
+"""The temporal memory core: one LSTM(128) over [y, onehot(row), onehot(col)] (docs/RULES.md §6)."""
 
 from __future__ import annotations
 

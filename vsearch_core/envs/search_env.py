@@ -66,7 +66,7 @@ class SearchEnv(gym.Env[ObsType, np.int64]):
     plays level k exactly.
 
     ## Version History
-    v0: the thesis environments as restated by SPEC.md.
+    v0: the thesis environments as docs/RULES.md states them.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}

@@ -1,4 +1,4 @@
-"""The thesis's Table 4.1 (SPEC §6): mean ± std over 3 runs on the 100 test levels.
+"""The thesis's Table 4.1 (docs/RULES.md §8): mean ± std over 3 runs on the 100 test levels.
 
 The reference implementation's "length" counted the start cell too (one more than the
 steps); the numbers are kept exactly as published.

@@ -1,4 +1,4 @@
-"""The earth palette: water, land, mountains and snow by height in [0, 1] (SPEC §2)."""
+"""The earth palette: water, land, mountains and snow by height in [0, 1] (docs/RULES.md §2)."""
 
 from __future__ import annotations
 

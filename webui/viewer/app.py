@@ -436,7 +436,7 @@ def serve_until_interrupted(server: viser.ViserServer, viewer: "ReplayViewer | V
 
 
 def metrics_markdown(replay: Replay) -> str:
-    """The episode's metrics (SPEC §4 terms) as a markdown table."""
+    """The episode's metrics (docs/RULES.md §4 terms) as a markdown table."""
     m = replay.metrics()
     rows = [
         ("steps", m["steps"]),
