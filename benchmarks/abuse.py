@@ -242,7 +242,7 @@ async def players(url: str, n: int, seconds: float, think_s: float) -> tuple[lis
             seq += 1
             step = {"seq": seq, "action": rng.choice(MOVES)}
             t = time.perf_counter()
-            for attempt in range(5):  # a lost answer is re-sent as is: seq makes that idempotent
+            for _attempt in range(5):  # a lost answer is re-sent as is: seq makes that idempotent
                 try:
                     status, body = await conn.request("POST", f"/api/episodes/{episode}/steps", step)
                     break

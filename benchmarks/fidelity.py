@@ -56,8 +56,8 @@ def free_start_shortest(start, cells, grid, wrap_cols: bool) -> int:
 def spl_under(records, shortest_of) -> float:
     values = []
     for r in records:
-        l = shortest_of(r)
-        values.append(l / max(r.steps, l) if r.success else 0.0)
+        short = shortest_of(r)
+        values.append(short / max(r.steps, short) if r.success else 0.0)
     return float(np.mean(values))
 
 
@@ -150,7 +150,7 @@ def camera_visibility(scenes) -> dict:
     for scene in scenes.values():
         rays, _, _, _ = camera._view_geometry(scene.grid)
         h, w = scene.grid
-        for k, (r, c) in enumerate(scene.target_cells):
+        for r, c in scene.target_cells:
             view = scene.views[r, c].reshape(-1, 3)
             red = (view[:, 0] >= 200) & (view[:, 1] <= 60) & (view[:, 2] <= 60)
             total += 1

@@ -73,7 +73,7 @@ class HttpxClient:
         limits = httpx.Limits(max_connections=players + 8, max_keepalive_connections=players + 8)
         self.http = httpx.AsyncClient(base_url=url, timeout=60, limits=limits)
 
-    def player(self) -> "HttpxClient":
+    def player(self) -> HttpxClient:
         return self
 
     async def request(self, method: str, path: str, body: dict | None = None) -> tuple[int, dict]:

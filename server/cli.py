@@ -74,12 +74,12 @@ def _check_port(host: str, port: int) -> None:
 
 def _init_database(settings):
     """main.init_database, with a database newer than this vsearch as a one-line error."""
+    from sqlalchemy.exc import OperationalError
+
     from vsearch_core.cli import CliError
 
     from .main import init_database
     from .migrate import DatabaseTooNew
-
-    from sqlalchemy.exc import OperationalError
 
     try:
         return init_database(settings)
@@ -116,13 +116,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import os
 
     import uvicorn
+    from sqlalchemy.exc import OperationalError
 
     from vsearch_core.cli import CliError
 
     from .jobs import JobRunner
     from .main import announce_token, create_app
-    from sqlalchemy.exc import OperationalError
-
     from .migrate import DatabaseTooNew
 
     if not 1 <= args.workers <= 64:

@@ -10,12 +10,11 @@ because a step's answer is sent only after its row is committed.
 from __future__ import annotations
 
 import dataclasses
-
 import sys
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 from fastapi import HTTPException
@@ -47,7 +46,7 @@ def spec_of(episode: models.Episode | models.Replay) -> EnvSpec:
 
 
 def as_utc(dt: datetime) -> datetime:
-    return dt if dt.tzinfo is not None else dt.replace(tzinfo=timezone.utc)
+    return dt if dt.tzinfo is not None else dt.replace(tzinfo=UTC)
 
 
 def episode_actions(session: Session, episode_id: str, upto: int, after: int = 0) -> list[int]:
@@ -106,7 +105,7 @@ def engine_nbytes(engine: SearchEngine) -> int:
 class LiveEntry:
     lock: threading.Lock = field(default_factory=threading.Lock)
     engine: SearchEngine | None = None
-    owner: "LiveEpisodes | None" = None
+    owner: LiveEpisodes | None = None
 
     @property
     def nbytes(self) -> int:

@@ -359,8 +359,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def health() -> Health:
         return Health(status="ok", version=__version__)
 
-    from .routers import (admin, admin_pages, envs, episodes, evaluations, pages, policies, replays, results, session,
-                          studies)
+    from .routers import (
+        admin,
+        admin_pages,
+        envs,
+        episodes,
+        evaluations,
+        pages,
+        policies,
+        replays,
+        results,
+        session,
+        studies,
+    )
 
     for module in (envs, episodes, policies, evaluations, replays, results, studies, session, admin):
         app.include_router(module.router, prefix="/api")

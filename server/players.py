@@ -137,7 +137,7 @@ def row_values(row) -> dict:
     return {c.key: getattr(row, c.key) for c in row.__table__.columns}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def shipped_status(kind: str, env: str) -> tuple[bool, str | None]:
     """Whether the shipped `kind` policy loads for `env` (and why not)."""
     try:

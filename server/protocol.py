@@ -35,7 +35,7 @@ def _env_number(name: str, default: float, low: float) -> float:
 class HeaderDeadlineH11Protocol(H11Protocol):
     header_timeout = _env_number("VSEARCH_HEADER_TIMEOUT", 10.0, 0.5)
     max_pending = int(_env_number("VSEARCH_MAX_PENDING", 4096, 1))
-    _pending: dict["HeaderDeadlineH11Protocol", None] = {}  # per process: one event loop per worker
+    _pending: dict[HeaderDeadlineH11Protocol, None] = {}  # per process: one event loop per worker
 
     def connection_made(self, transport) -> None:  # type: ignore[override]
         super().connection_made(transport)

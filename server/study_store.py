@@ -133,7 +133,8 @@ def finished_trials(session: Session, study: models.Study, *, counting_only: boo
         if not counts_toward_results(study):
             return []
         q = q.where(models.Participant.status == "complete")
-    return [TrialOutcome(participant=p, success=bool(t), steps=s, shortest=l) for p, t, s, l in session.execute(q)]
+    return [TrialOutcome(participant=p, success=bool(t), steps=s, shortest=short)
+            for p, t, s, short in session.execute(q)]
 
 
 def set_status(db: Database, session: Session, participant: models.Participant, status: str,
@@ -202,7 +203,7 @@ def quality_flags(session: Session, study: models.Study) -> dict[str, list[str]]
     for who, p in people.items():
         if p.events == 0 and who in stamps:
             flags[who].append("no browser events")
-    for eid, who, index, terminated, steps, shortest in trials:
+    for _eid, who, index, terminated, steps, shortest in trials:
         if index == 0 and terminated and steps <= ORACLE_RATIO * shortest:
             flags[who].append(f"oracle-like path on the first trial ({steps} steps, shortest {shortest})")
     blur: dict[str, float] = {}

@@ -43,7 +43,7 @@ class ServerProcess:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
-    def start(self, timeout: float = 60.0) -> "ServerProcess":
+    def start(self, timeout: float = 60.0) -> ServerProcess:
         env = dict(os.environ, **self.extra_env)
         env.pop("VSEARCH_ADMIN_TOKEN", None)
         if self.admin_token is not None:  # None: the server generates one (and prints it once)
@@ -88,7 +88,7 @@ class ServerProcess:
             self._log.close()
             self._log = None
 
-    def __enter__(self) -> "ServerProcess":
+    def __enter__(self) -> ServerProcess:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -130,7 +130,6 @@ def bomb_checkpoint(tensor_bytes: int, *, compressed: bool = True, chunk: int = 
     import io
     import pickle
     import zipfile
-    import zlib
     from collections import OrderedDict
 
     class Storage:

@@ -7,8 +7,8 @@ the mean ± std over participants.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 from vsearch_core.metrics import RunMetrics, run_metrics, summarise
 

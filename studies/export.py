@@ -10,10 +10,11 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from vsearch_core.engine import Action
 
@@ -178,7 +179,7 @@ def _utc(value: Any) -> datetime | None:
         value = datetime.fromisoformat(value)
     if not isinstance(value, datetime):
         raise TypeError(f"not a timestamp: {value!r}")
-    return value.replace(tzinfo=timezone.utc) if value.tzinfo is None else value.astimezone(timezone.utc)
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
 
 
 def iso(value: Any) -> str | None:
@@ -194,7 +195,7 @@ def epoch_ms_iso(ms: Any) -> str | None:
     ms = float(ms)
     if not 1e11 <= ms <= 1e14:  # 1973..5138: anything else is another unit
         return None
-    return datetime.fromtimestamp(ms / 1000, timezone.utc).isoformat(timespec="microseconds")
+    return datetime.fromtimestamp(ms / 1000, UTC).isoformat(timespec="microseconds")
 
 
 def _int(value: Any) -> int | None:

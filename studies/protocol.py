@@ -57,12 +57,11 @@ options = ["..."]             # likert and choice only
 from __future__ import annotations
 
 import re
+import secrets
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
-
-import secrets
 
 from vsearch_core.envs.specs import STUDY_LEVEL_START, TEST_LEVEL_START, SpecError, check_level, make_spec
 
@@ -154,7 +153,7 @@ class Protocol:
                 return c
         return Condition(name="", visited_aid=self.visited_aid)
 
-    def with_private_levels(self) -> "Protocol":
+    def with_private_levels(self) -> Protocol:
         """The protocol with its `count` trial levels drawn from the study range by a secret draw."""
         if self.trial_levels or not self.trial_count:
             return self
@@ -172,7 +171,7 @@ class Protocol:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Protocol":
+    def from_dict(cls, d: dict[str, Any]) -> Protocol:
         """From `to_dict` output, including that of older versions (new keys take their defaults)."""
         d = dict(d)
         d["grid"] = tuple(d["grid"])

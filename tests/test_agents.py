@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import numpy as np
+
 import pytest
 import torch
 
@@ -167,8 +167,8 @@ SHIPPED = [(env, kind) for env in ("gaussian", "terrain", "camera") for kind in 
 
 @pytest.mark.parametrize("env,kind", SHIPPED)
 def test_shipped_policy_evaluates(env, kind):
-    if not shipped_path(env, kind).is_file():
-        pytest.skip(f"no shipped {env} {kind} policy in this checkout")
+    # a missing shipped policy is a broken package, not a reason to skip
+    assert shipped_path(env, kind).is_file(), f"no shipped {env} {kind} policy at {shipped_path(env, kind)}"
     from vsearch_core.policies import make_policy
 
     spec = dataclasses.replace(make_spec(env), max_steps=100)  # a weak policy may wander for all 1000 steps

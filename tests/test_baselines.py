@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from helpers import engine_with
+
 from vsearch_core.baselines import make_baseline, view_density_gradient
 from vsearch_core.engine import Action, SearchEngine
 from vsearch_core.envs.specs import SpecError, make_spec

@@ -25,9 +25,20 @@ def test_reproduce_table_tiny_has_every_baseline_row(tmp_path):
         assert row["spl"]["thesis"]["mean"] == TABLE_4_1[row["env"]][row["agent"]][0]
         assert row["spl"]["diff"] == pytest.approx(row["spl"]["ours"]["mean"] - row["spl"]["thesis"]["mean"])
     assert "| camera | exhaustive |" in (tmp_path / "table-4-1.md").read_text()
-    # a second run reuses the finished evaluations instead of recomputing them
-    cached = sorted(p.name for p in (tmp_path / "evaluations").iterdir())
+    # a second run reuses the finished evaluations instead of recomputing them: a cached number
+    # that no evaluation could produce comes back in the table
+    cached = sorted((tmp_path / "evaluations").iterdir())
     assert len(cached) == 9
+    marked = next(p for p in cached if "greedy" in p.name and "gaussian" in p.name)
+    summary = json.loads(marked.read_text())
+    summary["spl"]["mean"] = 0.123456
+    marked.write_text(json.dumps(summary))
+    again = run_cli("reproduce", "table", "--episodes", "2", "--runs", "1", "--agents", "random", "greedy", "exhaustive",
+                    "--out", str(tmp_path), "--quiet")
+    assert again.returncode == 0, again.stderr
+    rows = {(r["env"], r["agent"]): r for r in json.loads((tmp_path / "table-4-1.json").read_text())["rows"]}
+    assert rows[("gaussian", "greedy")]["spl"]["ours"]["mean"] == 0.123456
+    assert sorted((tmp_path / "evaluations").iterdir()) == cached  # nothing new was evaluated
 
 
 def test_planned_rows_include_handcrafted_on_gaussian_only():

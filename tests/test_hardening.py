@@ -311,7 +311,7 @@ def test_idle_and_slow_connections_are_closed(server):
             closed += 1
         except (ConnectionResetError, BrokenPipeError):
             closed += 1
-        except socket.timeout:
+        except TimeoutError:
             pass
         s.close()
     assert closed == len(socks)

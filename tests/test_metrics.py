@@ -2,7 +2,6 @@
 
 import math
 
-import numpy as np
 import pytest
 
 from vsearch_core.metrics import RunMetrics, run_metrics, shortest_search_length, spl_term, summarise

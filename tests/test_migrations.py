@@ -15,6 +15,7 @@ import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from fastapi.testclient import TestClient
+from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 from sqlalchemy import Column, MetaData, String, Table, text
 
 from server import migrate
@@ -23,8 +24,6 @@ from server.main import create_app
 from server.models import Base
 from server.settings import Settings
 from vsearch_core.cli import main as vsearch
-
-from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 
 RELEASE_SQL = Path(__file__).parent / "data" / "release-32e42b9.sql"
 ADMIN = {"Authorization": "Bearer test-admin"}

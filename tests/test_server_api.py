@@ -200,20 +200,23 @@ def test_generated_admin_token_persists(tmp_path):
     assert (tmp_path / "tok.db").stat().st_mode & 0o077 == 0 and (tmp_path / "tok.db.data").stat().st_mode & 0o077 == 0
 
 
-def test_pages_are_served_or_clearly_missing(client):
-    for path in ("/", "/play/demo", "/replays/abc", "/replays/compare", "/results"):
+def test_pages_are_served_or_clearly_missing(client, monkeypatch, tmp_path):
+    for path in ("/", "/play/demo", "/replays/abc", "/replays/compare", "/results", "/admin"):
         r = client.get(path)
-        assert r.status_code in (200, 503), path
-        if r.status_code == 503:
-            assert "not installed" in r.text
-        else:
-            assert "html" in r.headers["content-type"]
+        assert r.status_code == 200 and "html" in r.headers["content-type"] and "<html" in r.text.lower(), path
+    # a checkout without the web UI says so, instead of failing obscurely
+    from server.routers import pages
+
+    monkeypatch.setattr(pages, "WEBUI_DIR", tmp_path / "no-webui")
+    r = client.get("/results")
+    assert r.status_code == 503 and "not installed" in r.text
     assert client.get("/static/../server/main.py").status_code == 404
     assert client.get("/static/nope.js").status_code == 404
 
 
 def test_results_lists_learning_curves(app, client, tmp_path):
     import numpy as np
+
     from vsearch_core.viz import encode_png
 
     (tmp_path / "runs" / "gaussian-spatial").mkdir(parents=True)
@@ -258,6 +261,7 @@ def test_unfinished_jobs_can_be_marked_failed_instead(tmp_path):
 def test_memory_maps_of_a_spatial_replay(app, client):
     """A replay with memory maps (as the spatial agent records) serves a PCA colour map per step."""
     import numpy as np
+
     from server.live import replay_row
     from vsearch_core.replay import Replay, memory_to_bytes
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import inspect
 
 import pytest
-
 import test_server_api
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
+
 from server.main import create_app
 from server.settings import Settings
 

@@ -25,7 +25,8 @@ def test_real_server_serves_api_pages_and_a_participant(db_url, tmp_path):
             httpx.Client(base_url=server.url, timeout=30) as http:
         assert http.get("/api/health").json()["status"] == "ok"
         assert http.get("/openapi.json").status_code == 200
-        assert http.get("/").status_code in (200, 503)
+        home = http.get("/")
+        assert home.status_code == 200 and "<html" in home.text.lower()
         assert http.get("/api/studies", headers=ADMIN).json()[0]["slug"] == "demo"
         joined = http.post("/api/studies/demo/participants", json={"pid": "E2E-1"}).json()
         h = {"X-Participant-Token": joined["token"]}

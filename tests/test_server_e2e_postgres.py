@@ -7,7 +7,6 @@ from __future__ import annotations
 import inspect
 
 import pytest
-
 import test_server_e2e
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 

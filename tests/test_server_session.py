@@ -224,7 +224,7 @@ def test_no_leak_of_targets_or_levels_before_an_episode_ends(client):
         if not text.startswith(("{", "[")):
             continue
         body = r.json()
-        for path, value in _walk(body):
+        for path, _value in _walk(body):
             if path and path[-1] in SECRET_KEYS and path[-1] != "target_cells":
                 raise AssertionError(f"{url} sent {path[-1]}")
         eid = (body.get("episode") or {}).get("episode_id") if isinstance(body, dict) else None

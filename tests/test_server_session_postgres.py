@@ -9,10 +9,10 @@ from __future__ import annotations
 import inspect
 
 import pytest
-from fastapi.testclient import TestClient
-
 import test_server_session
+from fastapi.testclient import TestClient
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
+
 from server.main import create_app
 from server.settings import Settings
 

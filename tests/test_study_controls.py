@@ -7,12 +7,11 @@ import json
 
 import pytest
 from fastapi.testclient import TestClient
+from test_server_session import ADMIN, Recorder, _walk, complete_demo, counted_study, oracle_play
 
 from server.main import create_app
 from server.settings import Settings
 from vsearch_core.envs.specs import STUDY_LEVEL_START
-
-from test_server_session import ADMIN, Recorder, _walk, complete_demo, counted_study, oracle_play
 
 BASE = """
 slug = "{slug}"
@@ -219,7 +218,7 @@ def test_nothing_public_reveals_a_trial_level_or_its_targets(client):
         p.call("POST", "/api/session/next")
     e = p.call("POST", "/api/session/episode").json()
     secret = client.get(f"/api/admin/participants/{p.joined['participant_id']}/episode", headers=ADMIN).json()
-    level, cells = secret["level"], secret["target_cells"]
+    level = secret["level"]
     assert level >= STUDY_LEVEL_START and e["kind"] == "trial"
     # another participant finishes the same study: their trial replays exist now
     other = Recorder(client, "P-done")

@@ -6,8 +6,9 @@ vector env, the baselines, the trainer and the server all step through `SearchEn
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from enum import IntEnum
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 

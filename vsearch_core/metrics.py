@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import itertools
-from typing import Iterable, NamedTuple
+from collections.abc import Iterable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -41,8 +42,8 @@ class RunMetrics(NamedTuple):
 def run_metrics(successes: Iterable[bool], steps: Iterable[int], shortest: Iterable[int]) -> RunMetrics:
     s = np.asarray(list(successes), dtype=bool)
     p = np.asarray(list(steps), dtype=np.int64)
-    l = np.asarray(list(shortest), dtype=np.int64)
-    spl = np.where(s, l / np.maximum(p, l), 0.0)
+    short = np.asarray(list(shortest), dtype=np.int64)  # l in the SPL formula
+    spl = np.where(s, short / np.maximum(p, short), 0.0)
     length = float(p[s].mean()) if s.any() else float("nan")
     return RunMetrics(float(spl.mean()), float(s.mean()), length)
 

@@ -66,7 +66,7 @@ class Replay:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict, memory: np.ndarray | None = None) -> "Replay":
+    def from_dict(cls, d: dict, memory: np.ndarray | None = None) -> Replay:
         if d.get("format", FORMAT) != FORMAT:
             raise ValueError(f"unsupported replay format {d.get('format')!r}; expected {FORMAT}")
         return cls(
@@ -86,7 +86,7 @@ class Replay:
         )
 
     @classmethod
-    def from_record(cls, record) -> "Replay":
+    def from_record(cls, record) -> Replay:
         """From an `evaluation.EpisodeRecord`."""
         return cls(
             env=record.env,
@@ -111,7 +111,7 @@ class Replay:
             path.with_suffix(".memory.npz").write_bytes(memory_to_bytes(self.memory))
 
     @classmethod
-    def load(cls, path: str | Path) -> "Replay":
+    def load(cls, path: str | Path) -> Replay:
         path = Path(path)
         try:
             d = json.loads(path.read_text())

@@ -15,10 +15,17 @@ from .. import models
 from ..deps import AdminDep, DbDep, JobsDep, SessionDep, SettingsDep
 from ..players import check_agent
 from ..schemas import AdminEpisode, EvaluationAccepted, ParticipantAdmin, ParticipantStatusUpdate, StudyAdmin
-from ..study_store import (delete_participant_data, human_row, protocol_of, quality_flags, restored_status,
-                           set_status, study_by_slug)
-from .studies import Slug, study_admin
+from ..study_store import (
+    delete_participant_data,
+    human_row,
+    protocol_of,
+    quality_flags,
+    restored_status,
+    set_status,
+    study_by_slug,
+)
 from .session import current_episode
+from .studies import Slug, study_admin
 
 router = APIRouter(prefix="/admin", tags=["admin"])
 

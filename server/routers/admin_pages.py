@@ -11,8 +11,9 @@ from __future__ import annotations
 import hmac
 import html
 import json
+from collections.abc import Callable
 from datetime import datetime
-from typing import Annotated, Callable
+from typing import Annotated
 from urllib.parse import quote, urlencode
 
 from fastapi import APIRouter, File, Form, HTTPException, Request, UploadFile
@@ -27,8 +28,19 @@ from .. import models
 from ..deps import ADMIN_COOKIE, DbDep, SessionDep, admin_cookie_value, is_admin, token_hash
 from ..schemas import ParticipantStatusUpdate
 from ..study_store import StudyExists, create_study, join_refusal, study_by_slug
-from .admin import (StudyEvaluationCreate, StudyPublish, StudyState, participant_delete_data, participant_reset,
-                    participant_status, participants, study_compare, study_evaluation, study_publish, study_state)
+from .admin import (
+    StudyEvaluationCreate,
+    StudyPublish,
+    StudyState,
+    participant_delete_data,
+    participant_reset,
+    participant_status,
+    participants,
+    study_compare,
+    study_evaluation,
+    study_publish,
+    study_state,
+)
 from .studies import list_studies, study_admin
 
 router = APIRouter(prefix="/admin", include_in_schema=False)

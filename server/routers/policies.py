@@ -15,8 +15,8 @@ from vsearch_core.envs.specs import ENV_NAMES, SpecError
 from vsearch_core.policies import TRAINED_KINDS
 
 from .. import models
-from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
 from ..checkpoints import CheckpointRefused, inspect_checkpoint
+from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
 from ..files import private_dir
 from ..players import checkpoint_path, shipped_envs, shipped_status
 from ..schemas import PolicyPublic, PolicyUploaded

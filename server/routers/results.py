@@ -23,7 +23,7 @@ from vsearch_core.experiments import thesis
 
 from .. import models
 from ..deps import SessionDep, SettingsDep
-from ..schemas import Results, ResultRow, Stat
+from ..schemas import ResultRow, Results, Stat
 from ..study_store import human_row
 
 Verdict = Literal["within", "uncertain", "outside"]

@@ -23,10 +23,26 @@ from .. import models
 from ..db import Database
 from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
 from ..limits import RateLimited
-from ..live import (apply_step, as_utc, current_view, episode_path, start_episode, truncate_episode, view_at,
-                    visited_cells)
-from ..schemas import (ComprehensionCreate, EventsCreate, EventsStored, QuestionnaireCreate, SessionEpisode,
-                       SessionState, SessionStepCreate, SessionStepPublic)
+from ..live import (
+    apply_step,
+    as_utc,
+    current_view,
+    episode_path,
+    start_episode,
+    truncate_episode,
+    view_at,
+    visited_cells,
+)
+from ..schemas import (
+    ComprehensionCreate,
+    EventsCreate,
+    EventsStored,
+    QuestionnaireCreate,
+    SessionEpisode,
+    SessionState,
+    SessionStepCreate,
+    SessionStepPublic,
+)
 from ..study_store import delete_participant_data, protocol_of
 from .replays import scene_png
 

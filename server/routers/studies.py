@@ -16,8 +16,8 @@ from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
 from studies.assignment import new_order_seed
-from studies.protocol import DEFAULT_EXAMPLE_START
 from studies.export import TABLES, codebook_markdown, export_view, to_csv, to_json
+from studies.protocol import DEFAULT_EXAMPLE_START
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.viz import draw_path, encode_png
 
@@ -26,8 +26,16 @@ from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
 from ..limits import RateLimited, client_key
 from ..live import new_engine
 from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
-from ..study_store import (StudyExists, create_study, export_tables, join_refusal, pick_condition, protocol_of,
-                           study_by_slug, study_counts)
+from ..study_store import (
+    StudyExists,
+    create_study,
+    export_tables,
+    join_refusal,
+    pick_condition,
+    protocol_of,
+    study_by_slug,
+    study_counts,
+)
 from .replays import cached_scene
 
 router = APIRouter(prefix="/studies", tags=["studies"])

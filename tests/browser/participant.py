@@ -42,11 +42,9 @@ def export(live_server, slug: str, table: str) -> list[dict]:
     response = live_server.admin.get(f"/api/studies/{slug}/export", params={"format": "json", "table": table})
     response.raise_for_status()
     data = response.json()
-    if isinstance(data, dict):
-        for key in ("rows", table, "data"):
-            if isinstance(data.get(key), list):
-                return data[key]
-    return data
+    # exactly the documented shape: {"study": slug, "<table>": [rows]}
+    assert set(data) == {"study", table} and data["study"] == slug and isinstance(data[table], list), data
+    return data[table]
 
 
 def oracle_episode(live_server, participant: str) -> dict:

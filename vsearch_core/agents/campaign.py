@@ -165,8 +165,8 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
     Then measure it on the test levels (sampled play, `runs` runs, and argmax play) and
     record metrics.json, the curve figure and the README table. Returns its metrics entry.
     """
-    from ..evaluation import evaluate
     from ..envs.specs import validation_levels
+    from ..evaluation import evaluate
     from .checkpoint import export_policy, load_checkpoint
     from .policy import load_policy
 

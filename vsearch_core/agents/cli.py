@@ -9,7 +9,7 @@ import json
 import sys
 import time
 import typing
-from dataclasses import MISSING, asdict, fields
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 from ..cli import CliError, add_env_args

@@ -115,6 +115,6 @@ class PPOConfig:
         return arch
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> "PPOConfig":
+    def from_dict(cls, values: dict[str, Any]) -> PPOConfig:
         known = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in values.items() if k in known})

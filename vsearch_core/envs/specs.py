@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from ..scenes.base import Scene
 
@@ -95,7 +95,7 @@ def check_level(level: int) -> int:
     return level
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def make_spec(name: str, grid: int | tuple[int, int] | None = None, reference_camera_heights: bool = False) -> EnvSpec:
     """Resolve an env name and optional grid (N or (H, W)) into a validated spec.
 

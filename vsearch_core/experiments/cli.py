@@ -13,7 +13,7 @@ from ..envs.specs import ENV_NAMES
 def cmd_table(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .table import reproduce_table, total_episodes, to_markdown
+    from .table import reproduce_table, to_markdown, total_episodes
 
     if args.levels < 1 or args.runs < 1:
         raise CliError("--levels and --runs must be at least 1")

@@ -91,7 +91,7 @@ class Estimate:
     n: int
 
     @classmethod
-    def of(cls, values) -> "Estimate":
+    def of(cls, values) -> Estimate:
         v = np.asarray(list(values), dtype=np.float64)
         se = float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else float("nan")
         return cls(float(v.mean()), se, int(v.size))

@@ -10,9 +10,9 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Callable
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Callable
 
 from ..baselines import BASELINES
 from ..envs.specs import ENV_NAMES, SpecError, make_spec

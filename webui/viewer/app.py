@@ -14,9 +14,10 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 import viser
@@ -423,7 +424,7 @@ class ViewerHub:
             viewer.close()
 
 
-def serve_until_interrupted(server: viser.ViserServer, viewer: "ReplayViewer | ViewerHub") -> None:
+def serve_until_interrupted(server: viser.ViserServer, viewer: ReplayViewer | ViewerHub) -> None:
     """Keep serving until Ctrl-C, then stop the viewers' clocks and the server."""
     try:
         while True:

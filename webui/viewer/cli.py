@@ -16,7 +16,6 @@ import numpy as np
 from vsearch_core.cli import CliError, add_env_args
 from vsearch_core.replay import Replay
 
-
 DEFAULT_SERVER = "http://127.0.0.1:8000"
 
 
@@ -66,7 +65,7 @@ class HttpReplays:
         frames = functools.partial(self._memory_frame, replay_id) if d.get("has_memory") else None
         return LoadedReplay(replay, frames)
 
-    @functools.lru_cache(maxsize=2048)
+    @functools.lru_cache(maxsize=2048)  # noqa: B019 (one source per viewer process, bounded)
     def _memory_frame(self, replay_id: str, step: int) -> np.ndarray | None:
         import cv2
 
