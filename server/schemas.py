@@ -12,6 +12,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from vsearch_core.envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS
+
 MAX_LEVEL = 2**63 - 1
 ActionName = Literal["UP", "DOWN", "LEFT", "RIGHT", "INDICATE"]
 Cell = Annotated[list[int], Field(min_length=2, max_length=2)]
@@ -134,9 +136,9 @@ class PolicyUploaded(BaseModel):
 
 class EvaluationCreate(PlayOptions):
     agent: Name
-    episodes: Annotated[int, Field(ge=1, le=100)] = 100
+    episodes: Annotated[int, Field(ge=1, le=NUM_TEST_LEVELS)] = NUM_TEST_LEVELS
     """The first N levels of the fixed held-out test set."""
-    runs: Annotated[int, Field(ge=1, le=5)] = 3
+    runs: Annotated[int, Field(ge=1, le=5)] = NUM_TEST_RUNS
 
 
 class EvaluationAccepted(BaseModel):

@@ -11,7 +11,7 @@ import json
 import sys
 from importlib.metadata import entry_points
 
-from .envs.specs import ENV_NAMES, SpecError, make_spec
+from .envs.specs import ENV_NAMES, NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
 
 
 class CliError(Exception):
@@ -83,8 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="score an agent on the fixed held-out test levels (Table 4.1 protocol)")
     add_env_args(p)
     p.add_argument("--agent", required=True, help="baseline (random, greedy, exhaustive, handcrafted), temporal, spatial, or a checkpoint .pt")
-    p.add_argument("--episodes", type=int, default=100, help="number of test levels (the first N of the held-out range)")
-    p.add_argument("--runs", type=int, default=3, help="runs that differ only in the policy's random seed")
+    p.add_argument("--episodes", type=int, default=NUM_TEST_LEVELS, help="number of test levels (the first N of the held-out range)")
+    p.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="runs that differ only in the policy's random seed")
     p.add_argument("--seed", type=int, default=0, help="seed of the first run; run r uses seed+r")
     p.add_argument("--deterministic", action="store_true", help="trained agents take the most likely action instead of sampling")
     p.add_argument("--device", default="cpu", help="torch device for trained agents")

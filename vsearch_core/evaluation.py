@@ -9,7 +9,7 @@ from typing import Protocol
 import numpy as np
 
 from .engine import ScenePool, SearchEngine
-from .envs.specs import EnvSpec, test_levels
+from .envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, EnvSpec, test_levels
 from .metrics import RunMetrics, run_metrics, shortest_search_length, spl_term, summarise
 
 
@@ -176,8 +176,8 @@ def evaluate(
     spec: EnvSpec,
     policy: Policy,
     *,
-    episodes: int = 100,
-    runs: int = 3,
+    episodes: int = NUM_TEST_LEVELS,
+    runs: int = NUM_TEST_RUNS,
     levels: Sequence[int] | None = None,
     seed: int = 0,
     record_memory: bool = False,

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .agents.kinds import AGENT_KINDS
 from .baselines import BASELINES, make_baseline
 from .envs.specs import EnvSpec, SpecError
 
-TRAINED_KINDS = ("temporal", "spatial")
+TRAINED_KINDS = AGENT_KINDS  # the shipped policies: one per kind and env
 
 
 def agent_names(spec: EnvSpec | None = None) -> list[str]:

@@ -9,7 +9,7 @@ from fastapi import APIRouter, HTTPException, Path, Query, Request
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
-from vsearch_core.envs.specs import make_spec
+from vsearch_core.envs.specs import NUM_TEST_RUNS, make_spec
 
 from .. import models
 from ..deps import AdminDep, DbDep, JobsDep, SessionDep, SettingsDep
@@ -154,7 +154,7 @@ class StudyPublish(BaseModel):
 
 class StudyEvaluationCreate(BaseModel):
     agent: Annotated[str, Field(min_length=1, max_length=128)]
-    runs: Annotated[int, Field(ge=1, le=5)] = 3
+    runs: Annotated[int, Field(ge=1, le=5)] = NUM_TEST_RUNS
     deterministic: bool = False
     seed: Annotated[int, Field(ge=0, le=2**31)] = 0
 

@@ -17,7 +17,7 @@ from pydantic import BaseModel
 from sqlalchemy import select
 
 from vsearch_core.baselines import BASELINES
-from vsearch_core.envs.specs import DEFAULT_GRIDS
+from vsearch_core.envs.specs import DEFAULT_GRIDS, NUM_TEST_LEVELS, NUM_TEST_RUNS
 from vsearch_core.experiments import table as table_rules
 from vsearch_core.experiments import thesis
 
@@ -80,7 +80,7 @@ def judged_row(env: str, agent: str, kind: str, metrics: dict, *, source: str, r
 
 
 def thesis_rows() -> list[ResultRow]:
-    return [_row(r, source="thesis Table 4.1", runs=3, episodes=100) for r in thesis.thesis_rows()]
+    return [_row(r, source="thesis Table 4.1", runs=NUM_TEST_RUNS, episodes=NUM_TEST_LEVELS) for r in thesis.thesis_rows()]
 
 
 def shipped_rows() -> list[JudgedRow]:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..envs.specs import SpecError, make_spec
+from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
 from ..extras import pyplot
 from .curves import smoothed
 
@@ -158,8 +158,8 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     return out
 
 
-def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = 100,
-         runs: int = 3, progress=None) -> dict:
+def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
+         runs: int = NUM_TEST_RUNS, progress=None) -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
 
     Then measure it on the test levels (sampled play, `runs` runs, and argmax play) and

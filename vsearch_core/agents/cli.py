@@ -13,7 +13,9 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 
 from ..cli import CliError, add_env_args
+from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS
 from .config import PPOConfig
+from .kinds import AGENT_KINDS
 
 # flags that read better than the field name; everything else is --field-name
 _ALIASES = {"total_timesteps": "--steps"}
@@ -173,11 +175,11 @@ def cmd_campaign_ship(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("train", help="train a temporal or spatial agent with recurrent PPO")
     add_env_args(p)
-    p.add_argument("--agent", required=True, choices=("temporal", "spatial"), help="memory core")
+    p.add_argument("--agent", required=True, choices=AGENT_KINDS, help="memory core")
     p.add_argument("--out", default=None, help="run directory (default runs/ENV_AGENT_sSEED_TIME)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in --out exactly where its checkpoint.pt stopped (--steps may grow; the LR schedule keeps its first budget)")
-    p.add_argument("--eval-episodes", type=int, default=100, help="test levels to evaluate on at the end (0 skips)")
+    p.add_argument("--eval-episodes", type=int, default=NUM_TEST_LEVELS, help="test levels to evaluate on at the end (0 skips)")
     p.add_argument("--eval-runs", type=int, default=1, help="evaluation runs at the end")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_config_args(p)
@@ -196,7 +198,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sh = camp_sub.add_parser("ship", help="ship a run's best.pt (chosen on validation levels) and measure it on the test levels")
     sh.add_argument("run_dir", help="a campaign run directory with best.pt")
     sh.add_argument("--force", action="store_true", help="ship even if the shipped policy scores better on validation")
-    sh.add_argument("--runs", type=int, default=3, help="sampled test runs (argmax play gets one)")
+    sh.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="sampled test runs (argmax play gets one)")
     sh.set_defaults(func=cmd_campaign_ship)
 
     plot = subparsers.add_parser("plot", help="figures from training runs")

@@ -9,8 +9,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..envs.specs import SpecError, make_spec
-
-AGENT_KINDS = ("temporal", "spatial")
+from .kinds import AGENT_KINDS
 
 
 @dataclass

@@ -6,12 +6,12 @@ import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from ..scenes.base import Scene
+from ..scenes.base import NUM_TARGETS, Scene
 
 MAX_STEPS = 1000
-NUM_TARGETS = 3
 TEST_LEVEL_START = 1_000_000_000  # the held-out range; used only for the final table
 NUM_TEST_LEVELS = 100
+NUM_TEST_RUNS = 3  # the test protocol: every row is 100 test levels x 3 runs (policy seeds)
 # Checkpoints are chosen on a validation range of their own, below the test range and
 # above every training level: training levels live in [0, N) with N <= VALIDATION_LEVEL_START.
 VALIDATION_LEVEL_START = 999_000_000

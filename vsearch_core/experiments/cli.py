@@ -6,8 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..agents.kinds import AGENT_KINDS
 from ..cli import CliError, add_reference_heights_arg
-from ..envs.specs import ENV_NAMES
+from ..envs.specs import ENV_NAMES, NUM_TEST_LEVELS, NUM_TEST_RUNS
 
 
 def cmd_table(args: argparse.Namespace) -> int:
@@ -87,8 +88,8 @@ def register(sub) -> None:
     rep = sub.add_parser("reproduce", help="reproduce the thesis's Table 4.1 and appendix figures")
     rsub = rep.add_subparsers(dest="what", required=True, metavar="WHAT")
     p = rsub.add_parser("table", help="every baseline and agent on every env, beside Table 4.1")
-    p.add_argument("--runs", type=int, default=3, help="runs per row (policy seeds)")
-    p.add_argument("--levels", "--episodes", dest="levels", type=int, default=100,
+    p.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="runs per row (policy seeds)")
+    p.add_argument("--levels", "--episodes", dest="levels", type=int, default=NUM_TEST_LEVELS,
                    help="test levels per run: 100 as in the thesis; 300 or more for fidelity checks (standard errors shrink as 1/sqrt(N))")
     p.add_argument("--envs", nargs="+", default=list(ENV_NAMES), choices=ENV_NAMES, help="which envs")
     p.add_argument("--agents", nargs="+", default=None, help="rows to run (default: all baselines + temporal + spatial)")
@@ -108,7 +109,7 @@ def register(sub) -> None:
         p = esub.add_parser(name, help="Fig. 4.1: gaussian 10/15/20" if name == "scaling" else "Fig. 4.2: terrain with 500..10000 and unlimited training levels")
         p.add_argument("--seeds", type=int, default=3, help="seeds per configuration")
         p.add_argument("--steps", type=int, default=25_000_000, help="env steps per trial (scale down for a quick look)")
-        p.add_argument("--agents", nargs="+", default=["temporal", "spatial"], choices=["temporal", "spatial"])
+        p.add_argument("--agents", nargs="+", default=list(AGENT_KINDS), choices=AGENT_KINDS)
         if name == "scaling":
             p.add_argument("--grids", nargs="+", type=int, default=[10, 15, 20], help="gaussian grid sides")
         else:

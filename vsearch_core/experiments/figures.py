@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..agents.kinds import AGENT_KINDS
 from ..baselines import BASELINES
 from ..engine import SearchEngine
 from ..envs.specs import SpecError, make_spec, test_levels
@@ -30,7 +31,7 @@ def search_path_figures(out_dir: Path, *, level: int | None = None, seed: int = 
     level = test_levels(1)[0] if level is None else level
     scene = spec.generate(level)
     panels, written = [], []
-    for agent in list(BASELINES) + ["temporal", "spatial"]:
+    for agent in list(BASELINES) + list(AGENT_KINDS):
         try:
             record = _play_one(spec, agent, level, seed)
         except SpecError as err:

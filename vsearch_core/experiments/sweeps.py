@@ -15,11 +15,12 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from ..agents.kinds import AGENT_KINDS
 from ..envs.specs import test_levels
 
 SCALING_GRIDS = (10, 15, 20)
 GENERALIZATION_LEVELS = (500, 1000, 5000, 10000, None)  # None: the unlimited training set
-AGENTS = ("temporal", "spatial")
+AGENTS = AGENT_KINDS
 HELDOUT_FIELDS = ("global_step", "iteration", "spl", "success", "length")
 
 

@@ -14,15 +14,16 @@ from collections.abc import Callable
 from importlib.metadata import entry_points
 from pathlib import Path
 
+from ..agents.kinds import AGENT_KINDS
 from ..baselines import BASELINES
-from ..envs.specs import ENV_NAMES, SpecError, make_spec
+from ..envs.specs import ENV_NAMES, NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
 from ..evaluation import evaluate
 from ..policies import make_policy
 from .thesis import TABLE_4_1, TOLERANCE, thesis_row
 
 METRICS = ("spl", "success", "length")
-THESIS_LEVELS = 100
-THESIS_RUNS = 3
+THESIS_LEVELS = NUM_TEST_LEVELS
+THESIS_RUNS = NUM_TEST_RUNS
 # A cell outside its tolerance by at most this many combined standard errors is marked
 # "uncertain" (≈): the two tables cannot tell it from a match. Beyond it: "outside" (✗).
 UNCERTAINTY_K = 1.0
@@ -48,7 +49,7 @@ def planned_rows(envs=ENV_NAMES, agents: list[str] | None = None) -> list[tuple[
     """(env, agent) pairs in the thesis's order: baselines first, then the memory agents."""
     rows = []
     for env in envs:
-        names = agents or [n for n, cls in BASELINES.items() if cls.envs is None or env in cls.envs] + ["temporal", "spatial"]
+        names = agents or [n for n, cls in BASELINES.items() if cls.envs is None or env in cls.envs] + list(AGENT_KINDS)
         rows += [(env, a) for a in names if not (a in BASELINES and BASELINES[a].envs and env not in BASELINES[a].envs)]
     return rows
 
@@ -140,7 +141,7 @@ def judge_cell(metric: str, env: str, ours: dict | None, thesis: dict | None) ->
 def compare(ours: dict, env: str, agent: str, *, old_scenes: bool = False) -> dict:
     """Ours next to the thesis: each cell's difference and verdict, and the row's verdict."""
     ref = thesis_row(env, "human" if ours.get("kind") == "human" else agent)
-    kind = ours.get("kind", "agent" if agent in ("temporal", "spatial") else "baseline")
+    kind = ours.get("kind", "agent" if agent in AGENT_KINDS else "baseline")
     out = {"env": env, "agent": agent, "kind": kind}
     if ours.get("reference_camera_heights"):
         out["reference_camera_heights"] = True

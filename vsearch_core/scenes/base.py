@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 VIEW = 64  # side of one observation in pixels (docs/RULES.md §1)
+NUM_TARGETS = 3  # targets per scene, in every environment (docs/RULES.md §1)
 TARGET_PX = 8  # side of a drawn 2D target square
 TARGET_RGB = (255, 0, 0)
 

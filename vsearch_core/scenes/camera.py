@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from vsearch_core.scenes import palette
-from vsearch_core.scenes.base import TARGET_RGB, VIEW, Scene, level_rng
+from vsearch_core.scenes.base import NUM_TARGETS, TARGET_RGB, VIEW, Scene, level_rng
 from vsearch_core.scenes.terrain import terrain_height
 
 FIELD = 1024  # height-field side in pixels (= world units)
@@ -32,7 +32,6 @@ CAMERA_HEIGHT = 64.0
 FOV_DEG = 45.0
 SKY_RGB = (191, 191, 255)
 PITCH_SPAN = math.pi / 2 - 0.1  # pitch index i looks down by (i / H) * PITCH_SPAN
-N_TARGETS = 3
 CUBE_SIDE = 12.0
 CUBE_LIFT = 12.0  # cube centre above the ground
 CUBE_HALF_DIAGONAL = CUBE_SIDE * math.sqrt(3) / 2
@@ -327,12 +326,12 @@ def _place_targets(
         return np.array([x, y, ground * VERTICAL_SCALE + CUBE_LIFT], dtype=np.float64)
 
     n_yaws = view_centres.shape[1]
-    centres = np.stack([draw_centre() for _ in range(N_TARGETS)])
+    centres = np.stack([draw_centre() for _ in range(NUM_TARGETS)])
     for _ in range(MAX_REDRAWS):
         cells = _nearest_cells(centres, view_centres)
         flat = cells[:, 0] * n_yaws + cells[:, 1]
         shown = [np.count_nonzero(_cube_hits(view_rays[v], view_depth[v], centres) == k) for k, v in enumerate(flat)]
-        hidden = [k for k in range(N_TARGETS) if shown[k] < MIN_VISIBLE_PX]
+        hidden = [k for k in range(NUM_TARGETS) if shown[k] < MIN_VISIBLE_PX]
         if not hidden:
             return centres, cells
         for k in hidden:

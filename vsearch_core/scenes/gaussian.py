@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import VIEW, Scene, cut_views, draw_targets_2d, level_rng
+from .base import NUM_TARGETS, VIEW, Scene, cut_views, draw_targets_2d, level_rng
 
 NUM_SPOTS = 3
-NUM_TARGETS = 3
 
 
 def _kernel_1d(centre: float, length: int, side: int) -> np.ndarray:

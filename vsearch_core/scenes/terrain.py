@@ -8,13 +8,12 @@ import cv2
 import numpy as np
 
 from vsearch_core.scenes import palette
-from vsearch_core.scenes.base import VIEW, Scene, cut_views, draw_targets_2d, level_rng
+from vsearch_core.scenes.base import NUM_TARGETS, VIEW, Scene, cut_views, draw_targets_2d, level_rng
 from vsearch_core.scenes.noise import normalised_noise
 
 GAMMA_RANGE = (0.5, 5.0)
 TREE_LINE = (0.5, 0.75)  # the band [lo, hi) where trees and targets stand
 N_TREES = 50
-N_TARGETS = 3
 TREE_RADIUS = 4
 TREE_RGB = (0, 63, 0)
 # A level whose tree line holds fewer pixels than this is redrawn (see generate_terrain).
@@ -73,7 +72,7 @@ def terrain_layout(level: int, grid: tuple[int, int] = (10, 10)) -> TerrainLayou
     shape = (grid[0] * VIEW, grid[1] * VIEW)
     height, gamma, band_px = terrain_height(rng, shape, GAMMA_RANGE)
     tree_px = np.stack(np.unravel_index(band_px[rng.integers(0, band_px.size, N_TREES)], shape), axis=1)
-    target_flat = band_px[rng.choice(band_px.size, N_TARGETS, replace=False)]
+    target_flat = band_px[rng.choice(band_px.size, NUM_TARGETS, replace=False)]
     target_px = np.stack(np.unravel_index(target_flat, shape), axis=1).astype(np.int64)
     start = np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
     return TerrainLayout(height, gamma, tree_px.astype(np.int64), target_px, (target_px // VIEW).astype(np.int64), start)
