@@ -13,6 +13,14 @@ TARGET_PX = 8  # side of a drawn 2D target square
 TARGET_RGB = (255, 0, 0)
 
 
+def draw_start(rng: np.random.Generator, grid: tuple[int, int]) -> np.ndarray:
+    """The start cell, uniform over the grid (docs/RULES.md §1): a row draw, then a column draw.
+
+    Each generator calls this at its own fixed point in its draw order, so levels stay identical.
+    """
+    return np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
+
+
 @dataclass(frozen=True)
 class Scene:
     """Everything one level fixes: the views at every cell, the targets and the start.

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from vsearch_core.scenes import palette
-from vsearch_core.scenes.base import NUM_TARGETS, TARGET_RGB, VIEW, Scene, level_rng
+from vsearch_core.scenes.base import NUM_TARGETS, TARGET_RGB, VIEW, Scene, draw_start, level_rng
 from vsearch_core.scenes.terrain import terrain_height
 
 FIELD = 1024  # height-field side in pixels (= world units)
@@ -389,7 +389,7 @@ def generate_camera(level: int, grid: tuple[int, int] = (10, 20), reference_heig
     _panorama_cubes(pano, pano_depth, centres)
 
     pitches, yaws = view_angles(grid)
-    start = np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
+    start = draw_start(rng, grid)
     return Scene(
         level=int(level),
         views=views.reshape(grid[0], grid[1], VIEW, VIEW, 3),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import NUM_TARGETS, VIEW, Scene, cut_views, draw_targets_2d, level_rng
+from .base import NUM_TARGETS, VIEW, Scene, cut_views, draw_start, draw_targets_2d, level_rng
 
 NUM_SPOTS = 3
 
@@ -60,7 +60,7 @@ def generate_gaussian(level: int, grid: tuple[int, int] = (10, 10)) -> Scene:
     flat = _sample_distinct(rng, t.ravel(), NUM_TARGETS)
     target_px = np.stack(np.unravel_index(flat, t.shape), axis=1).astype(np.int64)
     cells = draw_targets_2d(image, target_px)
-    start = np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
+    start = draw_start(rng, grid)
     return Scene(
         level=int(level),
         views=cut_views(image, grid),

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from vsearch_core.scenes import palette
-from vsearch_core.scenes.base import NUM_TARGETS, VIEW, Scene, cut_views, draw_targets_2d, level_rng
+from vsearch_core.scenes.base import NUM_TARGETS, VIEW, Scene, cut_views, draw_start, draw_targets_2d, level_rng
 from vsearch_core.scenes.noise import normalised_noise
 
 GAMMA_RANGE = (0.5, 5.0)
@@ -74,7 +74,7 @@ def terrain_layout(level: int, grid: tuple[int, int] = (10, 10)) -> TerrainLayou
     tree_px = np.stack(np.unravel_index(band_px[rng.integers(0, band_px.size, N_TREES)], shape), axis=1)
     target_flat = band_px[rng.choice(band_px.size, NUM_TARGETS, replace=False)]
     target_px = np.stack(np.unravel_index(target_flat, shape), axis=1).astype(np.int64)
-    start = np.array([rng.integers(grid[0]), rng.integers(grid[1])], dtype=np.int64)
+    start = draw_start(rng, grid)
     return TerrainLayout(height, gamma, tree_px.astype(np.int64), target_px, (target_px // VIEW).astype(np.int64), start)
 
 
