@@ -417,3 +417,13 @@ def test_watch_plays_an_agent_on_a_test_level_once_and_compares(client):
                    {"env": "gaussian", "agent": "greedy", "level": 5},
                    {"env": "gaussian", "agent": "greedy", "level": 2**62}):
         assert client.get("/api/replays/watch", params=params).status_code == 422, params
+
+
+def test_results_rows_name_the_thesis_row_they_are_judged_against(client):
+    rows = client.get("/api/results").json()["rows"]
+    by = {(r["env"], r["agent"]): r for r in rows}
+    assert by[("gaussian", "exhaustive")]["thesis_agent"] == "exhaustive"
+    assert by[("camera", "spatial")]["thesis_agent"] == "spatial"
+    # handcrafted has a thesis row on gaussian only
+    assert all(r["thesis_agent"] in (None, r["agent"], "human") for r in rows)
+    assert all((r["thesis_agent"] is None) == (r["verdict"] is None) for r in rows if r["kind"] != "human")

@@ -46,6 +46,8 @@ class JudgedRow(ResultRow):
     verdict: Verdict | None = None
     """The row's worst cell; null where the thesis has no such row."""
     note: str = ""
+    thesis_agent: str | None = None
+    """The agent of the thesis row this row was judged against (null: none), so the page needs no guess."""
 
 
 class JudgedResults(Results):
@@ -74,9 +76,11 @@ def judged_row(env: str, agent: str, kind: str, metrics: dict, *, source: str, r
     compared = table_rules.compare({**metrics, "kind": kind}, env, agent)
     stats = {m: LevelStat(**{k: v for k, v in (metrics.get(m) or {"mean": None, "std": None}).items()
                              if k in LevelStat.model_fields}) for m in table_rules.METRICS}
+    matched = "human" if kind == "human" else agent
     return JudgedRow(env=env, agent=agent, kind=kind, runs=runs, episodes=episodes, source=source, **stats,
                      verdicts={m: compared[m]["verdict"] for m in table_rules.METRICS},
-                     verdict=compared["verdict"], note=compared["note"] if note is None else note)
+                     verdict=compared["verdict"], note=compared["note"] if note is None else note,
+                     thesis_agent=matched if thesis.thesis_row(env, matched) else None)
 
 
 def thesis_rows() -> list[ResultRow]:

@@ -23,18 +23,9 @@ function oursCell(stat, digits, verdict) {
   return parts;
 }
 
-/** Which thesis row a row of ours answers: the human row, or the agent named in its name. */
+/** Which thesis row a row of ours answers: the server says (`thesis_agent`); thesis rows are their own. */
 function thesisAgent(row) {
-  if (row.kind === "human") return "human";
-  const name = String(row.agent || "").toLowerCase();
-  if (AGENT_ORDER.includes(name)) return name;
-  const words = name.split(/[^a-z]+/);
-  return AGENT_ORDER.find((agent) => words.includes(agent)) || null;
-}
-
-function sameGrid(a, b) {
-  if (!a.grid || !b.grid) return true;
-  return String(a.grid) === String(b.grid);
+  return row.missing ? row.agent : row.thesis_agent ?? null;
 }
 
 function rank(list, value) {
@@ -45,7 +36,7 @@ function rank(list, value) {
 function sortRows(rows) {
   return rows.slice().sort((a, b) =>
     rank(ENV_ORDER, a.env) - rank(ENV_ORDER, b.env) || String(a.env).localeCompare(String(b.env)) ||
-    rank(AGENT_ORDER, thesisAgent(a)) - rank(AGENT_ORDER, thesisAgent(b)) ||
+    rank(AGENT_ORDER, thesisAgent(a) ?? a.agent) - rank(AGENT_ORDER, thesisAgent(b) ?? b.agent) ||
     String(a.agent).localeCompare(String(b.agent)));
 }
 
@@ -78,10 +69,7 @@ function watchLinks(row) {
 }
 
 function buildTable(rows, thesis) {
-  const thesisFor = (row) => {
-    const agent = thesisAgent(row);
-    return thesis.find((t) => t.env === row.env && String(t.agent).toLowerCase() === agent && sameGrid(t, row)) || null;
-  };
+  const thesisFor = (row) => thesis.find((t) => t.env === row.env && t.agent === row.thesis_agent) || null;
   // every thesis row appears: ours beside it when we have one, dashes when we do not yet
   const ours = sortRows(rows);
   const covered = new Set(ours.map(thesisFor).filter(Boolean));
