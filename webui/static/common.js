@@ -99,3 +99,21 @@ export function showError(container, message) {
 export function sleep(ms) {
   return new Promise((resolve) => setTimeout(resolve, ms));
 }
+
+/** The pause before retry number `attempt` (0-based) of one request: 200 ms, doubling, at most 3 s. */
+export function backoffMs(attempt) {
+  return Math.min(200 * 2 ** attempt, 3000);
+}
+
+/** The one retry rule of the pages: fn() again after a network error or a 5xx (a 4xx is final), up to `attempts` tries. */
+export async function withRetry(fn, { attempts = 6, onRetry = () => {} } = {}) {
+  for (let attempt = 0; ; attempt++) {
+    try {
+      return await fn();
+    } catch (err) {
+      if ((err instanceof ApiError && err.status < 500) || attempt + 1 >= attempts) throw err;
+      onRetry(attempt, err);
+      await sleep(backoffMs(attempt));
+    }
+  }
+}

@@ -4,7 +4,7 @@
 // participant token lives in localStorage under the study and pid, so a reload, or
 // coming back later, resumes at the same trial and step.
 
-import { api, ApiError, h, clear, sleep } from "/static/common.js";
+import { api, ApiError, h, clear, withRetry as retrying } from "/static/common.js";
 import { EpisodeScreen } from "/static/play_episode.js";
 
 const root = document.getElementById("app");
@@ -91,17 +91,9 @@ function askForPid() {
     h("p", {}, h("button", { class: "secondary", onclick: () => go(guest) }, "Continue as a guest"))));
 }
 
-async function withRetry(fn, what) {
-  for (let attempt = 0; ; attempt++) {
-    try {
-      return await fn();
-    } catch (err) {
-      if (err instanceof ApiError && err.status < 500) throw err;
-      if (attempt >= 5) throw err;
-      showBanner(`Cannot reach the server (${what}); retrying…`);
-      await sleep(500 * (attempt + 1));
-    }
-  }
+/** A request the page cannot go on without: retried by the shared rule, with a banner while it waits. */
+function withRetry(fn, what) {
+  return retrying(fn, { onRetry: () => showBanner(`Cannot reach the server (${what}); retrying…`) });
 }
 
 function showBanner(text) {

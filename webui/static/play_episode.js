@@ -1,6 +1,6 @@
 // One practice or trial episode played with the keyboard: the view, the grid, the counts.
 
-import { h, clear } from "/static/common.js";
+import { h, clear, sleep } from "/static/common.js";
 import { StepQueue } from "/static/step_queue.js";
 import { makeGridCanvas, drawGrid } from "/static/grid_map.js";
 import { revealScene } from "/static/practice_feedback.js";
@@ -134,7 +134,7 @@ export class EpisodeScreen {
           const episode = await this.client.call("/api/session/expire", { method: "POST" });
           if (episode.done) this.finish(episode);
         } catch {
-          await new Promise((r) => setTimeout(r, 400)); // the server's clock may lag a little
+          await sleep(400); // the server's clock may lag a little
         }
       }
     };
@@ -260,7 +260,7 @@ export class EpisodeScreen {
         if (old && ![...this.seen.values()].includes(old)) URL.revokeObjectURL(old);
       } catch {
         this.viewDirty = !this.finished; // try again with the next answer, or now if idle
-        if (!this.queue || !this.queue.pending) await new Promise((r) => setTimeout(r, 500));
+        if (!this.queue || !this.queue.pending) await sleep(500);
       }
     } while (this.viewDirty);
     this.viewBusy = false;
@@ -268,7 +268,7 @@ export class EpisodeScreen {
 
   /** Resolves once no view request is in flight (at most about two seconds). */
   async viewSettled() {
-    for (let i = 0; i < 40 && this.viewBusy; i++) await new Promise((r) => setTimeout(r, 50));
+    for (let i = 0; i < 40 && this.viewBusy; i++) await sleep(50);
   }
 
   /** The episode is over: reveal the targets, give feedback, offer the next part. */

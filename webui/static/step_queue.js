@@ -4,9 +4,7 @@
 // press keeps its seq across retries, and the server answers a repeated seq with the
 // answer it gave the first time.
 
-import { ApiError, sleep } from "/static/common.js";
-
-const RETRY_MS = [200, 400, 800, 1600, 3000];
+import { ApiError, backoffMs, sleep } from "/static/common.js";
 
 export class StepQueue {
   /**
@@ -70,7 +68,7 @@ export class StepQueue {
           break;
         }
         // network error or a 5xx: try the same seq again, a little later each time
-        const wait = RETRY_MS[Math.min(failures, RETRY_MS.length - 1)];
+        const wait = backoffMs(failures);
         failures += 1;
         this.onStatus(`Connection problem, retrying… (${failures})`, true);
         await sleep(wait);
@@ -98,7 +96,7 @@ export class StepQueue {
           this.stop();
           return false;
         }
-        await sleep(RETRY_MS[Math.min(attempt, RETRY_MS.length - 1)]);
+        await sleep(backoffMs(attempt));
       }
     }
     if (next === null) {
