@@ -10,12 +10,14 @@ if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 && ! command -v initdb 
   # Debian's PostgreSQL server: the database tests also run against a throwaway one (tests/postgres_server.py)
   (apt-get install -y -q postgresql || (apt-get update -q && apt-get install -y -q postgresql)) >/dev/null
 fi
-if ! command -v node >/dev/null 2>&1; then
-  # Node runs the page modules' unit tests (tests/js, node --test)
-  (apt-get install -y -q nodejs || (apt-get update -q && apt-get install -y -q nodejs)) >/dev/null
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  # Node runs the page modules' lint and unit tests (eslint, tests/js with node --test)
+  (apt-get install -y -q nodejs npm || (apt-get update -q && apt-get install -y -q nodejs npm)) >/dev/null
 fi
 pip install -q torch==2.13.0
 pip install -q -e '.[dev]'
 ruff check .
+npm install --no-audit --no-fund --loglevel=error  # eslint for the pages (package.json)
+npx eslint webui/static tests/js
 node --import ./tests/js/static_paths.mjs --test tests/js/
 python -m pytest -q "$@"
