@@ -14,8 +14,8 @@ import sys
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from datetime import UTC, datetime
+from types import SimpleNamespace
 
 import numpy as np
 from fastapi import HTTPException
@@ -196,14 +196,6 @@ class LiveEpisodes:
         e.engine = engine
         with self._lock:
             self._evict_locked(keep=episode_id)
-
-    def drop(self, episode_id: str) -> None:
-        with self._lock:
-            self._entries.pop(episode_id, None)
-
-    def clear(self) -> None:
-        with self._lock:
-            self._entries.clear()
 
     def __len__(self) -> int:
         return len(self._entries)

@@ -5,8 +5,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .scenes.base import VIEW
-
 # every mark has a colour of its own, apart from the path's purple → yellow (webui/static/replay.js)
 START_RGB = (255, 255, 255)
 FOUND_RGB = (0, 220, 255)
@@ -101,6 +99,3 @@ def encode_png(rgb: np.ndarray) -> bytes:
         raise RuntimeError("PNG encoding failed")
     return buf.tobytes()
 
-
-def view_scale_for(image_px: int, grid_cells: int) -> float:
-    return image_px / (grid_cells * VIEW)

@@ -34,19 +34,6 @@ from .checkpoint import agent_from_checkpoint, load_checkpoint, save_checkpoint
 from .config import PPOConfig
 
 
-class Rollout(NamedTuple):
-    """Storage of one rollout, every tensor (steps, envs, ...)."""
-
-    images: torch.Tensor  # uint8 [T, N, 64, 64, 3]
-    positions: torch.Tensor  # int64 [T, N, 2]
-    starts: torch.Tensor  # bool [T, N], obs t begins an episode
-    actions: torch.Tensor
-    logprobs: torch.Tensor
-    rewards: torch.Tensor  # normalised, truncation bootstrap folded in
-    dones: torch.Tensor  # float [T, N], the episode ended after step t
-    values: torch.Tensor
-
-
 class RewardNormalizer:
     """Scales rewards by the running std of each env's discounted return (gym's NormalizeReward)."""
 

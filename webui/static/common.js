@@ -75,13 +75,6 @@ export function formatMetric(value, digits = 2) {
   return String(value);
 }
 
-/** The mean of a metric value in any of the shapes formatMetric accepts, or null. */
-export function metricMean(value) {
-  if (typeof value === "number") return Number.isFinite(value) ? value : null;
-  if (value && typeof value === "object" && typeof value.mean === "number") return value.mean;
-  return null;
-}
-
 /** An <img> once it has loaded (or an error if it cannot). */
 export function loadImage(src) {
   return new Promise((resolve, reject) => {
@@ -90,10 +83,6 @@ export function loadImage(src) {
     img.onerror = () => reject(new Error(`cannot load ${src}`));
     img.src = src;
   });
-}
-
-export function showError(container, message) {
-  container.append(h("p", { class: "error", role: "alert" }, message));
 }
 
 export function sleep(ms) {
