@@ -425,7 +425,8 @@ def test_each_tab_gets_its_own_timeline_and_nothing_autoplays(server, gaussian, 
             time.sleep(0.05)
         assert len(hub.viewers) == 2
         first, second = hub.viewers.values()
-        pages[0].get_by_text("Metrics").first.wait_for(timeout=15_000)
+        # viser's client renders with swiftshader on the CPU: on a loaded machine its panel takes a while
+        pages[0].get_by_text("Metrics").first.wait_for(timeout=60_000)
         time.sleep(1.0)  # a second of wall time: nothing may start playing by itself
         assert first.step == 0 and second.step == 0 and not first._playing and not second._playing
         first.set_step(5)
