@@ -432,6 +432,7 @@ def test_each_tab_gets_its_own_timeline_and_nothing_autoplays(server, gaussian, 
         first.set_step(5)
         assert second.step == 0  # the other tab's timeline did not move
         second.play()
+        deadline = time.time() + 30
         while second.step < 2 and time.time() < deadline:
             time.sleep(0.02)
         second.pause()
