@@ -14,16 +14,22 @@ the server's CPU. The server runs `--workers 2` by default; a player's connectio
 with one worker, so its live engine stays warm there.
 
     python benchmarks/serve_load.py [--players 50] [--steps 200] [--think-ms 200] [--workers 2] [--client raw|httpx] [--json]
+    python benchmarks/serve_load.py --saturate                      # no think time: the server's ceiling
+    python benchmarks/serve_load.py --players 150 --think-ms 200    # human pace
+    python benchmarks/serve_load.py --saturate --backend postgres   # the same on a throwaway PostgreSQL
+
+`--backend postgres` starts Debian's PostgreSQL (tests/postgres_server.py) with its own
+durability defaults (fsync on), against SQLite in WAL mode with synchronous=NORMAL.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import random
-import sqlite3
 import statistics
 import sys
 import tempfile
@@ -243,22 +249,26 @@ async def run(url: str, pid: int, args: argparse.Namespace):
     return out, list(ids), problems, dropped, 1e3 * client_cpu / n
 
 
-def verify(db_path: Path, episode_ids: list[str], steps: int) -> dict:
-    """Count the stored steps straight from the database file."""
-    con = sqlite3.connect(db_path)
+def verify(db_url: str, episode_ids: list[str], steps: int) -> dict:
+    """Count the stored steps straight from the database (SQLite file or PostgreSQL)."""
+    from sqlalchemy import bindparam, create_engine, text
+
+    engine = create_engine(db_url)
+    ids = {"ids": episode_ids, "n": steps}
+    expand = [bindparam("ids", expanding=True)]
     try:
-        marks = ",".join("?" * len(episode_ids))
-        total = con.execute(f"SELECT COUNT(*) FROM steps WHERE episode_id IN ({marks})", episode_ids).fetchone()[0]
-        dupes = con.execute(
-            f"SELECT COUNT(*) FROM (SELECT episode_id, seq FROM steps WHERE episode_id IN ({marks}) "
-            "GROUP BY episode_id, seq HAVING COUNT(*) > 1)", episode_ids).fetchone()[0]
-        complete = con.execute(
-            f"SELECT COUNT(*) FROM (SELECT episode_id FROM steps WHERE episode_id IN ({marks}) GROUP BY episode_id "
-            "HAVING COUNT(*) = ? AND MIN(seq) = 1 AND MAX(seq) = ?)", [*episode_ids, steps, steps]).fetchone()[0]
-        rows_ok = con.execute(f"SELECT COUNT(*) FROM episodes WHERE id IN ({marks}) AND step = ?",
-                              [*episode_ids, steps]).fetchone()[0]
+        with engine.connect() as con:
+            def one(sql: str) -> int:
+                return con.execute(text(sql).bindparams(*expand), ids).scalar_one()
+
+            total = one("SELECT COUNT(*) FROM steps WHERE episode_id IN :ids")
+            dupes = one("SELECT COUNT(*) FROM (SELECT episode_id, seq FROM steps WHERE episode_id IN :ids "
+                        "GROUP BY episode_id, seq HAVING COUNT(*) > 1) AS d")
+            complete = one("SELECT COUNT(*) FROM (SELECT episode_id FROM steps WHERE episode_id IN :ids "
+                           "GROUP BY episode_id HAVING COUNT(*) = :n AND MIN(seq) = 1 AND MAX(seq) = :n) AS c")
+            rows_ok = one("SELECT COUNT(*) FROM episodes WHERE id IN :ids AND step = :n")
     finally:
-        con.close()
+        engine.dispose()
     expected = len(episode_ids) * steps
     return {"expected": expected, "stored": total, "duplicates": dupes, "complete_episodes": complete,
             "episode_rows_at_final_step": rows_ok,
@@ -277,21 +287,37 @@ def main() -> int:
                          "CPU per request here, more than the server spends, on the same two cores)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="server worker processes (vsearch serve --workers; default: up to 2, the cores here)")
+    ap.add_argument("--saturate", action="store_true", help="no think time (same as --think-ms 0): the server's ceiling")
+    ap.add_argument("--backend", choices=["sqlite", "postgres"], default="sqlite",
+                    help="the server's database: a SQLite file (WAL), or a throwaway PostgreSQL server")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = ap.parse_args()
+    if args.saturate:
+        args.think_ms = 0.0
 
     tmp = Path(tempfile.mkdtemp(prefix="vsearch-load-"))
-    db_path = tmp / "load.db"
-    with ServerProcess(f"sqlite:///{db_path}", log_path=tmp / "server.log", workers=args.workers) as server:
-        timings, ids, problems, dropped, client_ms = asyncio.run(run(server.url, server.proc.pid, args))
-    check = verify(db_path, ids, args.steps)
+    with contextlib.ExitStack() as stack:
+        if args.backend == "postgres":
+            sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+            from postgres_server import new_database, postgres_server, why_not
+
+            if (reason := why_not()) is not None:
+                print(f"PostgreSQL cannot start here: {reason}", file=sys.stderr)
+                return 2
+            db_url = new_database(stack.enter_context(postgres_server(durable=True)))
+        else:
+            db_url = f"sqlite:///{tmp / 'load.db'}"
+        with ServerProcess(db_url, log_path=tmp / "server.log", workers=args.workers) as server:
+            timings, ids, problems, dropped, client_ms = asyncio.run(run(server.url, server.proc.pid, args))
+        check = verify(db_url, ids, args.steps)
     rows = [t.row() for t in timings]
     floor, step = rows[0], rows[1]
     for r in rows:
         r["p50_x_floor"] = r["p50_ms"] / floor["p50_ms"]
         r["p95_x_floor"] = r["p95_ms"] / floor["p95_ms"]
         r["cpu_x_floor"] = r["server_cpu_ms_per_request"] / floor["server_cpu_ms_per_request"]
-    result = {"players": args.players, "steps_per_player": args.steps, "think_ms": args.think_ms, "client": args.client, "workers": args.workers,
+    result = {"players": args.players, "steps_per_player": args.steps, "think_ms": args.think_ms, "client": args.client,
+              "workers": args.workers, "backend": args.backend, "steps_per_s_x_health": step["per_s"] / floor["per_s"],
               "baseline": floor["name"], "rows": rows, "steps_per_s": step["per_s"], "step_p50_ms": step["p50_ms"],
               "step_p95_ms": step["p95_ms"], "bar_p95_ms": 50.0, "storage": check, "problems": problems[:20],
               "resent_after_dropped_connection": len(dropped), "client_cpu_ms_per_step": client_ms,
@@ -300,7 +326,8 @@ def main() -> int:
         print(json.dumps(result))
         return 0 if result["ok"] else 1
     print(f"{args.players} players × {args.steps} steps, think time {args.think_ms:.0f} ms, {args.client} clients, "
-          f"against vsearch serve --workers {args.workers} (SQLite WAL) on {os.cpu_count()} CPUs, "
+          f"against vsearch serve --workers {args.workers} ({'SQLite WAL' if args.backend == 'sqlite' else 'PostgreSQL'}) "
+          f"on {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.1f}")
     print(f"baseline: {floor['name']}, the same players at the same pace")
     print(f"{'request':<30}{'n':>7}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'req/s':>9}{'p50 ×':>8}{'p95 ×':>8}"
@@ -311,7 +338,8 @@ def main() -> int:
               f"{r['server_cpu_ms_per_request']:>8.2f}{r['cpu_x_floor']:>7.2f}")
     print("cpu ms: the server process's CPU time per request (user + system), which other load does not inflate;")
     print(f"the simulated players themselves used {client_ms:.2f} ms of CPU per step on the same machine")
-    print(f"steps/s {step['per_s']:.0f} · step p95 {step['p95_ms']:.1f} ms (bar: < 50 ms)")
+    print(f"steps/s {step['per_s']:.0f} = {result['steps_per_s_x_health']:.2f} x the health floor's requests/s · "
+          f"step p95 {step['p95_ms']:.1f} ms = {step['p95_x_floor']:.2f} x its p95")
     print(f"stored {check['stored']}/{check['expected']} steps, {check['duplicates']} duplicated, "
           f"{check['complete_episodes']}/{len(ids)} episodes complete: {'OK' if result['ok'] else 'FAILED'}")
     if dropped:

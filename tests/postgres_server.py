@@ -38,8 +38,11 @@ def why_not() -> str | None:
 
 
 @contextlib.contextmanager
-def postgres_server() -> Iterator[str]:
-    """Yields a SQLAlchemy URL prefix, `postgresql+psycopg://postgres@/{database}?host=...`."""
+def postgres_server(*, durable: bool = False) -> Iterator[str]:
+    """Yields a SQLAlchemy URL prefix, `postgresql+psycopg://postgres@/{database}?host=...`.
+
+    Tests run without fsync (nothing here must survive a power cut); `durable` keeps
+    PostgreSQL's own defaults, as a benchmark against SQLite's must."""
     root = Path(tempfile.mkdtemp(prefix="vsearch-pg-"))
     as_user: list[str] = []
     if os.geteuid() == 0:  # initdb refuses root; run the server as the postgres user
@@ -51,8 +54,9 @@ def postgres_server() -> Iterator[str]:
     try:
         subprocess.run([*as_user, _bin("initdb"), "-D", str(data), "-U", "postgres", "-A", "trust", "--no-sync",
                         "-E", "UTF8"], **run)
-        opts = (f"-c listen_addresses='' -c unix_socket_directories={root} -c fsync=off -c full_page_writes=off"
-                " -c max_connections=300")
+        opts = f"-c listen_addresses='' -c unix_socket_directories={root} -c max_connections=300"
+        if not durable:
+            opts += " -c fsync=off -c full_page_writes=off"
         subprocess.run([*as_user, _bin("pg_ctl"), "-D", str(data), "-o", opts, "-l", str(root / "log"), "-w", "start"], **run)
         try:
             yield f"postgresql+psycopg://postgres@/{{database}}?host={root}"
