@@ -66,6 +66,17 @@ class Database:
         with self._write_lock:
             yield
 
+    @contextlib.contextmanager
+    def transaction(self, session: Session) -> Iterator[Session]:
+        """One write transaction: the write lock held, committed at the end, rolled back on any error."""
+        with self.writing():
+            try:
+                yield session
+                session.commit()
+            except BaseException:
+                session.rollback()
+                raise
+
     def session(self) -> Session:
         return self.sessions()
 

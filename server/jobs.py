@@ -74,7 +74,7 @@ class JobRunner:
             ))
             if not ids:
                 return []
-            with self.db.writing():
+            with self.db.transaction(session):
                 session.execute(delete(models.Replay).where(models.Replay.evaluation_id.in_(ids)))
                 if resume:
                     session.execute(update(models.Evaluation).where(models.Evaluation.id.in_(ids))
@@ -82,7 +82,6 @@ class JobRunner:
                 else:
                     session.execute(update(models.Evaluation).where(models.Evaluation.id.in_(ids)).values(
                         status="failed", error="the server stopped before this job finished", finished_at=models.utcnow()))
-                session.commit()
         if resume and submit:
             for i in ids:
                 self.submit(i)
@@ -113,12 +112,11 @@ class JobRunner:
 
     def _claim(self, session, job: models.Evaluation) -> bool:
         """queued -> running in one conditional UPDATE, so that a job never runs twice at once."""
-        with self.db.writing():
+        with self.db.transaction(session):
             claimed = session.execute(
                 update(models.Evaluation).where(models.Evaluation.id == job.id, models.Evaluation.status == "queued")
                 .values(status="running", started_at=models.utcnow(), attempts=job.attempts + 1, done=0)
             ).rowcount == 1
-            session.commit()
         return claimed
 
     def run(self, job_id: str) -> None:
@@ -160,9 +158,8 @@ class JobRunner:
             with self.db.session() as session:
                 # small transactions, so that live steps never wait long for SQLite's write lock
                 for i in range(0, len(rows), REPLAYS_PER_COMMIT):
-                    with self.db.writing():
+                    with self.db.transaction(session):
                         session.add_all(rows[i:i + REPLAYS_PER_COMMIT])
-                        session.commit()
             self._set(job_id, done=done)
 
         try:

@@ -366,7 +366,7 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             replay = replay_of(session, episode, *replay_player(episode), pending=[step])
             episode.replay_id = replay.id
         try:
-            with db.writing():
+            with db.transaction(session):
                 session.execute(_INSERT_STEP, [values])
                 session.execute(_UPDATE_EPISODE, {
                     "episode_id": episode.id, "u_step": seq, "u_row": step.row, "u_col": step.col, "u_found": step.found,
@@ -375,7 +375,6 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
                     session.execute(_FINISH_EPISODE, {"episode_id": episode.id, "u_finished_at": episode.finished_at,
                                                       "u_replay_id": replay.id})
                     session.add(replay)
-                session.commit()
         except IntegrityError:
             # another process committed this seq first: answer as a retry of it
             session.rollback()
@@ -400,7 +399,7 @@ def truncate_episode(db: Database, session: Session, lives: LiveEpisodes, episod
         episode.finished_at = models.utcnow()
         replay = replay_of(session, episode, *replay_player(episode))
         episode.replay_id = replay.id
-        with db.writing():
+        with db.transaction(session):
             # only if no step ended it meanwhile (another worker process)
             ended = session.execute(
                 update(_EPISODES).where(_EPISODES.c.id == episode_id, _EPISODES.c.terminated.is_(False),
@@ -408,7 +407,6 @@ def truncate_episode(db: Database, session: Session, lives: LiveEpisodes, episod
                 .values(truncated=True, finished_at=episode.finished_at, replay_id=replay.id)).rowcount == 1
             if ended:
                 session.add(replay)
-            session.commit()
         entry.engine = None
         return load_episode(session, episode_id)
 

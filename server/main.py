@@ -215,9 +215,8 @@ def admin_token(db: Database, settings: Settings) -> AdminToken:
             return AdminToken(row.value, None, False, "database")
         token = secrets.token_urlsafe(24)
         try:
-            with db.writing():
+            with db.transaction(session):
                 session.add(models.ServerConfig(key=TOKEN_HASH_KEY, value=token_hash(token)))
-                session.commit()
         except IntegrityError:  # another worker generated it first
             session.rollback()
             return AdminToken(session.get(models.ServerConfig, TOKEN_HASH_KEY).value, None, False, "database")

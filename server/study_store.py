@@ -32,9 +32,8 @@ def create_study(db: Database, session: Session, text: str) -> models.Study:
     study = models.Study(slug=protocol.slug, title=protocol.title, protocol_toml=text, protocol=protocol.to_dict(),
                          state="open" if protocol.open else "closed")
     try:
-        with db.writing():
+        with db.transaction(session):
             session.add(study)
-            session.commit()
     except IntegrityError:
         session.rollback()
         raise StudyExists(protocol.slug) from None
@@ -139,10 +138,9 @@ def finished_trials(session: Session, study: models.Study, *, counting_only: boo
 
 def set_status(db: Database, session: Session, participant: models.Participant, status: str,
                reason: str | None = None) -> None:
-    with db.writing():
+    with db.transaction(session):
         participant.status = status
         participant.status_reason = reason
-        session.commit()
 
 
 def restored_status(study: models.Study, participant: models.Participant) -> str:
@@ -159,14 +157,13 @@ def delete_participant_data(db: Database, session: Session, participant: models.
     withdrawal code and the place counts stay right.
     """
     ids = list(session.scalars(select(models.Episode.id).where(models.Episode.participant_id == participant.id)))
-    with db.writing():
+    with db.transaction(session):
         n_steps = session.execute(delete(models.Step).where(models.Step.episode_id.in_(ids))).rowcount if ids else 0
         n_replays = session.execute(delete(models.Replay).where(models.Replay.episode_id.in_(ids))).rowcount if ids else 0
         n_episodes = session.execute(delete(models.Episode).where(models.Episode.participant_id == participant.id)).rowcount
         n_events = session.execute(delete(models.Event).where(models.Event.participant_id == participant.id)).rowcount
         participant.answers = None
         participant.events = 0
-        session.commit()
     return {"episodes": n_episodes, "steps": n_steps, "replays": n_replays, "events": n_events}
 
 

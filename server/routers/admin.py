@@ -85,13 +85,12 @@ def participant_reset(participant_id: Annotated[str, Path(max_length=32)], _: Ad
     p = _participant(session, participant_id)
     study = session.get(models.Study, p.study_id)
     delete_participant_data(db, session, p)
-    with db.writing():
+    with db.transaction(session):
         p.phase, p.practice_index, p.trial_index, p.comprehension_attempts = "consent", 0, 0, 0
         p.consent_at = p.instructions_at = p.trials_done_at = p.completed_at = None
         p.declined_at = p.withdrawn_at = None
         p.completion_code, p.status_reason = None, None
         p.status = "preview" if restored_status(study, p) == "preview" else "active"
-        session.commit()
     return participant_admin(p, study.slug, [])
 
 
@@ -102,9 +101,8 @@ def participant_delete_data(participant_id: Annotated[str, Path(max_length=32)],
     p = _participant(session, participant_id)
     deleted = delete_participant_data(db, session, p)
     if p.status != "withdrawn":
-        with db.writing():
+        with db.transaction(session):
             p.status, p.withdrawn_at = "withdrawn", p.withdrawn_at or models.utcnow()
-            session.commit()
     return {"participant_id": p.id, "deleted": deleted}
 
 
@@ -163,9 +161,8 @@ class StudyEvaluationCreate(BaseModel):
 def study_state(slug: Slug, body: StudyState, _: AdminDep, db: DbDep, session: SessionDep) -> StudyAdmin:
     """Open a study to new participants, or close it (those already in it can finish)."""
     study = study_by_slug(session, slug)
-    with db.writing():
+    with db.transaction(session):
         study.state = body.state
-        session.commit()
     return study_admin(session, study)
 
 
@@ -173,9 +170,8 @@ def study_state(slug: Slug, body: StudyState, _: AdminDep, db: DbDep, session: S
 def study_publish(slug: Slug, body: StudyPublish, _: AdminDep, db: DbDep, session: SessionDep) -> StudyAdmin:
     """Publish the study's trial levels (once the study is over), or make them private again."""
     study = study_by_slug(session, slug)
-    with db.writing():
+    with db.transaction(session):
         study.published = body.published
-        session.commit()
     return study_admin(session, study)
 
 
@@ -192,9 +188,8 @@ def study_evaluation(slug: Slug, body: StudyEvaluationCreate, _: AdminDep, db: D
         id=models.new_id(), env=spec.name, grid_h=spec.grid[0], grid_w=spec.grid[1], agent=body.agent,
         episodes=n, runs=body.runs, seed=body.seed, deterministic=body.deterministic, status="queued", done=0,
         total=n * body.runs, created_at=models.utcnow(), client="admin", study_id=study.id)
-    with db.writing():
+    with db.transaction(session):
         session.add(job)
-        session.commit()
     jobs.submit(job.id)
     return EvaluationAccepted(id=job.id, status=job.status)
 

@@ -85,21 +85,19 @@ async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, sessi
 
 def _start_api_episode(spec, level: int, db, session, lives) -> EpisodePublic:
     episode, engine = start_episode(spec, level, kind="api")
-    with db.writing():
+    with db.transaction(session):
         session.add(episode)
-        session.commit()
     lives.put(episode.id, engine)
     return episode_public(episode)
 
 
 def _store_agent_episode(rows: dict, db, session) -> EpisodePublic:
     episode = models.Episode(**rows["episode"])
-    with db.writing():
+    with db.transaction(session):
         session.add(episode)
         session.flush()
         session.execute(insert(models.Step.__table__), [{k: v for k, v in s.items() if k != "id"} for s in rows["steps"]])
         session.add(models.Replay(**rows["replay"]))
-        session.commit()
     return episode_public(episode)
 
 

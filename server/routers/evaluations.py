@@ -56,9 +56,8 @@ def create_evaluation(body: EvaluationCreate, request: Request, db: DbDep, sessi
         episodes=body.episodes, runs=body.runs, seed=body.seed, deterministic=body.deterministic,
         status="queued", done=0, total=body.episodes * body.runs, created_at=models.utcnow(), client=client,
     )
-    with db.writing():
+    with db.transaction(session):
         session.add(job)
-        session.commit()
     jobs.submit(job.id)
     return EvaluationAccepted(id=job.id, status=job.status)
 

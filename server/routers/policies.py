@@ -94,9 +94,8 @@ def store_upload(blob: bytes, name: str, db, session, settings) -> PolicyUploade
         load_check(tmp, name)
         tmp.replace(path)
         stored = True
-        with db.writing():
+        with db.transaction(session):
             session.add(policy)
-            session.commit()
     except BaseException:
         session.rollback()
         tmp.unlink(missing_ok=True)

@@ -124,9 +124,8 @@ def advance(db: Database, session: Session, participant: models.Participant, exp
     stmt = update(models.Participant).where(models.Participant.id == participant.id)
     for key, value in expect.items():
         stmt = stmt.where(getattr(models.Participant, key) == value)
-    with db.writing():
+    with db.transaction(session):
         moved = session.execute(stmt.values(**values)).rowcount == 1
-        session.commit()
     session.refresh(participant)
     return moved
 
@@ -248,9 +247,8 @@ def open_episode(participant: ParticipantDep, db: DbDep, session: SessionDep, li
                                     participant_id=participant.id, index=index,
                                     max_steps=protocol.step_limit if kind == "trial" else None)
     try:
-        with db.writing():
+        with db.transaction(session):
             session.add(episode)
-            session.commit()
         lives.put(episode.id, engine)
     except IntegrityError:  # a parallel call created it first
         session.rollback()

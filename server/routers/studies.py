@@ -176,14 +176,13 @@ def join(slug: Slug, body: ParticipantCreate, request: Request, response: Respon
             panel_assignment=body.assignment_id, panel_hit=body.hit_id,
             status="preview" if preview else "active", claimed_pid=body.pid if taken else None)
         try:
-            with db.writing():
+            with db.transaction(session):
                 # checked and assigned inside the write lock, so parallel joins see each other
                 refusal = join_refusal(session, study)
                 if refusal is not None:
                     raise HTTPException(409, refusal + "; thank you for your interest")
                 participant.condition = pick_condition(session, study, secrets.randbits(16))
                 session.add(participant)
-                session.commit()
         except IntegrityError:  # the pid was taken meanwhile (or, vanishingly rarely, the suffix)
             session.rollback()
             existing = session.scalar(q)
