@@ -18,7 +18,6 @@ from datetime import UTC, datetime
 from types import SimpleNamespace
 
 import numpy as np
-from fastapi import HTTPException
 from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -30,6 +29,7 @@ from vsearch_core.replay import Replay
 
 from . import models
 from .db import Database
+from .errors import Conflict, NotFound
 
 
 def new_engine(spec: EnvSpec, level: int) -> SearchEngine:
@@ -336,18 +336,18 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
     if lives.get(episode_id) is None:  # not cached: make sure it exists before it takes a cache slot
         found = load_episode(session, episode_id)
         if found is None or found.kind not in kinds:
-            raise HTTPException(404, "no such episode")
+            raise NotFound("no such episode")
     entry = lives.entry(episode_id)
     with entry.lock:
         episode = load_episode(session, episode_id)
         if episode is None or episode.kind not in kinds:
-            raise HTTPException(404, "no such episode")
+            raise NotFound("no such episode")
         if seq == episode.step:
             return episode, _stored_retry(session, episode, seq, code)
         if episode.done:
-            raise HTTPException(409, f"the episode is over after {episode.step} steps; no more steps are accepted")
+            raise Conflict(f"the episode is over after {episode.step} steps; no more steps are accepted")
         if seq != episode.step + 1:
-            raise HTTPException(409, f"expected seq {episode.step + 1} (or {episode.step} to retry the last step), got {seq}")
+            raise Conflict(f"expected seq {episode.step + 1} (or {episode.step} to retry the last step), got {seq}")
         engine = entry.engine_at(session, episode)
         result = engine.step(np.array([code], dtype=np.int64))
         pos = result.position[0]
@@ -414,10 +414,10 @@ def truncate_episode(db: Database, session: Session, lives: LiveEpisodes, episod
 def _stored_retry(session: Session, episode: models.Episode, seq: int, code: int) -> models.Step:
     step = session.scalar(select(models.Step).where(models.Step.episode_id == episode.id, models.Step.seq == seq))
     if step is None:
-        raise HTTPException(409, f"expected seq {episode.step + 1}, got {seq}")
+        raise Conflict(f"expected seq {episode.step + 1}, got {seq}")
     if step.action != code:
-        raise HTTPException(
-            409, f"seq {seq} was already used for {Action(step.action).name}; send seq {episode.step + 1} for a new step"
+        raise Conflict(
+            f"seq {seq} was already used for {Action(step.action).name}; send seq {episode.step + 1} for a new step"
         )
     return step
 

@@ -27,6 +27,7 @@ from . import logs, models
 from .compute import AgentPool
 from .db import Database
 from .deps import admin_authorized, token_hash
+from .errors import DomainError
 from .files import private_dir, private_sqlite_file, tighten, write_private
 from .jobs import JobRunner
 from .limits import Buckets, Refused
@@ -343,6 +344,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.exception_handler(ProtocolError)
     async def _protocol(request: Request, exc: ProtocolError):
         return JSONResponse({"detail": f"invalid protocol: {exc}"}, status_code=422)
+
+    @app.exception_handler(DomainError)
+    async def _domain(request: Request, exc: DomainError):
+        return JSONResponse({"detail": exc.detail}, status_code=exc.status)
 
     @app.exception_handler(Refused)
     async def _refused(request: Request, exc: Refused):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import HTTPException
 from sqlalchemy import delete, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -18,6 +17,7 @@ from vsearch_core.metrics import spl_term
 
 from . import models
 from .db import Database
+from .errors import NotFound
 
 
 class StudyExists(Exception):
@@ -47,7 +47,7 @@ def protocol_of(study: models.Study) -> Protocol:
 def study_by_slug(session: Session, slug: str) -> models.Study:
     study = session.scalar(select(models.Study).where(models.Study.slug == slug))
     if study is None:
-        raise HTTPException(404, f"no study {slug!r}")
+        raise NotFound(f"no study {slug!r}")
     return study
 
 

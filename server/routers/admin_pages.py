@@ -26,7 +26,9 @@ from vsearch_core.envs.specs import SpecError
 
 from .. import models
 from ..deps import ADMIN_COOKIE, DbDep, SessionDep, admin_cookie_value, is_admin, token_hash
+from ..errors import DomainError, NotFound
 from ..schemas import ParticipantStatusUpdate
+from ..services.studies import study_admin
 from ..study_store import StudyExists, create_study, join_refusal, study_by_slug
 from .admin import (
     StudyEvaluationCreate,
@@ -41,7 +43,7 @@ from .admin import (
     study_publish,
     study_state,
 )
-from .studies import list_studies, study_admin
+from .studies import list_studies
 
 router = APIRouter(prefix="/admin", include_in_schema=False)
 
@@ -103,7 +105,7 @@ def _messages(error: str | None, notice: str | None) -> str:
 
 
 def _detail(err: Exception) -> str:
-    if isinstance(err, HTTPException):
+    if isinstance(err, (HTTPException, DomainError)):
         return str(err.detail)
     if isinstance(err, ValidationError):
         return "; ".join(f"{'.'.join(str(x) for x in e.get('loc', ()))}: {e.get('msg', 'invalid')}".lstrip(": ")
@@ -246,8 +248,8 @@ def create(request: Request, db: DbDep, session: SessionDep,
 def _study_or_404(request: Request, session, slug: str):
     try:
         return study_by_slug(session, slug), None
-    except HTTPException as err:
-        body = f'{_messages(str(err.detail), None)}<p><a href="/admin">All studies</a></p>'
+    except NotFound as err:
+        body = f'{_messages(err.detail, None)}<p><a href="/admin">All studies</a></p>'
         return None, _page("No such study", body, logged_in=True, status=404)
 
 
@@ -434,7 +436,7 @@ def _act(request: Request, slug: str, action: Callable[[], object], notice: str)
     """Run an admin action and go back to the study page, with its refusal as `?error=`."""
     try:
         action()
-    except (HTTPException, ProtocolError, SpecError, ValidationError, ValueError) as err:
+    except (HTTPException, DomainError, ProtocolError, SpecError, ValidationError, ValueError) as err:
         return _see(_study_url(slug, error=_detail(err)))
     return _see(_study_url(slug, notice=notice))
 
