@@ -12,9 +12,11 @@ from sqlalchemy import select
 from vsearch_core.envs.specs import NUM_TEST_RUNS, make_spec
 
 from .. import models
-from ..deps import AdminDep, DbDep, JobsDep, SessionDep, SettingsDep
+from ..deps import AdminDep, DbDep, JobsDep, SessionDep, SettingsDep, Slug
 from ..players import check_agent
 from ..schemas import AdminEpisode, EvaluationAccepted, ParticipantAdmin, ParticipantStatusUpdate, StudyAdmin
+from ..services.sessions import current_episode
+from ..services.studies import study_admin
 from ..study_store import (
     delete_participant_data,
     human_row,
@@ -24,8 +26,6 @@ from ..study_store import (
     set_status,
     study_by_slug,
 )
-from .session import current_episode
-from .studies import Slug, study_admin
 
 router = APIRouter(prefix="/admin", tags=["admin"])
 

@@ -4,65 +4,29 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
-from sqlalchemy import insert, select
+from sqlalchemy import select
 
 from vsearch_core.engine import Action
-from vsearch_core.envs.specs import STUDY_LEVEL_START, EnvSpec, make_spec
-from vsearch_core.metrics import spl_term
+from vsearch_core.envs.specs import STUDY_LEVEL_START
 from vsearch_core.viz import encode_png
 
 from .. import models
 from ..deps import ComputeDep, DbDep, LivesDep, SessionDep, SettingsDep, is_admin
-from ..limits import client_key
 from ..live import apply_step, current_view, start_episode
 from ..players import check_agent
-from ..schemas import EpisodeCreate, EpisodeMetrics, EpisodePublic, StepCreate, StepPublic, StepRecord
+from ..schemas import EpisodeCreate, EpisodePublic, StepCreate, StepPublic, StepRecord
+from ..services.episodes import (
+    API_KINDS,
+    api_episode,
+    episode_public,
+    limit_episodes,
+    play_spec,
+    store_agent_episode,
+)
 from ..study_store import level_is_private
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
 PNG = {"content": {"image/png": {}}, "description": "a PNG image"}
-
-
-def grid_arg(grid) -> tuple[int, int] | int | None:
-    return tuple(grid) if isinstance(grid, list) else grid
-
-
-def episode_public(e: models.Episode) -> EpisodePublic:
-    done = e.done
-    metrics = None
-    if done:
-        success = e.terminated
-        metrics = EpisodeMetrics(steps=e.step, success=success, shortest=e.shortest,
-                                 spl=spl_term(success, e.step, e.shortest), found=e.found)
-    return EpisodePublic(
-        id=e.id, env=e.env, grid=[e.grid_h, e.grid_w], level=e.level, agent=e.agent, position=[e.row, e.col],
-        step=e.step, found=e.found, targets=e.num_targets, done=done, terminated=e.terminated, truncated=e.truncated,
-        target_cells=e.target_cells if done else None, replay_id=e.replay_id, metrics=metrics,
-    )
-
-
-API_KINDS = ("api", "agent")  # participants' episodes are reachable only through /api/session
-
-
-def api_episode(session, episode_id: str) -> models.Episode:
-    e = session.get(models.Episode, episode_id)
-    if e is None or e.kind not in API_KINDS:
-        raise HTTPException(404, "no such episode")
-    return e
-
-
-def play_spec(body, request: Request, settings) -> EnvSpec:
-    """The env spec a request asks for; grids with a side over `public_grid_max` need the admin token."""
-    spec = make_spec(body.env, grid_arg(body.grid))
-    if max(spec.grid) > settings.public_grid_max and not is_admin(request):
-        raise HTTPException(422, f"grid {spec.grid[0]}x{spec.grid[1]} is larger than {settings.public_grid_max} on a "
-                                 "side; larger grids need the admin token")
-    return spec
-
-
-def _limit_episodes(request: Request) -> None:
-    if not is_admin(request):
-        request.app.state.episode_buckets.check(client_key(request), "episodes from this client")
 
 
 @router.post("", status_code=201, response_model=EpisodePublic,
@@ -75,12 +39,12 @@ async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, sessi
     if body.level >= STUDY_LEVEL_START and not is_admin(request) and level_is_private(session, body.level):
         raise HTTPException(403, "levels from 2**62 up belong to human studies and are private; "
                                  "play a training level, or a test level (from 1000000000)")
-    _limit_episodes(request)
+    limit_episodes(request)
     if body.agent is None:
         return await run_in_threadpool(_start_api_episode, spec, body.level, db, session, lives)
     rows = await compute.play(spec.name, tuple(spec.grid), body.agent, None, body.level, body.seed, body.deterministic,
                               check=lambda: check_agent(session, settings.resolved_data_dir(), body.agent, spec))
-    return await run_in_threadpool(_store_agent_episode, rows, db, session)
+    return await run_in_threadpool(store_agent_episode, rows, db, session)
 
 
 def _start_api_episode(spec, level: int, db, session, lives) -> EpisodePublic:
@@ -88,16 +52,6 @@ def _start_api_episode(spec, level: int, db, session, lives) -> EpisodePublic:
     with db.transaction(session):
         session.add(episode)
     lives.put(episode.id, engine)
-    return episode_public(episode)
-
-
-def _store_agent_episode(rows: dict, db, session) -> EpisodePublic:
-    episode = models.Episode(**rows["episode"])
-    with db.transaction(session):
-        session.add(episode)
-        session.flush()
-        session.execute(insert(models.Step.__table__), [{k: v for k, v in s.items() if k != "id"} for s in rows["steps"]])
-        session.add(models.Replay(**rows["replay"]))
     return episode_public(episode)
 
 

@@ -10,7 +10,7 @@ from ..deps import DbDep, JobsDep, SessionDep, SettingsDep, is_admin
 from ..limits import Busy, RateLimited, client_key
 from ..players import check_agent
 from ..schemas import EvaluationAccepted, EvaluationCreate, EvaluationPublic, Progress, ReplayRef
-from .episodes import play_spec
+from ..services.episodes import play_spec
 
 router = APIRouter(prefix="/evaluations", tags=["evaluations"])
 

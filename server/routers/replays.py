@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import functools
 import random
 import threading
 from collections import OrderedDict
@@ -17,26 +16,16 @@ from sqlalchemy.exc import IntegrityError
 
 from vsearch_core.envs.specs import STUDY_LEVEL_START, TEST_LEVEL_START, make_spec
 from vsearch_core.replay import memory_from_bytes
-from vsearch_core.scenes.base import Scene
-from vsearch_core.viz import draw_path, encode_png, pca_colour_maps, upscale_map
+from vsearch_core.viz import encode_png, pca_colour_maps, upscale_map
 
 from .. import models
 from ..deps import AdminDep, ComputeDep, DbDep, SessionDep, SettingsDep, is_admin
 from ..schemas import ReplayPublic, ReplayRef, ReplaySummary
+from ..services.scenes import scene_png
 from ..study_store import level_is_private
 
 router = APIRouter(prefix="/replays", tags=["replays"])
 PNG = {200: {"content": {"image/png": {}}, "description": "a PNG image"}}
-
-
-@functools.lru_cache(maxsize=16)
-def cached_scene(env: str, grid: tuple[int, int], level: int) -> Scene:
-    """A level's scene (cached: the camera panorama takes a while to render)."""
-    return make_spec(env, grid).generate(level)
-
-
-def scene_image(env: str, grid: tuple[int, int], level: int) -> np.ndarray:
-    return cached_scene(env, tuple(grid), level).image
 
 
 class _MapCache:
@@ -161,7 +150,7 @@ async def _replay_of(session, db, request: Request, settings, compute, spec, age
     from fastapi.concurrency import run_in_threadpool
 
     from ..players import check_agent
-    from .episodes import _limit_episodes, _store_agent_episode
+    from ..services.episodes import limit_episodes, store_agent_episode
 
     found = session.scalar(select(models.Replay.id).where(
         models.Replay.env == spec.name, models.Replay.agent == agent, models.Replay.level == level,
@@ -169,10 +158,10 @@ async def _replay_of(session, db, request: Request, settings, compute, spec, age
         .order_by(models.Replay.created_at.desc()).limit(1))
     if found is not None:
         return found
-    _limit_episodes(request)
+    limit_episodes(request)
     rows = await compute.play(spec.name, tuple(spec.grid), agent, None, level, 0, False,
                               check=lambda: check_agent(session, settings.resolved_data_dir(), agent, spec))
-    return (await run_in_threadpool(_store_agent_episode, rows, db, session)).replay_id
+    return (await run_in_threadpool(store_agent_episode, rows, db, session)).replay_id
 
 
 @router.get("/watch", response_model=ReplayRef, responses={307: {"description": "redirect to the replay page"}})
@@ -208,16 +197,6 @@ def replay_scene(replay_id: str, request: Request, session: SessionDep,
     if r.level >= STUDY_LEVEL_START:  # never in a shared cache: it may be the admin's only
         response.headers["Cache-Control"] = "private, no-store"
     return response
-
-
-def scene_png(r: models.Replay, upto: int | None = None) -> Response:
-    """The replay's scene as PNG with its path up to step `upto`, found events and targets."""
-    d = r.data
-    spec = make_spec(r.env, (r.grid_h, r.grid_w))
-    image = draw_path(scene_image(r.env, spec.grid, r.level), d["positions"], spec.grid, upto=upto,
-                      found_steps=[s for s in d["found_steps"] if upto is None or s <= upto],
-                      target_cells=d["target_cells"], wrap_cols=spec.wrap_cols)
-    return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=3600"})
 
 
 @router.get("/{replay_id}/memory/{t}.png", response_class=Response, responses=PNG)

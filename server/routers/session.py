@@ -43,31 +43,15 @@ from ..schemas import (
     SessionStepCreate,
     SessionStepPublic,
 )
+from ..services.scenes import scene_png
+from ..services.sessions import current_episode, current_slot
 from ..study_store import delete_participant_data, protocol_of
-from .replays import scene_png
 
 router = APIRouter(prefix="/session", tags=["session"])
-PLAY_PHASES = {"practice": "practice", "trials": "trial"}
 
 
 def _protocol(session: Session, participant: models.Participant) -> Protocol:
     return protocol_of(session.get(models.Study, participant.study_id))
-
-
-def current_slot(participant: models.Participant) -> tuple[str, int] | None:
-    """(episode kind, index) the participant is on, if they are in a playing phase."""
-    kind = PLAY_PHASES.get(participant.phase)
-    if kind is None:
-        return None
-    return kind, participant.practice_index if kind == "practice" else participant.trial_index
-
-
-def current_episode(session: Session, participant: models.Participant) -> models.Episode | None:
-    slot = current_slot(participant)
-    if slot is None:
-        return None
-    return session.scalar(select(models.Episode).where(
-        models.Episode.participant_id == participant.id, models.Episode.kind == slot[0], models.Episode.index == slot[1]))
 
 
 def visited_aid(protocol: Protocol, participant: models.Participant) -> bool:

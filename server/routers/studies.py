@@ -22,10 +22,12 @@ from vsearch_core.envs.specs import make_spec
 from vsearch_core.viz import draw_path, encode_png
 
 from .. import models
-from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
+from ..deps import AdminDep, DbDep, SessionDep, SettingsDep, Slug
 from ..limits import RateLimited, client_key
 from ..live import new_engine
 from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
+from ..services.scenes import cached_scene
+from ..services.studies import study_admin, study_public
 from ..study_store import (
     StudyExists,
     create_study,
@@ -34,34 +36,10 @@ from ..study_store import (
     pick_condition,
     protocol_of,
     study_by_slug,
-    study_counts,
 )
-from .replays import cached_scene
 
 router = APIRouter(prefix="/studies", tags=["studies"])
 log = logging.getLogger("vsearch.server")
-Slug = Annotated[str, Path(max_length=64)]
-
-
-def study_public(study: models.Study, session=None) -> StudyPublic:
-    p = protocol_of(study)
-    return StudyPublic(
-        slug=p.slug, title=p.title, env=p.env, grid=list(p.grid), consent_html=p.consent_html,
-        instructions_html=p.instructions_html, n_examples=p.n_examples, n_practice=len(p.practice_levels),
-        n_trials=p.n_trials, visited_aid=p.visited_aid,
-        questionnaire=[{"id": q.id, "text": q.text, "kind": q.kind, "options": q.options, "required": q.required}
-                       for q in p.questionnaire],
-        comprehension=[{"id": c.id, "text": c.text, "options": c.options} for c in p.comprehension],
-        step_limit=p.step_limit, time_limit_s=p.time_limit_s, screen_out_code=p.screen_out_code,
-        fullscreen=p.fullscreen,
-        open=session is None or join_refusal(session, study) is None,
-    )
-
-
-def study_admin(session, study: models.Study) -> StudyAdmin:
-    return StudyAdmin(**study_public(study, session).model_dump(), created_at=study.created_at,
-                      state=study.state, preview=protocol_of(study).preview, published=study.published,
-                      **study_counts(session, study))
 
 
 @router.post("", status_code=201, response_model=StudyAdmin)

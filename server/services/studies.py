@@ -1,0 +1,28 @@
+"""A study as the participant sees it (no levels, no answers) and as the admin sees it (with counts)."""
+
+from __future__ import annotations
+
+from .. import models
+from ..schemas import StudyAdmin, StudyPublic
+from ..study_store import join_refusal, protocol_of, study_counts
+
+
+def study_public(study: models.Study, session=None) -> StudyPublic:
+    p = protocol_of(study)
+    return StudyPublic(
+        slug=p.slug, title=p.title, env=p.env, grid=list(p.grid), consent_html=p.consent_html,
+        instructions_html=p.instructions_html, n_examples=p.n_examples, n_practice=len(p.practice_levels),
+        n_trials=p.n_trials, visited_aid=p.visited_aid,
+        questionnaire=[{"id": q.id, "text": q.text, "kind": q.kind, "options": q.options, "required": q.required}
+                       for q in p.questionnaire],
+        comprehension=[{"id": c.id, "text": c.text, "options": c.options} for c in p.comprehension],
+        step_limit=p.step_limit, time_limit_s=p.time_limit_s, screen_out_code=p.screen_out_code,
+        fullscreen=p.fullscreen,
+        open=session is None or join_refusal(session, study) is None,
+    )
+
+
+def study_admin(session, study: models.Study) -> StudyAdmin:
+    return StudyAdmin(**study_public(study, session).model_dump(), created_at=study.created_at,
+                      state=study.state, preview=protocol_of(study).preview, published=study.published,
+                      **study_counts(session, study))
