@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import secrets
 from datetime import UTC, datetime
+from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import JSON, BigInteger, ForeignKey, Index, LargeBinary, String, Text, UniqueConstraint, false
@@ -15,6 +16,38 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, deferred, mapped_column
 
 class Base(DeclarativeBase):
     pass
+
+
+class Status(StrEnum):
+    """A participant's standing; only COMPLETE ones of a study that counts enter the human rows."""
+
+    ACTIVE = "active"
+    COMPLETE = "complete"
+    EXCLUDED = "excluded"
+    WITHDRAWN = "withdrawn"
+    DECLINED = "declined"
+    PREVIEW = "preview"
+
+
+class Phase(StrEnum):
+    """Where a participant is in the study flow, in order (the last two end it early)."""
+
+    CONSENT = "consent"
+    INSTRUCTIONS = "instructions"
+    COMPREHENSION = "comprehension"
+    PRACTICE = "practice"
+    TRIALS = "trials"
+    QUESTIONNAIRE = "questionnaire"
+    COMPLETE = "complete"
+    DECLINED = "declined"
+    WITHDRAWN = "withdrawn"
+
+
+class EpisodeKind(StrEnum):
+    API = "api"
+    AGENT = "agent"
+    PRACTICE = "practice"
+    TRIAL = "trial"
 
 
 def new_id() -> str:

@@ -55,7 +55,7 @@ def study_by_slug(session: Session, slug: str) -> models.Study:
 #   active     in the flow;                 complete   finished, and counts where the study counts;
 #   excluded   taken out by the admin;      withdrawn  left (data deleted or kept, per the protocol);
 #   declined   did not consent;             preview    a guest, or anyone in a preview study: never counts.
-LEAVERS = ("withdrawn", "declined")  # they hold no place in a study, and no condition slot
+LEAVERS = (models.Status.WITHDRAWN, models.Status.DECLINED)  # they hold no place in a study, and no condition slot
 
 
 def level_is_private(session: Session, level: int) -> bool:
@@ -82,9 +82,9 @@ def study_counts(session: Session, study: models.Study) -> dict[str, int]:
         "participants": session.scalar(q) or 0,
         "completed": session.scalar(q.where(models.Participant.completed_at.is_not(None))) or 0,
         "trials_done": session.scalar(q.where(models.Participant.trials_done_at.is_not(None))) or 0,
-        "counting": (session.scalar(q.where(status == "complete")) or 0) if counts_toward_results(study) else 0,
-        "excluded": session.scalar(q.where(status == "excluded")) or 0,
-        "withdrawn": session.scalar(q.where(status == "withdrawn")) or 0,
+        "counting": (session.scalar(q.where(status == models.Status.COMPLETE)) or 0) if counts_toward_results(study) else 0,
+        "excluded": session.scalar(q.where(status == models.Status.EXCLUDED)) or 0,
+        "withdrawn": session.scalar(q.where(status == models.Status.WITHDRAWN)) or 0,
     }
 
 
@@ -131,7 +131,7 @@ def finished_trials(session: Session, study: models.Study, *, counting_only: boo
     if counting_only:
         if not counts_toward_results(study):
             return []
-        q = q.where(models.Participant.status == "complete")
+        q = q.where(models.Participant.status == models.Status.COMPLETE)
     return [TrialOutcome(participant=p, success=bool(t), steps=s, shortest=short)
             for p, t, s, short in session.execute(q)]
 
@@ -146,8 +146,8 @@ def set_status(db: Database, session: Session, participant: models.Participant, 
 def restored_status(study: models.Study, participant: models.Participant) -> str:
     """What an excluded participant goes back to."""
     if protocol_of(study).preview or participant.pid.startswith("guest-"):
-        return "preview"
-    return "complete" if participant.completed_at is not None else "active"
+        return models.Status.PREVIEW
+    return models.Status.COMPLETE if participant.completed_at is not None else models.Status.ACTIVE
 
 
 def delete_participant_data(db: Database, session: Session, participant: models.Participant) -> dict[str, int]:

@@ -67,13 +67,13 @@ def participant_status(participant_id: Annotated[str, Path(max_length=32)], body
     """Exclude a participant from the human rows (with a reason), or restore them."""
     p = _participant(session, participant_id)
     study = session.get(models.Study, p.study_id)
-    if p.status in ("withdrawn", "declined"):
+    if p.status in (models.Status.WITHDRAWN, models.Status.DECLINED):
         raise HTTPException(409, f"the participant has {p.status}; their status cannot change")
-    if body.status == "excluded":
+    if body.status == models.Status.EXCLUDED:
         if not (body.reason or "").strip():
             raise HTTPException(422, "say why the participant is excluded (reason)")
-        set_status(db, session, p, "excluded", body.reason.strip())
-    elif p.status == "excluded":
+        set_status(db, session, p, models.Status.EXCLUDED, body.reason.strip())
+    elif p.status == models.Status.EXCLUDED:
         set_status(db, session, p, restored_status(study, p), None)
     return participant_admin(p, study.slug, quality_flags(session, study).get(p.id, []))
 
@@ -90,7 +90,7 @@ def participant_reset(participant_id: Annotated[str, Path(max_length=32)], _: Ad
         p.consent_at = p.instructions_at = p.trials_done_at = p.completed_at = None
         p.declined_at = p.withdrawn_at = None
         p.completion_code, p.status_reason = None, None
-        p.status = "preview" if restored_status(study, p) == "preview" else "active"
+        p.status = models.Status.PREVIEW if restored_status(study, p) == models.Status.PREVIEW else models.Status.ACTIVE
     return participant_admin(p, study.slug, [])
 
 
@@ -100,9 +100,9 @@ def participant_delete_data(participant_id: Annotated[str, Path(max_length=32)],
     """Delete a participant's data on their request; the row stays, marked withdrawn, so counts stay right."""
     p = _participant(session, participant_id)
     deleted = delete_participant_data(db, session, p)
-    if p.status != "withdrawn":
+    if p.status != models.Status.WITHDRAWN:
         with db.transaction(session):
-            p.status, p.withdrawn_at = "withdrawn", p.withdrawn_at or models.utcnow()
+            p.status, p.withdrawn_at = models.Status.WITHDRAWN, p.withdrawn_at or models.utcnow()
     return {"participant_id": p.id, "deleted": deleted}
 
 
@@ -203,7 +203,7 @@ def study_compare(slug: Slug, _: AdminDep, session: SessionDep) -> dict:
     evaluations = list(session.scalars(select(models.Evaluation).where(models.Evaluation.study_id == study.id)
                                        .order_by(models.Evaluation.created_at)))
     counted = {p for p, in session.execute(select(models.Participant.id).where(
-        models.Participant.study_id == study.id, models.Participant.status == "complete"))}
+        models.Participant.study_id == study.id, models.Participant.status == models.Status.COMPLETE))}
     levels = []
     for i, level in enumerate(protocol.trial_levels):
         humans = session.execute(

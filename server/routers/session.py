@@ -124,7 +124,8 @@ def after_trials(protocol: Protocol) -> dict[str, Any]:
 def completed(protocol: Protocol) -> dict[str, Any]:
     """The values that complete a session (a preview participant stays a preview)."""
     return {"completed_at": models.utcnow(), "completion_code": completion_code(protocol),
-            "status": case((models.Participant.status == "active", "complete"), else_=models.Participant.status)}
+            "status": case((models.Participant.status == models.Status.ACTIVE, models.Status.COMPLETE.value),
+                          else_=models.Participant.status)}
 
 
 ENDED = ("complete", "declined", "withdrawn")
@@ -148,7 +149,7 @@ def decline(participant: ParticipantDep, db: DbDep, session: SessionDep) -> Sess
     """Decline consent: the session ends with the protocol's no-consent code (and redirect)."""
     protocol = _protocol(session, participant)
     if participant.phase == "consent":
-        advance(db, session, participant, {"phase": "consent"}, phase="declined", status="declined",
+        advance(db, session, participant, {"phase": "consent"}, phase="declined", status=models.Status.DECLINED,
                 declined_at=models.utcnow(), completion_code=protocol.decline_code or random_code())
     elif participant.phase != "declined":
         raise HTTPException(409, f"consent was already given (phase {participant.phase!r}); withdraw instead")
@@ -163,7 +164,7 @@ def withdraw(participant: ParticipantDep, db: DbDep, session: SessionDep) -> Ses
         raise HTTPException(409, f"the session is over (phase {participant.phase!r}); ask the researcher to delete "
                                  "your data")
     if participant.phase != "withdrawn":
-        moved = advance(db, session, participant, {"phase": participant.phase}, phase="withdrawn", status="withdrawn",
+        moved = advance(db, session, participant, {"phase": participant.phase}, phase="withdrawn", status=models.Status.WITHDRAWN,
                         withdrawn_at=models.utcnow(),
                         completion_code=protocol.withdraw_code or random_code())
         if moved and protocol.withdraw == "delete":

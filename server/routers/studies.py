@@ -152,7 +152,7 @@ def join(slug: Slug, body: ParticipantCreate, request: Request, response: Respon
             panel_session=_digest(body.panel_session) if body.panel_session else None,
             panel_session_id=body.panel_session, panel_study=body.panel_study,
             panel_assignment=body.assignment_id, panel_hit=body.hit_id,
-            status="preview" if preview else "active", claimed_pid=body.pid if taken else None)
+            status=models.Status.PREVIEW if preview else models.Status.ACTIVE, claimed_pid=body.pid if taken else None)
         try:
             with db.transaction(session):
                 # checked and assigned inside the write lock, so parallel joins see each other
