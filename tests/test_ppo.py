@@ -208,3 +208,15 @@ def test_sigterm_checkpoints_and_the_cli_resumes(tmp_path):
     more = _vsearch(*common, "--steps", str(step + 64), "--resume")
     assert more.returncode == 0, more.stderr
     assert int(_rows(run)[-1]["global_step"]) == step + 64
+
+
+def test_config_takes_the_grid_in_every_shape_the_cli_gives():
+    """`--grid` is N or HxW everywhere; train stores a square one as N and [H, W] round-trips through JSON."""
+    from dataclasses import asdict
+
+    from vsearch_core.envs.specs import make_spec
+
+    assert PPOConfig(grid=(5, 5)).grid == 5 and PPOConfig(grid=[4, 6]).grid == (4, 6)
+    saved = json.loads(json.dumps(asdict(PPOConfig(grid=(4, 6)))))  # as config.json stores it
+    again = PPOConfig.from_dict(saved)
+    assert again.grid == (4, 6) and make_spec("gaussian", again.grid).grid == (4, 6)

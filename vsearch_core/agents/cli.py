@@ -73,10 +73,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     given = {f.name: getattr(args, f.name) for f in fields(PPOConfig) if f.name not in _SKIP and getattr(args, f.name) is not None}
     grid = args.grid
-    if isinstance(grid, tuple):
-        if grid[0] != grid[1]:
-            raise CliError("train takes a square grid: --grid N")
-        grid = grid[0]
+    if isinstance(grid, tuple):  # --grid HxW, as everywhere; a square one is stored as N
+        grid = grid[0] if grid[0] == grid[1] else grid
     spec = make_spec(args.env, grid)
     out = Path(args.out) if args.out else Path("runs") / f"{spec.name}_{args.agent}_s{given.get('seed', 1)}_{time.strftime('%Y%m%d-%H%M%S')}"
 
@@ -84,7 +82,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         if not (out / "config.json").is_file():
             raise CliError(f"--resume needs --out pointing at a run directory with config.json ({out} has none)")
         saved = json.loads((out / "config.json").read_text())
-        if saved["env"] != spec.name or saved["agent"] != args.agent or saved.get("grid") != grid:
+        saved_grid = PPOConfig.from_dict({"grid": saved.get("grid")}).grid
+        if saved["env"] != spec.name or saved["agent"] != args.agent or saved_grid != grid:
             raise CliError(f"{out} trained {saved['agent']} on {saved['env']} (grid {saved.get('grid')}); resume it with the same --env/--agent/--grid")
         # only the budget and the machine may change between parts of one run
         overrides = {k: v for k, v in given.items() if k in _RESUMABLE}

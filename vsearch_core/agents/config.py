@@ -16,8 +16,8 @@ from .kinds import AGENT_KINDS
 class PPOConfig:
     env: str = "gaussian"
     """which search environment (gaussian, terrain, camera)"""
-    grid: int | None = None
-    """grid side N (N×N); None is the env's default"""
+    grid: int | tuple[int, int] | None = None
+    """grid: N (N×N) or [H, W], as --grid takes everywhere; None is the env's default"""
     agent: str = "spatial"
     """memory core: temporal (LSTM) or spatial (feature map)"""
     total_timesteps: int = 25_000_000
@@ -95,6 +95,11 @@ class PPOConfig:
     @property
     def num_iterations(self) -> int:
         return max(1, self.total_timesteps // self.batch_size)
+
+    def __post_init__(self) -> None:
+        # [H, W] from JSON or the CLI becomes a tuple, so that specs (cached by grid) take it
+        if isinstance(self.grid, (list, tuple)):
+            self.grid = self.grid[0] if self.grid[0] == self.grid[1] else (int(self.grid[0]), int(self.grid[1]))
 
     def check(self) -> None:
         if self.agent not in AGENT_KINDS:
