@@ -190,10 +190,14 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
     argmax = evaluate(spec, load_policy(str(target), spec, deterministic=True), episodes=episodes, runs=1).summary()
     config = json.loads((run / "config.json").read_text())
     step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
+    # a warm-started run (--init-from) counts from 0: the policy's experience includes its start's
+    init = config.get("init_from")
+    before = int(load_checkpoint(init).get("global_step", 0)) if init and Path(init).is_file() else 0
     entry = {
         "file": target.name, "env": status.env, "agent": status.agent, "seed": status.seed,
         "run": f"campaign/{run.name}",
-        "env_steps": int(ckpt["global_step"]),
+        "env_steps": before + int(ckpt["global_step"]),
+        **({"warm_start": {"from": init, "env_steps_before": before}} if before else {}),
         "wall_seconds": round(_float(step_rows[-1]["wall_s"]) if step_rows else math.nan, 1),
         "trained_steps_so_far": status.global_step,
         "chosen_on": f"validation levels {val_levels[0]}..{val_levels[-1]}, sampled SPL {status.best['sampled_spl']:.3f}",
