@@ -45,3 +45,24 @@ def test_status_plot_and_ship(tmp_path, capsys):
     # the same weights again do not beat themselves on validation, so nothing is replaced
     again = ship(run, shipped_dir=shipped, episodes=2, runs=1)
     assert again["shipped"] is False and "validation SPL" in again["reason"]
+
+
+def test_agents_export_writes_a_small_playing_copy(tmp_path, capsys):
+    run = tmp_path / "run"
+    train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
+                    total_timesteps=32, seed=1), run)
+    out = tmp_path / "policy.pt"
+    assert main(["agents", "export", str(run / "checkpoint.pt"), "--out", str(out)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    small = load_checkpoint(out)
+    assert "training" not in small and info["bytes"] < info["from_bytes"] and info["kind"] == "spatial"
+    assert small["state_dict"]["actor.weight"].dtype.__str__() == "torch.float16"
+    from vsearch_core.envs.specs import make_spec
+    from vsearch_core.evaluation import evaluate
+    from vsearch_core.policies import make_policy
+
+    assert evaluate(make_spec("gaussian"), make_policy(str(out), make_spec("gaussian")), episodes=1, runs=1).summary()["episodes"] == 1
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    assert main(["agents", "export", str(tmp_path / "junk.pt"), "--out", str(tmp_path / "x.pt")]) == 2
+    assert main(["agents", "export", str(out), "--out", str(out)]) == 2
+    assert not (tmp_path / "x.pt").exists()

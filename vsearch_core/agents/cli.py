@@ -171,6 +171,27 @@ def cmd_campaign_ship(args: argparse.Namespace) -> int:
     return 0 if result["shipped"] else 1
 
 
+def cmd_agents_export(args: argparse.Namespace) -> int:
+    """A playing copy of a checkpoint: weights only (float16 by default), loadable anywhere an agent is."""
+    import torch
+
+    from .checkpoint import export_policy, load_checkpoint
+
+    src, out = Path(args.checkpoint), Path(args.out)
+    if not src.is_file():
+        raise CliError(f"no checkpoint at {src}")
+    if out.resolve() == src.resolve():
+        raise CliError("--out must differ from the checkpoint: the export drops its training state")
+    try:
+        path = export_policy(src, out, dtype=torch.float16 if args.dtype == "float16" else torch.float32)
+    except (KeyError, ValueError, RuntimeError) as err:
+        raise CliError(str(err)) from None
+    ckpt = load_checkpoint(path)
+    print(json.dumps({"file": str(path), "bytes": path.stat().st_size, "env": ckpt["env"], "kind": ckpt["kind"],
+                      "global_step": ckpt["global_step"], "from": str(src), "from_bytes": src.stat().st_size}))
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("train", help="train a temporal or spatial agent with recurrent PPO")
     add_env_args(p)
@@ -199,6 +220,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sh.add_argument("--force", action="store_true", help="ship even if the shipped policy scores better on validation")
     sh.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="sampled test runs (argmax play gets one)")
     sh.set_defaults(func=cmd_campaign_ship)
+
+    agents = subparsers.add_parser("agents", help="trained agents' checkpoints")
+    agents_sub = agents.add_subparsers(dest="agents_command", required=True)
+    ex = agents_sub.add_parser("export", help="a small playing copy of a checkpoint (no optimiser or RNG state), "
+                                              "as the shipped policies are")
+    ex.add_argument("checkpoint", help="checkpoint.pt, best.pt or agent.pt of a run")
+    ex.add_argument("--out", required=True, help="the file to write (e.g. my_policy.pt); upload it with POST /api/policies")
+    ex.add_argument("--dtype", choices=["float16", "float32"], default="float16", help="weights' type (default float16)")
+    ex.set_defaults(func=cmd_agents_export)
 
     plot = subparsers.add_parser("plot", help="figures from training runs")
     plot_sub = plot.add_subparsers(dest="plot_command", required=True, metavar="FIGURE")
