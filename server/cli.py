@@ -468,10 +468,12 @@ def _protocol_errors(func):
 
 
 def register(subparsers) -> None:
+    from vsearch_core.cli import add_db_option
+
     p = subparsers.add_parser("serve", help="serve the web app and REST API (uvicorn)")
     p.add_argument("--host", default="127.0.0.1", help="interface to listen on")
     p.add_argument("--port", type=int, default=8000, help="TCP port")
-    p.add_argument("--db", default=None, help=f"SQLAlchemy database URL (default $VSEARCH_DATABASE_URL or {DEFAULT_DB})")
+    add_db_option(p)
     p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
     p.add_argument("--workers", type=int, default=1,
                    help="worker processes (a player's connection stays with one worker, whose engines stay warm)")
@@ -490,16 +492,16 @@ def register(subparsers) -> None:
 
     t = subparsers.add_parser("admin-token", help="reset the server's admin token (only its hash is stored)")
     t.add_argument("--reset", action="store_true", help="generate a new token, print it once and store its hash")
-    t.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    add_db_option(t)
     t.set_defaults(func=cmd_admin_token)
 
     database = subparsers.add_parser("db", help="upgrade, inspect and back up the server's database")
     dbsub = database.add_subparsers(dest="db_command", required=True, metavar="ACTION")
     u = dbsub.add_parser("upgrade", help="create or migrate the schema to this vsearch's newest revision")
-    u.add_argument("--db", default=None, help=f"SQLAlchemy database URL (default $VSEARCH_DATABASE_URL or {DEFAULT_DB})")
+    add_db_option(u)
     u.set_defaults(func=cmd_db_upgrade)
     cu = dbsub.add_parser("current", help="the database's schema revision")
-    cu.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    add_db_option(cu)
     cu.set_defaults(func=cmd_db_current)
     h = dbsub.add_parser("history", help="the schema revisions this vsearch knows, oldest first")
     h.set_defaults(func=cmd_db_history)
@@ -508,18 +510,17 @@ def register(subparsers) -> None:
     r.set_defaults(func=cmd_db_revision)
     b = dbsub.add_parser("backup", help="an online, consistent copy (SQLite's backup API, or pg_dump for PostgreSQL)")
     b.add_argument("file", help="the new file to write")
-    b.add_argument("--db", default=None, help="SQLAlchemy database URL")
+    add_db_option(b)
     b.set_defaults(func=cmd_db_backup)
 
     study = subparsers.add_parser("study", help="create, list and export human-baseline studies")
     sub = study.add_subparsers(dest="study_command", required=True, metavar="ACTION")
     c = sub.add_parser("create", help="create a study from a protocol TOML file")
     c.add_argument("file", help="protocol file, e.g. studies/protocols/gaussian-baseline.toml")
-    study_db = f"SQLAlchemy database URL (default $VSEARCH_DATABASE_URL, as `vsearch serve`, else {DEFAULT_DB})"
-    c.add_argument("--db", default=None, help=study_db)
+    add_db_option(c)
     c.set_defaults(func=_protocol_errors(cmd_study_create))
     ls = sub.add_parser("list", help="list studies with their progress")
-    ls.add_argument("--db", default=None, help=study_db)
+    add_db_option(ls)
     ls.set_defaults(func=cmd_study_list)
     e = sub.add_parser("export", help="export a study's tables (participants, episodes, steps, events, trials) "
                                       "with their codebook")
@@ -527,5 +528,5 @@ def register(subparsers) -> None:
     e.add_argument("--format", choices=["csv", "json"], default=None,
                    help="csv: one file per table; json: one file (default: csv with --out, else JSON to stdout)")
     e.add_argument("--out", default=None, help="folder for the files and the codebook (JSON goes to stdout without it)")
-    e.add_argument("--db", default=None, help=study_db)
+    add_db_option(e)
     e.set_defaults(func=cmd_study_export)

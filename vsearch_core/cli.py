@@ -68,6 +68,23 @@ def add_env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--grid", type=_grid, default=None, help="grid size N (N×N) or HxW; gaussian/terrain only")
 
 
+# The options several commands share, each defined once so that it reads the same everywhere.
+DEFAULT_DB_URL = "sqlite:///./vsearch.db"
+
+
+def add_db_option(p: argparse.ArgumentParser, what: str = "the server's database") -> None:
+    p.add_argument("--db", default=None,
+                   help=f"{what}: a SQLAlchemy URL (default $VSEARCH_DATABASE_URL, else {DEFAULT_DB_URL})")
+
+
+def add_json_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+
+
+def add_quiet_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def add_reference_heights_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--reference-camera-heights", action="store_true",
@@ -88,8 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the first run; run r uses seed+r")
     p.add_argument("--deterministic", action="store_true", help="trained agents take the most likely action instead of sampling")
     p.add_argument("--device", default="cpu", help="torch device for trained agents")
-    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_json_option(p)
+    add_quiet_option(p)
     add_reference_heights_arg(p)
     p.set_defaults(func=cmd_evaluate)
 

@@ -12,7 +12,7 @@ import typing
 from dataclasses import MISSING, fields
 from pathlib import Path
 
-from ..cli import CliError, add_env_args
+from ..cli import CliError, add_env_args, add_json_option, add_quiet_option
 from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS
 from .config import PPOConfig
 from .kinds import AGENT_KINDS
@@ -201,7 +201,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="continue the run in --out exactly where its checkpoint.pt stopped (--steps may grow; the LR schedule keeps its first budget)")
     p.add_argument("--eval-episodes", type=int, default=NUM_TEST_LEVELS, help="test levels to evaluate on at the end (0 skips)")
     p.add_argument("--eval-runs", type=int, default=1, help="evaluation runs at the end")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet_option(p)
     _add_config_args(p)
     p.set_defaults(func=cmd_train)
 
@@ -209,7 +209,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     camp_sub = camp.add_subparsers(dest="campaign_command", required=True, metavar="COMMAND")
     st = camp_sub.add_parser("status", help="steps, hours, training and validation lengths of each run, and its bar")
     st.add_argument("run_dirs", nargs="+", help="campaign run directories, e.g. campaign/*")
-    st.add_argument("--json", action="store_true", help="print JSON")
+    add_json_option(st)
     st.set_defaults(func=cmd_campaign_status)
     pl = camp_sub.add_parser("plot", help="length and success against env steps, beside the thesis's reference run")
     pl.add_argument("run_dirs", nargs="+", help="campaign run directories")

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..agents.kinds import AGENT_KINDS
-from ..cli import CliError, add_reference_heights_arg
+from ..cli import CliError, add_quiet_option, add_reference_heights_arg
 from ..envs.specs import ENV_NAMES, NUM_TEST_LEVELS, NUM_TEST_RUNS
 
 
@@ -95,7 +95,7 @@ def register(sub) -> None:
     p.add_argument("--agents", nargs="+", default=None, help="rows to run (default: all baselines + temporal + spatial)")
     p.add_argument("--db", default=None, help="study database URL: adds the human rows")
     p.add_argument("--out", default="reproduce", help="output dir; finished evaluations in it are reused")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet_option(p)
     add_reference_heights_arg(p)
     p.set_defaults(func=cmd_table)
     p = rsub.add_parser("figures", help="Appendix B search paths, Appendix C memory, learning curves")
