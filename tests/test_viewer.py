@@ -20,6 +20,7 @@ import pytest
 import viser
 from viser import transforms as vtf
 
+from server.testing import free_port
 from vsearch_core.engine import Action, SearchEngine
 from vsearch_core.envs.specs import TEST_LEVEL_START, make_spec
 from vsearch_core.evaluation import play_episodes
@@ -30,12 +31,6 @@ from webui.viewer.app import LoadedReplay, ReplayViewer
 from webui.viewer.cli import HttpReplays, register
 
 LEVEL = TEST_LEVEL_START
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def port_is_free(port: int) -> bool:

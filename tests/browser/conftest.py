@@ -1,6 +1,6 @@
-"""Browser-test fixtures: a real uvicorn server on a real SQLite file, and the system Chromium.
+"""Browser-test fixtures: a real `vsearch serve` on a real SQLite file, and the system Chromium.
 
-The server runs as a subprocess on a free port, exactly as `vsearch serve` runs it, so
+The server runs as a subprocess on a free port (server.testing.ServerProcess), so
 the pages are tested against the code a participant meets. Chromium is Debian's
 (`/usr/bin/chromium`, installed by the README's test command); Playwright never
 downloads a browser here.
@@ -8,16 +8,13 @@ downloads a browser here.
 
 from __future__ import annotations
 
-import os
 import secrets
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import httpx
 import pytest
+
+from server.testing import ServerProcess
 
 CHROMIUM = Path("/usr/bin/chromium")
 REPO = Path(__file__).resolve().parents[2]
@@ -51,26 +48,15 @@ def pytest_collection_modifyitems(config, items):
                 item.add_marker(skip)
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 class LiveServer:
-    """The uvicorn subprocess, with an admin client for oracles and exports."""
+    """`vsearch serve` (server.testing.ServerProcess, the one harness), with an admin client for oracles and exports."""
 
     def __init__(self, tmp: Path):
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
         self.admin_token = secrets.token_urlsafe(16)
         self.db_path = tmp / "browser.db"
         self.log_path = tmp / "server.log"
         self.runs_dir = tmp / "runs"
         env = {
-            **os.environ,
-            "VSEARCH_DATABASE_URL": f"sqlite:///{self.db_path}",
-            "VSEARCH_ADMIN_TOKEN": self.admin_token,
             "VSEARCH_RUNS_DIR": str(self.runs_dir),
             "VSEARCH_DATA_DIR": str(tmp / "data"),
             "VSEARCH_CREATE_DEMO": "true",
@@ -79,42 +65,25 @@ class LiveServer:
             "OMP_NUM_THREADS": "1",
             "MKL_NUM_THREADS": "1",
         }
-        self.log = open(self.log_path, "wb")
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "server.main:create_app", "--factory",
-             "--host", "127.0.0.1", "--port", str(self.port), "--log-level", "warning"],
-            cwd=REPO, env=env, stdout=self.log, stderr=subprocess.STDOUT,
-        )
+        self.server = ServerProcess(f"sqlite:///{self.db_path}", admin_token=self.admin_token, log_path=self.log_path,
+                                    extra_env=env)
+        self.url = self.server.url
         self.admin = httpx.Client(base_url=self.url, headers={"Authorization": f"Bearer {self.admin_token}"}, timeout=30)
         self.public = httpx.Client(base_url=self.url, timeout=30)
 
     def wait_ready(self) -> None:
-        deadline = time.monotonic() + SERVER_START_S
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise RuntimeError(f"the server exited with {self.process.returncode}:\n{self.tail()}")
-            try:
-                if self.public.get("/api/health").status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            time.sleep(0.25)
-        raise RuntimeError(f"the server did not answer /api/health within {SERVER_START_S}s:\n{self.tail()}")
+        try:
+            self.server.start(timeout=SERVER_START_S)
+        except RuntimeError as err:
+            raise RuntimeError(f"{err}:\n{self.tail()}") from None
 
     def tail(self) -> str:
-        self.log.flush()
-        return self.log_path.read_text(errors="replace")[-4000:]
+        return self.log_path.read_text(errors="replace")[-4000:] if self.log_path.exists() else ""
 
     def stop(self) -> None:
         self.admin.close()
         self.public.close()
-        self.process.terminate()
-        try:
-            self.process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
-        self.log.close()
+        self.server.stop()
 
 
 @pytest.fixture(scope="session")
