@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import viser.transforms as vtf
 
 from vsearch_core.scenes.base import TARGET_RGB
 
@@ -89,25 +90,8 @@ def frustum_wxyz(pitch: float, yaw: float) -> np.ndarray:
 
 
 def rotation_to_wxyz(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix, with w >= 0."""
-    m = np.asarray(r, dtype=np.float64)
-    # The largest of the four candidates keeps the square root well conditioned.
-    trace = np.trace(m)
-    candidates = np.array([trace, m[0, 0], m[1, 1], m[2, 2]])
-    k = int(np.argmax(candidates))
-    if k == 0:
-        s = 2.0 * math.sqrt(1.0 + trace)
-        q = np.array([s / 4, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
-    elif k == 1:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = np.array([(m[2, 1] - m[1, 2]) / s, s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s])
-    elif k == 2:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = np.array([(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s])
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = np.array([(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4])
-    q /= np.linalg.norm(q)
+    """Unit quaternion (w, x, y, z) of a rotation matrix, with w >= 0 (viser's own transforms)."""
+    q = np.asarray(vtf.SO3.from_matrix(np.asarray(r, dtype=np.float64)).wxyz, dtype=np.float64)
     return q if q[0] >= 0 else -q
 
 
