@@ -7,6 +7,7 @@ kinds and ids of uploaded checkpoints resolve; the checkpoint's path is built he
 from __future__ import annotations
 
 import functools
+import pickle
 import threading
 from collections import OrderedDict
 from pathlib import Path
@@ -83,11 +84,15 @@ def load_agent(name: str, spec: EnvSpec, checkpoint: str | None = None, *, seed:
             raise
         reason = str(err).replace(checkpoint, f"checkpoint {name}")  # the server's paths stay private
         raise SpecError(f"uploaded checkpoint {name!r} cannot be played on {spec.name}: {reason}") from None
-    except Exception as err:  # a checkpoint that does not load is the uploader's mistake, not a server bug
+    except LOAD_ERRORS as err:  # a checkpoint that does not load is the uploader's mistake; other errors are bugs
         if checkpoint is None:
             raise
         reason = str(err).replace(checkpoint, f"checkpoint {name}")
         raise SpecError(f"uploaded checkpoint {name!r} cannot be played on {spec.name}: {reason}") from None
+
+
+# what loading a file as a checkpoint raises when the file is wrong (torch.load, the state dict, the arch)
+LOAD_ERRORS = (OSError, EOFError, ValueError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError)
 
 
 def unknown_agent(name: str) -> SpecError:
@@ -142,7 +147,7 @@ def shipped_status(kind: str, env: str) -> tuple[bool, str | None]:
     """Whether the shipped `kind` policy loads for `env` (and why not)."""
     try:
         make_policy(kind, make_spec(env))
-    except Exception as err:  # a missing or broken optional package means "not available", nothing more
+    except (ImportError, *LOAD_ERRORS) as err:  # a missing package or policy file means "not available"
         return False, str(err)
     return True, None
 
