@@ -307,7 +307,9 @@ def main() -> int:
             db_url = new_database(stack.enter_context(postgres_server(durable=True)))
         else:
             db_url = f"sqlite:///{tmp / 'load.db'}"
-        with ServerProcess(db_url, log_path=tmp / "server.log", workers=args.workers) as server:
+        # every simulated player connects from 127.0.0.1: lift the per-client quotas (tested in test_hardening)
+        quotas = {"VSEARCH_REQUESTS_PER_SECOND": "1000000", "VSEARCH_EPISODES_PER_MINUTE": "1000000"}
+        with ServerProcess(db_url, log_path=tmp / "server.log", workers=args.workers, extra_env=quotas) as server:
             timings, ids, problems, dropped, client_ms = asyncio.run(run(server.url, server.proc.pid, args))
         check = verify(db_url, ids, args.steps)
     rows = [t.row() for t in timings]
