@@ -19,5 +19,6 @@ pip install -q -e '.[dev]'
 ruff check .
 npm install --no-audit --no-fund --loglevel=error  # eslint for the pages (package.json)
 npx eslint webui/static tests/js
+npm run --silent typecheck  # tsc checks the pages' JSDoc types (jsconfig.json, tests/js/jsconfig.json); no build step
 node --import ./tests/js/static_paths.mjs --test tests/js/
 python -m pytest -q "$@"

@@ -1,3 +1,4 @@
+// @ts-check
 // The pages' one retry rule (common.js), without a browser.
 import assert from "node:assert/strict";
 import { test } from "node:test";

@@ -1,3 +1,4 @@
+// @ts-check
 // StepQueue, the participant page's key-press queue, without a browser (node --test).
 import assert from "node:assert/strict";
 import { test } from "node:test";

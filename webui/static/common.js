@@ -1,6 +1,11 @@
+// @ts-check
 // Helpers shared by every page: JSON calls with clear errors, element building, number formats.
 
 export class ApiError extends Error {
+  /**
+   * @param {number} status the HTTP status
+   * @param {string} [detail] the server's `detail`, as text
+   */
   constructor(status, detail) {
     super(detail || `HTTP ${status}`);
     this.status = status;
@@ -14,8 +19,22 @@ function detailText(detail) {
   return detail ? JSON.stringify(detail) : "";
 }
 
-/** Fetch JSON from the API; a non-2xx answer throws ApiError with the server's `detail`. */
+/**
+ * @typedef {object} ApiOptions
+ * @property {string} [method] "GET" unless given
+ * @property {any} [body] sent as JSON
+ * @property {Record<string, string>} [headers]
+ * @property {boolean} [keepalive]
+ */
+
+/**
+ * Fetch JSON from the API; a non-2xx answer throws ApiError with the server's `detail`.
+ * @param {string} path
+ * @param {ApiOptions} [options]
+ * @returns {Promise<any>} the parsed JSON (or the text when it is not JSON; null when empty)
+ */
 export async function api(path, { method = "GET", body, headers = {}, keepalive = false } = {}) {
+  /** @type {RequestInit & { headers: Record<string, string> }} */
   const init = { method, headers: { Accept: "application/json", ...headers }, keepalive };
   if (body !== undefined) {
     init.headers["Content-Type"] = "application/json";
@@ -37,7 +56,14 @@ export async function api(path, { method = "GET", body, headers = {}, keepalive 
   return data;
 }
 
-/** Build an element: h("div", {class: "x", dataset: {testid: "y"}, onclick: f}, child, ...). */
+/**
+ * Build an element: h("div", {class: "x", dataset: {testid: "y"}, onclick: f}, child, ...).
+ * @template {keyof HTMLElementTagNameMap} K
+ * @param {K} tag
+ * @param {Record<string, any> | null} [attrs]
+ * @param {...any} children nodes, text, or (nested) arrays of them; null, undefined and false are skipped
+ * @returns {HTMLElementTagNameMap[K]}
+ */
 export function h(tag, attrs = {}, ...children) {
   const node = document.createElement(tag);
   for (const [key, value] of Object.entries(attrs || {})) {
@@ -56,12 +82,22 @@ export function h(tag, attrs = {}, ...children) {
   return node;
 }
 
+/**
+ * @template {Node} N
+ * @param {N} node
+ * @returns {N} the node, now empty
+ */
 export function clear(node) {
   while (node.firstChild) node.removeChild(node.firstChild);
   return node;
 }
 
-/** A metric as the thesis prints it: a number, `mean±std` from {mean, std}, or a dash. */
+/**
+ * A metric as the thesis prints it: a number, `mean±std` from {mean, std}, or a dash.
+ * @param {any} value
+ * @param {number} [digits]
+ * @returns {string}
+ */
 export function formatMetric(value, digits = 2) {
   if (value === null || value === undefined) return "–";
   if (typeof value === "number") return Number.isFinite(value) ? value.toFixed(digits) : "–";
@@ -75,7 +111,11 @@ export function formatMetric(value, digits = 2) {
   return String(value);
 }
 
-/** An <img> once it has loaded (or an error if it cannot). */
+/**
+ * An <img> once it has loaded (or an error if it cannot).
+ * @param {string} src
+ * @returns {Promise<HTMLImageElement>}
+ */
 export function loadImage(src) {
   return new Promise((resolve, reject) => {
     const img = new Image();
@@ -85,16 +125,31 @@ export function loadImage(src) {
   });
 }
 
+/**
+ * @param {number} ms
+ * @returns {Promise<void>}
+ */
 export function sleep(ms) {
   return new Promise((resolve) => setTimeout(resolve, ms));
 }
 
-/** The pause before retry number `attempt` (0-based) of one request: 200 ms, doubling, at most 3 s. */
+/**
+ * The pause before retry number `attempt` (0-based) of one request: 200 ms, doubling, at most 3 s.
+ * @param {number} attempt
+ * @returns {number} milliseconds
+ */
 export function backoffMs(attempt) {
   return Math.min(200 * 2 ** attempt, 3000);
 }
 
-/** The one retry rule of the pages: fn() again after a network error or a 5xx (a 4xx is final), up to `attempts` tries. */
+/**
+ * The one retry rule of the pages: fn() again after a network error or a 5xx (a 4xx is final), up to `attempts` tries.
+ * @template T
+ * @param {() => Promise<T>} fn
+ * @param {{ attempts?: number, onRetry?: (attempt: number, err: unknown) => void }} [options]
+ *   onRetry(attempt, err): called before each retry, `attempt` 0-based
+ * @returns {Promise<T>}
+ */
 export async function withRetry(fn, { attempts = 6, onRetry = () => {} } = {}) {
   for (let attempt = 0; ; attempt++) {
     try {

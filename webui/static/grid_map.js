@@ -1,3 +1,4 @@
+// @ts-check
 // The grid outline beside the view: where the searcher is, and (optionally) where it has been.
 
 const CELL = 24;

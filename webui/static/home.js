@@ -1,12 +1,14 @@
+// @ts-check
 // Home page: a fresh guest id for the demo link, and a random agent replay behind the replay tile.
 
 import { api } from "/static/common.js";
 
 const guest = `guest-${Math.random().toString(36).slice(2, 10)}`;
-document.getElementById("demo-link").href = `/play/demo?pid=${guest}`;
+const demoLink = /** @type {HTMLAnchorElement} */ (document.getElementById("demo-link"));
+demoLink.href = `/play/demo?pid=${guest}`;
 
 async function pickReplay() {
-  const tile = document.getElementById("replay-link");
+  const tile = /** @type {HTMLAnchorElement} */ (document.getElementById("replay-link"));
   try {
     const answer = await api("/api/replays/random?player=agent");
     if (answer && answer.id) tile.href = `/replays/${encodeURIComponent(answer.id)}`;

@@ -1,3 +1,4 @@
+// @ts-check
 // The participant's page: consent, instructions, practice, trials, questionnaire, completion.
 //
 // The server keeps the session state; this page only draws the current phase. The

@@ -1,3 +1,4 @@
+// @ts-check
 // One practice or trial episode played with the keyboard: the view, the grid, the counts.
 
 import { h, clear, sleep } from "/static/common.js";

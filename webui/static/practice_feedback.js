@@ -1,3 +1,4 @@
+// @ts-check
 // Feedback after a practice search: the scene with the path and where the targets were.
 
 import { loadImage } from "/static/common.js";
@@ -52,6 +53,7 @@ async function mosaic({ grid, seen, path, targets, found }) {
   for (let c = 1; c < cols; c++) { ctx.moveTo(c * VIEW + 0.5, 0); ctx.lineTo(c * VIEW + 0.5, canvas.height); }
   ctx.stroke();
 
+  /** @type {(cell: number[]) => [number, number]} the pixel at the middle of a (row, col) cell */
   const centre = (cell) => [(cell[1] + 0.5) * VIEW, (cell[0] + 0.5) * VIEW];
   ctx.strokeStyle = "rgba(36, 86, 201, 0.85)";
   ctx.lineWidth = 4;

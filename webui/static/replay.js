@@ -1,3 +1,4 @@
+// @ts-check
 // The replay viewer: the scene with the path drawn step by step, a scrubber, play/pause,
 // found events, metrics and (for the spatial agent) the PCA memory map at the same step.
 // `/replays/compare?a=ID&b=ID` shows two replays of one level side by side on one timeline.
@@ -33,6 +34,8 @@ class ReplayPanel {
       ? h("img", { alt: "PCA map of the spatial memory", testid: "memory-map" })
       : null;
     this.caption = h("span", {});
+    /** @type {number | undefined} the longest replay's steps in a comparison (set by Timeline), for one colour scale */
+    this.colourSteps = undefined;
   }
 
   element(compare) {
@@ -65,6 +68,7 @@ class ReplayPanel {
     const [rows, cols] = r.grid;
     const cw = this.canvas.width / cols;
     const ch = this.canvas.height / rows;
+    /** @type {(p: number[]) => [number, number]} the pixel at the middle of a (row, col) cell */
     const centre = (p) => [(p[1] + 0.5) * cw, (p[0] + 0.5) * ch];
     ctx.drawImage(this.scene, 0, 0);
 

@@ -1,3 +1,4 @@
+// @ts-check
 // The results page: Table 4.1 of the thesis rebuilt from our rows, the thesis's numbers beside them.
 // Each of our cells shows mean±std over runs, [the standard error over levels] where it was measured,
 // and a mark against the thesis (docs/RULES.md §4.3): ✓ within tolerance, ≈ outside it by no more than
@@ -7,6 +8,7 @@ import { api, h, clear, formatMetric } from "/static/common.js";
 
 const ENV_ORDER = ["gaussian", "terrain", "camera"];
 const AGENT_ORDER = ["random", "greedy", "exhaustive", "handcrafted", "human", "temporal", "spatial"];
+/** @type {Array<[key: string, label: string, digits: number]>} */
 const METRICS = [["spl", "SPL", 2], ["success", "success", 2], ["length", "length", 2]];
 const MARKS = { within: "✓", uncertain: "≈", outside: "✗" };
 const VERDICT_TEXT = {
@@ -17,6 +19,7 @@ const VERDICT_TEXT = {
 
 /** One of our cells: mean±std over runs, the standard error over levels, and the verdict mark. */
 function oursCell(stat, digits, verdict) {
+  /** @type {Array<string | Node>} */
   const parts = [formatMetric(stat, digits)];
   if (stat && typeof stat.se === "number") parts.push(h("span", { class: "se", title: `standard error over ${stat.n_levels ?? "?"} levels` }, ` [${stat.se.toFixed(digits)}]`));
   if (verdict) parts.push(h("span", { class: `verdict ${verdict}`, title: VERDICT_TEXT[verdict] }, ` ${MARKS[verdict]}`));

@@ -1,3 +1,4 @@
+// @ts-check
 // Key presses become steps: queued in order, sent one at a time, each with its own seq.
 //
 // Fast typing never loses a press (they wait in the queue) and never double-steps: a
@@ -5,6 +6,25 @@
 // answer it gave the first time.
 
 import { ApiError, backoffMs, sleep } from "/static/common.js";
+
+/**
+ * One key press on its way to the server.
+ * @typedef {object} StepItem
+ * @property {number} seq
+ * @property {string} action
+ * @property {number} client_ts
+ */
+
+/**
+ * @typedef {object} StepQueueOptions
+ * @property {number} firstSeq
+ * @property {(item: StepItem) => Promise<any>} send
+ * @property {() => Promise<number | null>} resync
+ * @property {(answer: any, item: StepItem) => void} onAnswer
+ * @property {(text: string, offline: boolean) => void} [onStatus]
+ * @property {(item: StepItem) => void} [onDiscard]
+ * @property {(err: ApiError) => void} [onFatal] a 4xx other than 409: the queue stops
+ */
 
 export class StepQueue {
   /**
@@ -14,9 +34,12 @@ export class StepQueue {
    * onAnswer(answer, item): called in seq order, once per step the server took.
    * onStatus(text, offline): progress of retries for the participant.
    * onDiscard(item): a press that came after the episode ended.
+   * onFatal(err): the server refused a step (a 4xx other than 409); the queue stops.
+   * @param {StepQueueOptions} options
    */
   constructor({ firstSeq, send, resync, onAnswer, onStatus = () => {}, onDiscard = () => {}, onFatal = () => {} }) {
     this.nextSeq = firstSeq;
+    /** @type {StepItem[]} */
     this.items = [];
     this.send = send;
     this.resync = resync;
@@ -32,6 +55,7 @@ export class StepQueue {
     return this.items.length;
   }
 
+  /** @param {string} action */
   push(action) {
     const item = { seq: this.nextSeq++, action, client_ts: Date.now() };
     if (this.stopped) {
