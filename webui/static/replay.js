@@ -4,21 +4,12 @@
 // `/replays/compare?a=ID&b=ID` shows two replays of one level side by side on one timeline.
 
 import { api, h, clear, formatMetric, loadImage } from "/static/common.js";
+import {
+  FOUND_RGB, START_RGB, TARGET_FOUND_RGB, TARGET_MISSED_RGB,
+  drawFoundStars, drawPath, drawPosition, drawStart, drawTargets, pathColour, rgb, timeRamp,
+} from "/static/draw.js";
 
 const root = document.getElementById("app");
-// every mark has a colour of its own, apart from the path's purple → yellow (vsearch_core/viz.py)
-const START_RGB = "rgb(255, 255, 255)";
-const FOUND_RGB = "rgb(0, 220, 255)";
-const TARGET_FOUND_RGB = "rgb(0, 200, 0)";
-const TARGET_MISSED_RGB = "rgb(255, 0, 0)";
-
-/** Early steps dark purple, late steps yellow, so time reads off the colour. */
-function pathColour(fraction) {
-  const r = Math.round(68 + fraction * (253 - 68));
-  const g = Math.round(1 + fraction * (231 - 1));
-  const b = Math.round(84 + fraction * (37 - 84));
-  return `rgb(${r}, ${g}, ${b})`;
-}
 
 /** One replay: its data, its scene canvas, its memory map and metrics. */
 class ReplayPanel {
@@ -66,55 +57,19 @@ class ReplayPanel {
     const upto = Math.min(t, this.steps);
     const ctx = this.canvas.getContext("2d");
     const [rows, cols] = r.grid;
-    const cw = this.canvas.width / cols;
-    const ch = this.canvas.height / rows;
-    /** @type {(p: number[]) => [number, number]} the pixel at the middle of a (row, col) cell */
-    const centre = (p) => [(p[1] + 0.5) * cw, (p[0] + 0.5) * ch];
+    /** @type {import("/static/draw.js").CellSize} */
+    const size = { w: this.canvas.width / cols, h: this.canvas.height / rows };
     ctx.drawImage(this.scene, 0, 0);
 
-    ctx.lineWidth = 2;
     // green once an INDICATE in its cell (by this step) found it, red until then
-    const foundCells = new Set(r.found_steps.filter((s) => s <= upto).map((s) => String(r.positions[s])));
-    for (const [tr, tc] of r.target_cells) {
-      ctx.strokeStyle = foundCells.has(String([tr, tc])) ? TARGET_FOUND_RGB : TARGET_MISSED_RGB;
-      ctx.strokeRect(tc * cw + 2, tr * ch + 2, cw - 4, ch - 4);
-    }
-
-    ctx.lineWidth = Math.max(3, cw / 12);
-    ctx.lineCap = "round";
+    const found = r.found_steps.filter((s) => s <= upto).map((s) => r.positions[s]);
+    drawTargets(ctx, r.target_cells, found, size, { lineWidth: 2, inset: 2 });
     // one colour scale for every panel of a comparison (the longest replay's), so colours compare in time
-    const n = Math.max(this.colourSteps || this.steps, 1);
-    for (let i = 1; i <= upto; i++) {
-      const a = r.positions[i - 1];
-      const b = r.positions[i];
-      if (a[0] === b[0] && a[1] === b[1]) continue; // INDICATE, or a bump into the edge
-      if (Math.abs(a[1] - b[1]) > 1) continue; // a wrap-around move would cross the whole image
-      ctx.strokeStyle = pathColour(i / n);
-      ctx.beginPath();
-      ctx.moveTo(...centre(a));
-      ctx.lineTo(...centre(b));
-      ctx.stroke();
-    }
-
-    ctx.fillStyle = START_RGB;
-    ctx.strokeStyle = "#000000";
-    ctx.lineWidth = 2;
-    ctx.beginPath();
-    ctx.arc(...centre(r.positions[0]), Math.max(4, cw / 8), 0, 2 * Math.PI);
-    ctx.fill();
-    ctx.stroke();
-
-    for (const s of r.found_steps) {
-      if (s <= upto) star(ctx, ...centre(r.positions[s]), Math.max(6, cw / 4));
-    }
-
-    const here = centre(r.positions[upto]);
-    ctx.lineWidth = 3;
-    ctx.strokeStyle = "#ffffff";
-    ctx.strokeRect(here[0] - cw / 2 + 3, here[1] - ch / 2 + 3, cw - 6, ch - 6);
-    ctx.strokeStyle = "#000000";
-    ctx.lineWidth = 1;
-    ctx.strokeRect(here[0] - cw / 2 + 1, here[1] - ch / 2 + 1, cw - 2, ch - 2);
+    const colour = timeRamp(this.colourSteps || this.steps);
+    drawPath(ctx, r.positions, size, { colour, lineWidth: Math.max(3, size.w / 12), upto });
+    drawStart(ctx, r.positions[0], size);
+    drawFoundStars(ctx, found, size);
+    drawPosition(ctx, r.positions[upto], size, { onPicture: true });
     this.canvas.dataset.step = String(upto);
 
     if (this.memory && this.memoryStep !== upto) {
@@ -127,21 +82,6 @@ class ReplayPanel {
 
 function row(name, value) {
   return h("tr", {}, h("th", {}, name), h("td", {}, value));
-}
-
-function star(ctx, x, y, radius) {
-  ctx.fillStyle = FOUND_RGB;
-  ctx.strokeStyle = "#000000";
-  ctx.lineWidth = 1;
-  ctx.beginPath();
-  for (let i = 0; i < 10; i++) {
-    const r = i % 2 ? radius * 0.45 : radius;
-    const angle = -Math.PI / 2 + (i * Math.PI) / 5;
-    ctx.lineTo(x + r * Math.cos(angle), y + r * Math.sin(angle));
-  }
-  ctx.closePath();
-  ctx.fill();
-  ctx.stroke();
 }
 
 /** One timeline for every panel: scrubber, play/pause, speed, found marks. */
@@ -176,12 +116,12 @@ class Timeline {
     });
     if (!this.panels.some((p) => p.replay.found_steps.length)) marks.append("none");
     const legend = h("p", { class: "legend" },
-      h("span", { class: "swatch", style: `background:${START_RGB}` }), "start  ",
+      h("span", { class: "swatch", style: `background:${rgb(START_RGB)}` }), "start  ",
       h("span", { class: "swatch", style: `background:${pathColour(0)}` }), "early → ",
       h("span", { class: "swatch", style: `background:${pathColour(1)}` }), "late  ",
-      h("span", { class: "swatch", style: `background:${FOUND_RGB}` }), "INDICATE that found  ",
-      h("span", { class: "swatch", style: `border:2px solid ${TARGET_FOUND_RGB}` }), "target found  ",
-      h("span", { class: "swatch", style: `border:2px solid ${TARGET_MISSED_RGB}` }), "target not found");
+      h("span", { class: "swatch", style: `background:${rgb(FOUND_RGB)}` }), "INDICATE that found  ",
+      h("span", { class: "swatch", style: `border:2px solid ${rgb(TARGET_FOUND_RGB)}` }), "target found  ",
+      h("span", { class: "swatch", style: `border:2px solid ${rgb(TARGET_MISSED_RGB)}` }), "target not found");
     return h("div", {}, h("div", { class: "controls" }, this.button, this.slider, this.label, this.speed), marks, legend);
   }
 
