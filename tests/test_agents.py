@@ -181,8 +181,16 @@ def test_shipped_policy_evaluates(env, kind):
     assert all(r.steps <= 100 for r in result.records[0])
 
 
+def _force_bf16(monkeypatch, native: bool) -> None:
+    from vsearch_core.agents import encoder, spatial
+
+    monkeypatch.setattr(encoder, "native_bf16", lambda _device: native)
+    monkeypatch.setattr(spatial, "native_bf16", lambda _device: native)
+
+
 @pytest.mark.parametrize("kind", ["temporal", "spatial"])
-def test_bf16_autocast_keeps_float32_outputs_close(kind):
+def test_bf16_autocast_keeps_float32_outputs_close(kind, monkeypatch):
+    _force_bf16(monkeypatch, True)  # the autocast path, even on a CPU that would skip it
     torch.manual_seed(0)
     full = make_agent(kind, GRID)
     torch.manual_seed(0)
@@ -192,3 +200,16 @@ def test_bf16_autocast_keeps_float32_outputs_close(kind):
     logits16, value16, state16 = half(obs, half.initial_state(4), start)
     assert logits16.dtype == value16.dtype == state16[0].dtype == torch.float32
     assert torch.allclose(logits, logits16, atol=1e-3) and torch.allclose(value, value16, atol=0.1)
+    assert not torch.equal(logits, logits16)  # bf16 rounding really happened
+
+
+@pytest.mark.parametrize("kind", ["temporal", "spatial"])
+def test_bf16_is_float32_where_the_hardware_would_emulate_it(kind, monkeypatch):
+    """On a CPU without AVX-512 BF16 or AMX, emulated bf16 is ~10x slower, so bf16=True runs float32."""
+    _force_bf16(monkeypatch, False)
+    torch.manual_seed(0)
+    full = make_agent(kind, GRID)
+    torch.manual_seed(0)
+    half = make_agent(kind, GRID, bf16=True)
+    obs, start = _obs(4, 5), torch.ones(4, dtype=torch.bool)
+    assert torch.equal(full(obs, full.initial_state(4), start)[0], half(obs, half.initial_state(4), start)[0])

@@ -2,11 +2,30 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import torch
 from torch import nn
 
 VIEW = 64
+
+
+@functools.cache
+def native_bf16(device_type: str) -> bool:
+    """Whether bfloat16 autocast runs natively on this device.
+
+    A CPU without AVX-512 BF16 or AMX emulates it, and there it is about 10x slower than
+    float32 (measured on an AVX2 EPYC: spatial agent, batch 64, 0.84 s against 0.08 s a
+    step; batch 1, 35 against 12 ms). So `bf16=True` means "where the hardware has it":
+    elsewhere the layers run in float32, which only changes rounding.
+    """
+    if device_type == "cuda":
+        return True
+    if device_type != "cpu":
+        return False
+    checks = (getattr(torch.cpu, name, None) for name in ("_is_avx512_bf16_supported", "_is_amx_tile_supported"))
+    return any(bool(check()) for check in checks if check is not None)
 
 
 def layer_init(layer: nn.Module, std: float = float(np.sqrt(2)), bias: float = 0.0) -> nn.Module:
@@ -20,7 +39,8 @@ class NatureCNN(nn.Module):
     """uint8 image [N, 64, 64, 3] → features [N, out_dim]; scaled by 1/255, ReLU after every layer.
 
     `bf16=True` runs the layers under bfloat16 autocast (weights stay float32, features come
-    back float32): about twice as fast on CPUs with AMX/AVX-512 BF16 and on GPUs.
+    back float32): about twice as fast on CPUs with AMX/AVX-512 BF16 and on GPUs, and left
+    off where the hardware would emulate it (`native_bf16`).
     """
 
     def __init__(self, out_dim: int = 512, bf16: bool = False):
@@ -44,7 +64,7 @@ class NatureCNN(nn.Module):
         # scale in the image's own NHWC layout (contiguous, fast), then view it as NCHW: that
         # is channels_last memory, which the oneDNN convolutions prefer anyway
         x = image.float().div_(255.0).permute(0, 3, 1, 2)
-        if not self.bf16:
+        if not (self.bf16 and native_bf16(x.device.type)):
             return self.fc(self.convs(x))
         with torch.autocast(device_type=x.device.type, dtype=torch.bfloat16):
             y = self.fc(self.convs(x))

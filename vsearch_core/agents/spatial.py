@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .encoder import layer_init
+from .encoder import layer_init, native_bf16
 
 MapState = tuple[torch.Tensor]
 
@@ -95,13 +95,14 @@ class SpatialCore(nn.Module):
         w_z = first.weight[:, feature_dim + read_dim :]
         pre_y = F.linear(y, first.weight[:, :feature_dim], first.bias)  # [T, N, hidden]
         z = state[0]
+        bf16 = self.bf16 and native_bf16(z.device.type)
         rows = torch.arange(n, device=z.device)
         out = []
         for t in range(t_steps):
             z = z * (~episode_starts[t]).to(z.dtype)[:, None, None, None]
             plane = here[t].view(n, 1, h, w)
             read_in = torch.cat([z, plane], dim=1) if self.read_position else z
-            with torch.autocast(device_type=z.device.type, dtype=torch.bfloat16, enabled=self.bf16):
+            with torch.autocast(device_type=z.device.type, dtype=torch.bfloat16, enabled=bf16):
                 rho = self.read(read_in).float()
             z_here = z.flatten(2)[rows, :, cells[t]]  # [N, C]
             omega = self.write[3](self.write[2](F.relu(pre_y[t] + F.linear(rho, w_rho) + F.linear(z_here, w_z))))
