@@ -1,15 +1,14 @@
 """`python -m server serve ...`: the server's commands without loading every other `vsearch` subcommand."""
 
-import argparse
 import sys
 
-from vsearch_core.cli import CliError
+from vsearch_core.cli import CliError, Parser
 
 from .cli import register
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m server")
+    parser = Parser(prog="python -m server")
     register(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
     args = parser.parse_args(argv)
     try:

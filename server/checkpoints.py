@@ -29,7 +29,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError
 
-from vsearch_core.envs.specs import ENV_NAMES
+from vsearch_core.envs.specs import ENV_NAMES, SpecError
 from vsearch_core.policies import TRAINED_KINDS
 
 CHECKPOINT_FORMAT = "vsearch-agent"
@@ -226,20 +226,23 @@ def inspect_checkpoint(blob: bytes, *, tensor_limit: int) -> CheckedCheckpoint:
     return CheckedCheckpoint(meta=meta, tensor_bytes=tensor_bytes, parameters=parameters)
 
 
+# what building a network from an uploaded arch, or fitting uploaded shapes to it, raises when the
+# upload is wrong (odd sizes, missing or extra keys); anything else is a bug and stays a 500
+ARCH_ERRORS = (SpecError, TypeError, ValueError, KeyError, RuntimeError, AttributeError, IndexError, OverflowError)
+
+
 def _check_architecture(meta: CheckpointMeta, tensor_limit: int) -> int:
     """Build the described network on the meta device and compare its shapes to the state dict."""
-    try:
-        import torch
+    import torch
 
-        from vsearch_core.agents.actor_critic import ActorCritic
-    except ImportError:  # without the agents package the file is kept and checked when played
-        return 0
+    from vsearch_core.agents.actor_critic import ActorCritic
+
     try:
         with torch.device("meta"):
             model = ActorCritic(meta.kind, tuple(meta.grid), dict(meta.arch))
         expected = list(model.state_dict())
         nbytes = sum(v.numel() * 4 for v in model.state_dict().values())
-    except Exception as err:  # an arch the agent code rejects
+    except ARCH_ERRORS as err:  # an arch the agent code rejects
         raise CheckpointRefused(f"the checkpoint's arch does not build a {meta.kind} agent ({type(err).__name__}: "
                                 f"{str(err)[:200]})") from None
     if nbytes > tensor_limit:
@@ -248,7 +251,7 @@ def _check_architecture(meta: CheckpointMeta, tensor_limit: int) -> int:
         with torch.device("meta"):
             fake = {k: torch.empty(v.shape) for k, v in meta.state_dict.items()}
         model.load_state_dict(fake, strict=True, assign=True)
-    except Exception as err:
+    except ARCH_ERRORS as err:
         raise CheckpointRefused(f"the weights do not fit the {meta.kind} architecture {dict(meta.arch)}: "
                                 f"{str(err)[:300]}") from None
     return len(expected)

@@ -113,10 +113,11 @@ def _raise_fd_limit() -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    import os
+    import functools
 
     import uvicorn
     from sqlalchemy.exc import OperationalError
+    from uvicorn.supervisors import Multiprocess
 
     from vsearch_core.cli import CliError
 
@@ -128,22 +129,20 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise CliError("--workers must be between 1 and 64")
     if min(args.limit_concurrency, args.keep_alive, args.max_pending) < 1 or args.header_timeout <= 0:
         raise CliError("--limit-concurrency, --keep-alive, --max-pending and --header-timeout must be positive")
-    os.environ["VSEARCH_MAX_REQUESTS"] = str(args.limit_concurrency)  # for the app, in every worker
-    os.environ.setdefault("VSEARCH_AGENT_PREWARM", "true")  # agent processes ready before the first request
     settings = _settings(args.db)
+    update = {"max_requests": args.limit_concurrency}
+    if "agent_prewarm" not in settings.model_fields_set:  # agent processes ready before the first request
+        update["agent_prewarm"] = True
+    settings = settings.model_copy(update=update)
     _check_url(settings.database_url)
     _check_port(args.host, args.port)
     files = _raise_fd_limit()
-    # read by server.protocol in each worker process (spawned workers import it afresh)
-    os.environ["VSEARCH_HEADER_TIMEOUT"] = str(args.header_timeout)
-    os.environ["VSEARCH_MAX_PENDING"] = str(args.max_pending)
-    from .protocol import HeaderDeadlineH11Protocol
+    from .protocol import HeaderDeadlineH11Protocol, ServeConfig
 
-    HeaderDeadlineH11Protocol.header_timeout = args.header_timeout
-    HeaderDeadlineH11Protocol.max_pending = args.max_pending
     serve = dict(host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
                  timeout_keep_alive=args.keep_alive, backlog=args.backlog, h11_max_incomplete_event_size=args.max_header_bytes,
-                 http=HeaderDeadlineH11Protocol, timeout_graceful_shutdown=10)
+                 http=HeaderDeadlineH11Protocol, timeout_graceful_shutdown=10,
+                 header_timeout=args.header_timeout, max_pending=args.max_pending)
     if args.workers == 1:
         try:
             app = create_app(settings)  # upgrades the schema first
@@ -158,8 +157,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         db, admin = _init_database(settings)  # upgrades the schema before any worker starts
         JobRunner(db, settings.resolved_data_dir()).recover(settings.resume_jobs, submit=False)
         db.dispose()
-        os.environ.update(VSEARCH_DATABASE_URL=settings.database_url, VSEARCH_JOBS_RECOVERED="true",
-                          VSEARCH_CREATE_DEMO="false")
+        # each worker builds its app from these settings (uvicorn pickles the Config into it)
+        settings = settings.model_copy(update={"jobs_recovered": True, "create_demo": False})
     print(f"vsearch: serving http://{args.host}:{args.port}/ on {settings.database_url}"
           + (f" with {args.workers} worker processes" if args.workers > 1 else ""), file=sys.stderr)
     print(f"vsearch: at most {args.limit_concurrency} requests at once per worker (503 beyond), "
@@ -167,10 +166,17 @@ def cmd_serve(args: argparse.Namespace) -> int:
           f"request heads due within {args.header_timeout:g} s"
           + (f", {files} open files" if files > 0 else ""), file=sys.stderr)
     print(announce_token(admin, settings), file=sys.stderr, flush=True)
-    if args.workers == 1:
-        uvicorn.run(app, **serve)
-    else:
-        uvicorn.run("server.main:create_app", factory=True, workers=args.workers, **serve)
+    try:
+        if args.workers == 1:
+            server = uvicorn.Server(ServeConfig(app, **serve))
+            server.run()
+            if not server.started:
+                raise CliError("the server stopped before it could listen; see the log above")
+        else:
+            config = ServeConfig(functools.partial(create_app, settings), factory=True, workers=args.workers, **serve)
+            Multiprocess(config, sockets=[config.bind_socket()]).run()
+    except KeyboardInterrupt:
+        pass
     return 0
 
 
@@ -474,7 +480,8 @@ def register(subparsers) -> None:
     p.add_argument("--host", default="127.0.0.1", help="interface to listen on")
     p.add_argument("--port", type=int, default=8000, help="TCP port")
     add_db_option(p)
-    p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"],
+                   help="uvicorn's log level")
     p.add_argument("--workers", type=int, default=1,
                    help="worker processes (a player's connection stays with one worker, whose engines stay warm)")
     p.add_argument("--keep-alive", type=int, default=5, help="seconds an idle HTTP connection is kept open after a response")

@@ -69,13 +69,13 @@ def play_task(env: str, grid: tuple[int, int], agent: str, checkpoint: str | Non
     """One whole agent episode, as plain row values (episode, steps, replay) for the caller to insert."""
     from vsearch_core.envs.specs import make_spec
 
-    from .players import load_agent, play_agent, record_to_rows, row_values
+    from .players import load_agent, play_agent, row_values
+    from .recording import agent_episode_rows
 
     spec = make_spec(env, tuple(grid))
     policy = load_agent(agent, spec, checkpoint, seed=seed, deterministic=deterministic)
-    record = play_agent(spec, policy, level, seed)
-    episode, steps, replay = record_to_rows(spec, record, agent)
-    return {"episode": row_values(episode), "steps": [row_values(s) for s in steps], "replay": row_values(replay)}
+    episode, steps, replay = agent_episode_rows(spec, play_agent(spec, policy, level, seed), agent)
+    return {"episode": row_values(episode), "steps": steps, "replay": row_values(replay)}
 
 
 _DATABASES: dict[tuple[str, str], Any] = {}

@@ -12,6 +12,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from . import models
+from .caches import Caches
 from .db import Database
 from .jobs import JobRunner
 from .live import LiveEpisodes
@@ -46,6 +47,10 @@ async def get_compute(request: Request):
     return request.app.state.compute
 
 
+async def get_caches(request: Request) -> Caches:
+    return request.app.state.caches
+
+
 Slug = Annotated[str, Path(max_length=64)]  # a study's URL name in a path
 
 DbDep = Annotated[Database, Depends(get_db)]
@@ -54,6 +59,7 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 LivesDep = Annotated[LiveEpisodes, Depends(get_lives)]
 JobsDep = Annotated[JobRunner, Depends(get_jobs)]
 ComputeDep = Annotated[object, Depends(get_compute)]
+CachesDep = Annotated[Caches, Depends(get_caches)]
 
 
 def token_hash(token: str) -> str:

@@ -22,3 +22,9 @@ class Conflict(DomainError):
     """The request does not fit the current state (a stale seq, an episode that is over)."""
 
     status = 409
+
+
+class Invalid(DomainError):
+    """The request is well formed but asks for something this server does not allow."""
+
+    status = 422

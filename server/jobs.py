@@ -23,7 +23,8 @@ from vsearch_core.evaluation import evaluate
 
 from . import models
 from .db import Database
-from .players import record_to_rows, resolve_agent
+from .players import resolve_agent
+from .recording import agent_episode_rows
 
 log = logging.getLogger("vsearch.jobs")
 PROGRESS_EVERY_S = 0.5
@@ -154,7 +155,7 @@ class JobRunner:
                 last_write = time.monotonic()
 
         def on_run(run: int, records) -> None:
-            rows = [record_to_rows(spec, r, agent, evaluation_id=job_id, run=run, with_episode=False)[2] for r in records]
+            rows = [agent_episode_rows(spec, r, agent, evaluation_id=job_id, run=run, with_episode=False)[2] for r in records]
             with self.db.session() as session:
                 # small transactions, so that live steps never wait long for SQLite's write lock
                 for i in range(0, len(rows), REPLAYS_PER_COMMIT):

@@ -24,6 +24,7 @@ from vsearch_core import __version__
 from vsearch_core.envs.specs import SpecError
 
 from . import logs, models
+from .caches import Caches
 from .compute import AgentPool
 from .db import Database
 from .deps import admin_authorized, token_hash
@@ -325,6 +326,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.admin_token_generated = secret.generated
     app.state.token_announced = False  # `vsearch serve` prints the token itself
     app.state.lives = LiveEpisodes(settings.live_episodes, settings.live_bytes)
+    app.state.caches = Caches.from_settings(settings)
     app.state.jobs = jobs
     app.state.compute = compute
     app.state.episode_buckets = Buckets(settings.episodes_per_minute)

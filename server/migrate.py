@@ -21,6 +21,8 @@ from alembic import command
 from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
+from alembic.script.revision import RevisionError
+from alembic.util import CommandError
 from sqlalchemy import inspect, text
 from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.exc import IntegrityError, OperationalError
@@ -69,7 +71,7 @@ def check_not_newer(engine: Engine, url: str) -> str | None:
     if revision is not None:
         try:
             script().get_revision(revision)
-        except Exception:  # alembic raises CommandError / ResolutionError for an unknown id
+        except (CommandError, RevisionError):  # an id this vsearch's migrations do not have
             raise DatabaseTooNew(
                 f"the database {url} is at schema revision {revision}, which this vsearch does not know "
                 f"(its newest is {head()}): a newer vsearch wrote it; upgrade vsearch instead") from None

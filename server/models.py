@@ -13,6 +13,8 @@ from typing import Any
 from sqlalchemy import JSON, BigInteger, ForeignKey, Index, LargeBinary, String, Text, UniqueConstraint, false
 from sqlalchemy.orm import DeclarativeBase, Mapped, deferred, mapped_column
 
+from vsearch_core.metrics import episode_success
+
 
 class Base(DeclarativeBase):
     pass
@@ -150,6 +152,10 @@ class Episode(Base):
     @property
     def done(self) -> bool:
         return self.terminated or self.truncated
+
+    @property
+    def success(self) -> bool:
+        return episode_success(self.found, self.num_targets)
 
     @property
     def grid(self) -> tuple[int, int]:

@@ -8,61 +8,26 @@ from __future__ import annotations
 
 import functools
 import pickle
-import threading
-from collections import OrderedDict
 from pathlib import Path
 
-import numpy as np
 from sqlalchemy.orm import Session
 
 from vsearch_core.baselines import BASELINES
 from vsearch_core.envs.specs import ENV_NAMES, EnvSpec, SpecError, make_spec
-from vsearch_core.evaluation import EpisodeRecord, play_episodes
+from vsearch_core.evaluation import play_episodes
 from vsearch_core.policies import TRAINED_KINDS, make_policy
-from vsearch_core.replay import Replay, memory_to_bytes
+from vsearch_core.replay import Replay
 
 from . import models
-from .live import new_engine, replay_row, start_episode
+from .caches import LRU
+from .live import new_engine
 
 
 def checkpoint_path(data_dir: Path, policy_id: str) -> Path:
     return data_dir / "policies" / f"{policy_id}.pt"
 
 
-class PolicyCache:
-    """Loaded trained policies of this process, least recently used dropped first.
-
-    A trained policy is reseeded and its recurrent state reset at the start of every
-    play (`Policy.reset`), so one object serves every play of its checkpoint.
-    """
-
-    def __init__(self, capacity: int = 8):
-        self.capacity = max(1, capacity)
-        self._items: OrderedDict[tuple, object] = OrderedDict()
-        self._lock = threading.Lock()
-        self.loads = 0
-
-    def resize(self, capacity: int) -> None:
-        with self._lock:
-            self.capacity = max(1, int(capacity))
-            while len(self._items) > self.capacity:
-                self._items.popitem(last=False)
-
-    def get(self, key: tuple, load):
-        with self._lock:
-            if key in self._items:
-                self._items.move_to_end(key)
-                return self._items[key]
-        policy = load()
-        with self._lock:
-            self.loads += 1
-            self._items[key] = policy
-            while len(self._items) > self.capacity:
-                self._items.popitem(last=False)
-        return policy
-
-
-POLICIES = PolicyCache()
+POLICIES = LRU(8)  # this agent process's loaded policies; resized to `policy_cache` by the pool
 
 
 def load_agent(name: str, spec: EnvSpec, checkpoint: str | None = None, *, seed: int = 0, deterministic: bool = False):
@@ -156,36 +121,8 @@ def shipped_envs(kind: str) -> list[str]:
     return [env for env in ENV_NAMES if shipped_status(kind, env)[0]]
 
 
-def play_agent(spec: EnvSpec, policy, level: int, seed: int) -> EpisodeRecord:
+def play_agent(spec: EnvSpec, policy, level: int, seed: int) -> Replay:
     """One whole episode of `policy` on `level`, with the memory maps when the agent has them."""
     engine = new_engine(spec, level)
     (record,) = play_episodes(engine, policy, [level], seed, record_memory=True)
     return record
-
-
-def record_to_rows(spec: EnvSpec, record: EpisodeRecord, agent: str, *, evaluation_id: str | None = None,
-                   run: int | None = None, with_episode: bool = True):
-    """(episode, steps, replay) rows of a finished agent episode; steps re-derived through the engine."""
-    replay = Replay.from_record(record)
-    replay.agent = agent
-    memory = memory_to_bytes(record.memory) if record.memory is not None else None
-    if not with_episode:
-        return None, [], replay_row(replay, evaluation_id=evaluation_id, run=run, memory=memory)
-    episode, engine = start_episode(spec, record.level, kind="agent", agent=agent)
-    now = models.utcnow()
-    steps = []
-    for seq, a in enumerate(record.actions, start=1):
-        result = engine.step(np.array([a], dtype=np.int64))
-        pos = result.position[0]
-        steps.append(models.Step(
-            episode_id=episode.id, seq=seq, action=int(a), row=int(pos[0]), col=int(pos[1]),
-            reward=float(result.reward[0]), found_now=int(result.found_now[0]), found=int(engine.found[0].sum()),
-            terminated=bool(result.terminated[0]), truncated=bool(result.truncated[0]), server_ts=now, client_ts=None,
-        ))
-    last = steps[-1]
-    episode.step, episode.row, episode.col, episode.found = last.seq, last.row, last.col, last.found
-    episode.terminated, episode.truncated, episode.finished_at = last.terminated, last.truncated, now
-    row = replay_row(replay, episode_id=episode.id, evaluation_id=evaluation_id, run=run, memory=memory)
-    episode.replay_id = row.id
-    return episode, steps, row
-

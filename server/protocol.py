@@ -4,38 +4,50 @@ uvicorn closes a keep-alive connection that stays idle after a response, but a n
 connection that never sends a complete request head is kept open for ever (its
 keep-alive timer is cancelled by any byte received). Here:
 
-- every connection must deliver a complete request head within `VSEARCH_HEADER_TIMEOUT`
+- every connection must deliver a complete request head within `header_timeout`
   seconds (default 10) of opening or of its previous response; otherwise it is closed;
-- at most `VSEARCH_MAX_PENDING` connections (default 4096) per worker may be open without
+- at most `max_pending` connections (default 4096) per worker may be open without
   having sent a first complete request head; a new one beyond that closes the oldest
   of them. Idle and slowloris connections are shed this way, while the connections of
   real clients, which have sent requests, are never counted or closed for it (a limit
   on all connections, like uvicorn's own --limit-concurrency, would refuse the players
   once an attacker held the slots; `vsearch serve --limit-concurrency` counts requests
   in progress instead, see server/main.py).
+
+The two limits travel on `ServeConfig`, uvicorn's Config with two more fields: uvicorn
+pickles its Config into each worker process, so every worker gets them as the parent set
+them, with no environment variables in between.
 """
 
 from __future__ import annotations
 
 import logging
-import os
 
+import uvicorn
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 log = logging.getLogger("uvicorn.error")
 
+HEADER_TIMEOUT = 10.0
+MAX_PENDING = 4096
 
-def _env_number(name: str, default: float, low: float) -> float:
-    try:
-        return max(low, float(os.environ.get(name, default)))
-    except ValueError:
-        return default
+
+class ServeConfig(uvicorn.Config):
+    """uvicorn's Config plus the request-head deadline and the cap on connections without a request."""
+
+    def __init__(self, *args, header_timeout: float = HEADER_TIMEOUT, max_pending: int = MAX_PENDING, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.header_timeout = max(0.5, float(header_timeout))
+        self.max_pending = max(1, int(max_pending))
 
 
 class HeaderDeadlineH11Protocol(H11Protocol):
-    header_timeout = _env_number("VSEARCH_HEADER_TIMEOUT", 10.0, 0.5)
-    max_pending = int(_env_number("VSEARCH_MAX_PENDING", 4096, 1))
     _pending: dict[HeaderDeadlineH11Protocol, None] = {}  # per process: one event loop per worker
+
+    def __init__(self, config, *args, **kwargs) -> None:
+        super().__init__(config, *args, **kwargs)
+        self.header_timeout = getattr(config, "header_timeout", HEADER_TIMEOUT)
+        self.max_pending = getattr(config, "max_pending", MAX_PENDING)
 
     def connection_made(self, transport) -> None:  # type: ignore[override]
         super().connection_made(transport)

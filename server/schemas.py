@@ -342,6 +342,8 @@ class SessionEpisode(BaseModel):
     done: bool
     terminated: bool
     truncated: bool
+    success: bool | None = None
+    """Once done: whether every target was found (the server's one definition; pages do not recompute it)."""
     visited: list[Cell] | None = None
     target_cells: list[Cell] | None = None
     step_limit: int | None = None
@@ -393,6 +395,8 @@ class SessionStepPublic(BaseModel):
     terminated: bool
     truncated: bool
     done: bool
+    success: bool | None = None
+    """Once done: whether every target was found."""
     target_cells: list[Cell] | None = None
     view: str | None = None
     """The view at `position` as a data:image/png;base64 URL, so that a key press costs one round trip.
@@ -455,3 +459,19 @@ class ParticipantAdmin(BaseModel):
     status_reason: str | None = None
     condition: str | None = None
     flags: list[str] = []
+
+
+class StudyState(BaseModel):
+    state: Literal["open", "closed"]
+
+
+class StudyPublish(BaseModel):
+    published: bool
+    """True serves the study's trial levels publicly: scenes, replays, agent comparisons."""
+
+
+class StudyEvaluationCreate(BaseModel):
+    agent: Annotated[str, Field(min_length=1, max_length=128)]
+    runs: Annotated[int, Field(ge=1, le=5)] = NUM_TEST_RUNS
+    deterministic: bool = False
+    seed: Annotated[int, Field(ge=0, le=2**31)] = 0

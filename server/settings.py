@@ -53,6 +53,11 @@ class Settings(BaseSettings):
     agent_nice: int = 10
     """How much lower (os.nice) the agent processes run than the server."""
     policy_cache: int = 8
+    scene_cache: int = 16
+    """Level scenes each worker keeps for replay and example pages (LRU; a camera level's panorama
+    takes about a second to render, and a scene holds a few MB)."""
+    example_view_cache: int = 32
+    """Studies' example-view pairs (two small PNGs each) each worker keeps (LRU)."""
     """Loaded policies each agent process keeps (LRU), so a checkpoint is loaded once, not per play."""
     evaluation_queue: int = 16
     """Queued evaluation jobs (all clients) beyond which anonymous submissions get 503 + Retry-After."""

@@ -13,7 +13,7 @@ from studies.assignment import assign
 from studies.protocol import Protocol, parse_protocol
 from vsearch_core.engine import Action
 from vsearch_core.envs.specs import STUDY_LEVEL_START
-from vsearch_core.metrics import spl_term
+from vsearch_core.metrics import episode_success, spl_term
 
 from . import models
 from .db import Database
@@ -124,7 +124,8 @@ def finished_trials(session: Session, study: models.Study, *, counting_only: boo
     With `counting_only` (the human rows), only complete participants of a study that counts:
     no preview study, no guest, no excluded or withdrawn participant.
     """
-    q = (select(models.Episode.participant_id, models.Episode.terminated, models.Episode.step, models.Episode.shortest)
+    q = (select(models.Episode.participant_id, models.Episode.found, models.Episode.num_targets, models.Episode.step,
+                models.Episode.shortest)
          .join(models.Participant, models.Participant.id == models.Episode.participant_id)
          .where(models.Participant.study_id == study.id, models.Participant.trials_done_at.is_not(None),
                 models.Episode.kind == "trial"))
@@ -132,8 +133,8 @@ def finished_trials(session: Session, study: models.Study, *, counting_only: boo
         if not counts_toward_results(study):
             return []
         q = q.where(models.Participant.status == models.Status.COMPLETE)
-    return [TrialOutcome(participant=p, success=bool(t), steps=s, shortest=short)
-            for p, t, s, short in session.execute(q)]
+    return [TrialOutcome(participant=p, success=episode_success(found, n), steps=s, shortest=short)
+            for p, found, n, s, short in session.execute(q)]
 
 
 def set_status(db: Database, session: Session, participant: models.Participant, status: str,
@@ -252,7 +253,7 @@ def export_tables(session: Session, study: models.Study) -> dict[str, list[dict[
         eps = list(session.scalars(select(models.Episode).where(models.Episode.participant_id.in_(ids))
                                    .order_by(models.Episode.created_at)))
         for e in eps:
-            success = e.terminated
+            success = e.success
             episodes.append({
                 "episode_id": e.id, "participant_id": e.participant_id, "kind": e.kind, "index": e.index, "env": e.env,
                 "grid": [e.grid_h, e.grid_w], "level": e.level, "start": [e.start_row, e.start_col],

@@ -5,16 +5,17 @@ import pytest
 from helpers import engine_with
 
 from vsearch_core.baselines import make_baseline, view_density_gradient
-from vsearch_core.engine import Action, SearchEngine
+from vsearch_core.engine import Action, SearchEngine, SearcherView
 from vsearch_core.envs.specs import SpecError, make_spec
 from vsearch_core.evaluation import evaluate
 
 
 def act(name, eng, seed=0):
     b = make_baseline(name, seed)
-    b.reset(eng)
+    searcher = SearcherView(eng, oracle=True)
+    b.reset(searcher)
     img, pos = eng.observe()
-    return b.act(eng, img, pos, np.ones(eng.num_envs, bool))
+    return b.act(searcher, img, pos, np.ones(eng.num_envs, bool))
 
 
 @pytest.mark.parametrize("name", ["random", "greedy", "exhaustive", "handcrafted"])
@@ -49,14 +50,15 @@ def test_handcrafted_moves_towards_bluer():
     assert g[0, 1] > 0 and abs(g[0, 0]) < 1e-9
     eng = engine_with(targets=[[9, 9]] * 3, start=[5, 5])
     b = make_baseline("handcrafted", 0)
-    b.reset(eng)
-    assert b.act(eng, img, eng.position, np.ones(1, bool))[0] == Action.RIGHT
+    searcher = SearcherView(eng, oracle=True)
+    b.reset(searcher)
+    assert b.act(searcher, img, eng.position, np.ones(1, bool))[0] == Action.RIGHT
 
 
 def test_handcrafted_is_gaussian_only():
     eng = SearchEngine(make_spec("terrain"), 1)
     with pytest.raises(SpecError):
-        make_baseline("handcrafted").reset(eng)
+        make_baseline("handcrafted").reset(SearcherView(eng, oracle=True))
     with pytest.raises(SpecError):
         make_baseline("nope")
 
@@ -67,3 +69,34 @@ def test_exhaustive_is_deterministic_and_succeeds():
     s = ev.summary()
     assert s["success"]["mean"] == 1.0
     assert all(r.steps >= r.shortest for r in ev.records[0])
+
+
+def test_a_searcher_view_hides_the_targets_unless_the_oracle_is_granted():
+    eng = engine_with(targets=[[2, 2]] * 3, start=[2, 2])
+    learned = SearcherView(eng)
+    assert not hasattr(learned, "targets") and not hasattr(learned, "found")
+    with pytest.raises(PermissionError, match="oracle"):
+        learned.target_here()
+    assert SearcherView(eng, oracle=True).target_here()[0]
+    with pytest.raises(ValueError):  # what a searcher sees is read-only
+        learned.visited[0, 0, 0] = True
+    assert learned.found_count[0] == 0 and learned.steps[0] == 0
+
+
+def test_evaluation_grants_the_oracle_only_to_the_baselines():
+    from vsearch_core.evaluation import play_episodes
+
+    class Peeking:
+        name = "peeking"
+
+        def reset(self, searcher, seed=None):
+            pass
+
+        def act(self, searcher, image, position, episode_start):
+            return np.where(searcher.target_here(), int(Action.INDICATE), int(Action.UP))
+
+    eng = SearchEngine(make_spec("gaussian"), 1)
+    with pytest.raises(PermissionError):
+        play_episodes(eng, Peeking(), [3], seed=0)
+    (replay,) = play_episodes(eng, make_baseline("exhaustive", 0), [3], seed=0)
+    assert replay.success and len(replay.rewards) == replay.steps

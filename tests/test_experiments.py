@@ -63,7 +63,7 @@ def test_reproduce_figures_writes_pngs(tmp_path):
 
 
 def test_reproduce_figures_rejects_non_run_dirs(tmp_path):
-    out = run_cli("reproduce", "figures", "--out", str(tmp_path), "--runs", str(tmp_path / "nope"))
+    out = run_cli("reproduce", "figures", "--out", str(tmp_path), "--run-dirs", str(tmp_path / "nope"))
     assert out.returncode == 2 and "progress.csv" in out.stderr
 
 

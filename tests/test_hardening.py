@@ -70,7 +70,8 @@ def stats(http) -> dict:
 
 def tiny_checkpoint(tmp_path, **overrides) -> bytes:
     """A real (untrained) temporal checkpoint for a 3x3 grid, with some metadata replaced."""
-    torch = pytest.importorskip("torch")
+    import torch
+
     from vsearch_core.agents.actor_critic import make_agent
     from vsearch_core.agents.checkpoint import save_checkpoint
 
@@ -387,3 +388,25 @@ def test_one_client_is_held_to_a_request_rate(tmp_path):
         limited = c.get("/api/health")
         assert limited.status_code == 429 and int(limited.headers["Retry-After"]) >= 1
         assert c.get("/api/health", headers=ADMIN).status_code == 200
+
+
+def test_worker_processes_get_their_settings_and_limits_through_the_pickled_config(tmp_path):
+    """`vsearch serve --workers N` hands each spawned worker its settings and protocol limits inside
+    uvicorn's Config (which uvicorn pickles into the worker), not through os.environ."""
+    import functools
+    import pickle
+
+    from server.main import create_app
+    from server.protocol import HeaderDeadlineH11Protocol, ServeConfig
+    from server.settings import Settings
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'w.db'}", max_requests=33, jobs_recovered=True)
+    config = ServeConfig(functools.partial(create_app, settings), factory=True, workers=2,
+                         http=HeaderDeadlineH11Protocol, header_timeout=3.5, max_pending=7)
+    worker = pickle.loads(pickle.dumps(config))
+    assert (worker.header_timeout, worker.max_pending) == (3.5, 7)
+    assert worker.app.args[0].max_requests == 33 and worker.app.args[0].database_url == settings.database_url
+    protocol = HeaderDeadlineH11Protocol(worker, server_state=type("S", (), {"connections": set(), "tasks": set(),
+                                                                               "default_headers": [], "total_requests": 0})(),
+                                         app_state={})
+    assert (protocol.header_timeout, protocol.max_pending) == (3.5, 7)

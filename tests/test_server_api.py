@@ -262,7 +262,7 @@ def test_memory_maps_of_a_spatial_replay(app, client):
     """A replay with memory maps (as the spatial agent records) serves a PCA colour map per step."""
     import numpy as np
 
-    from server.live import replay_row
+    from server.recording import replay_row
     from vsearch_core.replay import Replay, memory_to_bytes
 
     rng = np.random.default_rng(0)
@@ -287,12 +287,11 @@ def test_memory_maps_of_a_spatial_replay(app, client):
 
 def test_uploaded_spatial_checkpoint_plays_with_memory_maps(client, tmp_path):
     """Upload an (untrained) spatial agent, have it play on the server, and read its PCA memory maps."""
-    torch = pytest.importorskip("torch")
-    try:
-        from vsearch_core.agents.actor_critic import make_agent
-        from vsearch_core.agents.checkpoint import save_checkpoint
-    except ImportError:
-        pytest.skip("the agents package is not installed")
+    import torch
+
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.checkpoint import save_checkpoint
+
     torch.manual_seed(0)
     path = save_checkpoint(tmp_path / "tiny_spatial.pt", make_agent("spatial", (3, 3)), env="gaussian",
                            train_levels=None, config={}, global_step=0)
@@ -427,3 +426,27 @@ def test_results_rows_name_the_thesis_row_they_are_judged_against(client):
     # handcrafted has a thesis row on gaussian only
     assert all(r["thesis_agent"] in (None, r["agent"], "human") for r in rows)
     assert all((r["thesis_agent"] is None) == (r["verdict"] is None) for r in rows if r["kind"] != "human")
+
+
+def test_scene_cache_lives_on_the_app_and_is_bounded_by_the_settings(tmp_path):
+    from server.recording import replay_row
+    from vsearch_core.replay import Replay
+
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'c.db'}", scene_cache=2, create_demo=False))
+    ids = []
+    with app.state.db.session() as s:
+        for level in (3, 4, 5):
+            row = replay_row(Replay(env="gaussian", grid=(10, 10), level=level, player="agent", agent="x",
+                                    actions=[1], positions=[(0, 0), (1, 0)], found_steps=[], target_cells=[(5, 5)] * 3))
+            s.add(row)
+            ids.append(row.id)
+        s.commit()
+    scenes = app.state.caches.scenes
+    with TestClient(app) as c:
+        for rid in ids:
+            assert c.get(f"/api/replays/{rid}/scene.png").status_code == 200
+        assert len(scenes) == 2 and scenes.loads == 3
+        assert c.get(f"/api/replays/{ids[-1]}/scene.png").status_code == 200
+        assert scenes.loads == 3  # the most recent level was kept
+        assert c.get(f"/api/replays/{ids[0]}/scene.png").status_code == 200
+        assert scenes.loads == 4 and len(scenes) == 2  # the first was dropped

@@ -48,8 +48,7 @@ def played(env: str, agent: str = "exhaustive", level: int = LEVEL):
     """(replay, scene) of one episode played through the engine."""
     spec = make_spec(env)
     engine = SearchEngine(spec, 1, pool_capacity=1)
-    record = play_episodes(engine, make_policy(agent, spec, seed=0), [level], seed=0)[0]
-    return Replay.from_record(record), engine.scene(0)
+    return play_episodes(engine, make_policy(agent, spec, seed=0), [level], seed=0)[0], engine.scene(0)
 
 
 @pytest.fixture(scope="module")

@@ -1,14 +1,15 @@
 """The scripted searchers of thesis Algorithms 2–5, vectorised over the engine's batch.
 
 Each has the oracle detector: it INDICATEs by itself whenever an unfound target is in
-the current cell. They act through `SearchEngine.step`, like every other player.
+the current cell. That is the one secret they are granted (`uses_oracle_detector`); like
+every other player they see a `SearcherView` and act through `SearchEngine.step`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .engine import Action, SearchEngine
+from .engine import Action, SearcherView
 from .envs.specs import SpecError
 
 # the thesis's fixed order for the exhaustive sweep: UP, RIGHT, DOWN, LEFT
@@ -20,21 +21,22 @@ class Baseline:
 
     name = "baseline"
     envs: tuple[str, ...] | None = None  # None: works on every env
+    uses_oracle_detector = True  # the thesis's baselines know when a target is in the cell
 
     def __init__(self, seed: int | None = None):
         self.rng = np.random.default_rng(seed)
 
-    def reset(self, engine: SearchEngine, seed: int | None = None) -> None:
-        if self.envs is not None and engine.spec.name not in self.envs:
+    def reset(self, searcher: SearcherView, seed: int | None = None) -> None:
+        if self.envs is not None and searcher.spec.name not in self.envs:
             raise SpecError(f"the {self.name} baseline only works on: {', '.join(self.envs)}")
         if seed is not None:
             self.rng = np.random.default_rng(seed)
 
-    def act(self, engine: SearchEngine, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
-        moves = self.choose_move(engine, image)
-        return np.where(engine.target_here(), int(Action.INDICATE), moves).astype(np.int64)
+    def act(self, searcher: SearcherView, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+        moves = self.choose_move(searcher, image)
+        return np.where(searcher.target_here(), int(Action.INDICATE), moves).astype(np.int64)
 
-    def choose_move(self, engine: SearchEngine, image: np.ndarray) -> np.ndarray:
+    def choose_move(self, searcher: SearcherView, image: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
     # helpers -------------------------------------------------------------------------
@@ -42,18 +44,18 @@ class Baseline:
         return self.rng.integers(0, 4, size=n)
 
     @staticmethod
-    def _unvisited(engine: SearchEngine) -> np.ndarray:
+    def _unvisited(searcher: SearcherView) -> np.ndarray:
         """bool [B, 4]: the move action reaches a cell never visited (a blocked move never does)."""
-        nb = engine.neighbours()
-        rows = np.arange(engine.num_envs)[:, None]
-        return ~engine.visited[rows, nb[..., 0], nb[..., 1]]
+        nb = searcher.neighbours()
+        rows = np.arange(searcher.num_envs)[:, None]
+        return ~searcher.visited[rows, nb[..., 0], nb[..., 1]]
 
-    def _best_unvisited(self, engine: SearchEngine, score: np.ndarray) -> np.ndarray:
+    def _best_unvisited(self, searcher: SearcherView, score: np.ndarray) -> np.ndarray:
         """The unvisited move with the highest score, or a random move if none is unvisited."""
-        unvisited = self._unvisited(engine)
+        unvisited = self._unvisited(searcher)
         score = np.where(unvisited, score, -np.inf)
         pick = np.argmax(score, axis=1)
-        return np.where(unvisited.any(axis=1), pick, self._random_moves(engine.num_envs))
+        return np.where(unvisited.any(axis=1), pick, self._random_moves(searcher.num_envs))
 
 
 class RandomBaseline(Baseline):
@@ -61,8 +63,8 @@ class RandomBaseline(Baseline):
 
     name = "random"
 
-    def choose_move(self, engine, image):
-        return self._random_moves(engine.num_envs)
+    def choose_move(self, searcher, image):
+        return self._random_moves(searcher.num_envs)
 
 
 class GreedyBaseline(Baseline):
@@ -70,8 +72,8 @@ class GreedyBaseline(Baseline):
 
     name = "greedy"
 
-    def choose_move(self, engine, image):
-        return self._best_unvisited(engine, self.rng.random((engine.num_envs, 4)))
+    def choose_move(self, searcher, image):
+        return self._best_unvisited(searcher, self.rng.random((searcher.num_envs, 4)))
 
 
 class ExhaustiveBaseline(Baseline):
@@ -81,8 +83,8 @@ class ExhaustiveBaseline(Baseline):
     _RANK = np.empty(4)
     _RANK[EXHAUSTIVE_ORDER] = -np.arange(4)  # earlier in the order scores higher
 
-    def choose_move(self, engine, image):
-        return self._best_unvisited(engine, np.broadcast_to(self._RANK, (engine.num_envs, 4)))
+    def choose_move(self, searcher, image):
+        return self._best_unvisited(searcher, np.broadcast_to(self._RANK, (searcher.num_envs, 4)))
 
 
 def view_density_gradient(image: np.ndarray) -> np.ndarray:
@@ -109,13 +111,13 @@ class HandcraftedBaseline(Baseline):
     name = "handcrafted"
     envs = ("gaussian",)
 
-    def choose_move(self, engine, image):
+    def choose_move(self, searcher, image):
         g = view_density_gradient(image)
         # directional derivative of t along UP, DOWN, LEFT, RIGHT
         score = np.stack([-g[:, 0], g[:, 0], -g[:, 1], g[:, 1]], axis=1)
         # flat (white) views quantise to a zero gradient: break ties in the exhaustive
         # sweep order, so the baseline sweeps instead of always trying UP first
-        return self._best_unvisited(engine, score + 1e-9 * ExhaustiveBaseline._RANK)
+        return self._best_unvisited(searcher, score + 1e-9 * ExhaustiveBaseline._RANK)
 
 
 BASELINES: dict[str, type[Baseline]] = {

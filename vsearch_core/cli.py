@@ -63,8 +63,8 @@ def _grid(value: str) -> int | tuple[int, int]:
         raise argparse.ArgumentTypeError(f"grid must be N or HxW, got {value!r}") from None
 
 
-def add_env_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--env", required=True, choices=ENV_NAMES, help="which search environment")
+def add_env_args(p: argparse.ArgumentParser, *, required: bool = True) -> None:
+    p.add_argument("--env", required=required, choices=ENV_NAMES, help="which search environment")
     p.add_argument("--grid", type=_grid, default=None, help="grid size N (N×N) or HxW; gaussian/terrain only")
 
 
@@ -93,8 +93,30 @@ def add_reference_heights_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """Each option's help ends with its default, unless the help already says it, the option is a flag,
+    or there is none."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (not action.option_strings or action.nargs == 0 or default is None or default == argparse.SUPPRESS
+                or default == [] or "%(default)" in text or "default" in text.lower()):
+            return text
+        return text + " (default: %(default)s)"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with defaults in --help; subcommands' parsers are of this class too (argparse
+    makes them with the parent's class)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", DefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vsearch", description="Visual search with RL agents and with people.")
+    parser = Parser(prog="vsearch", description="Visual search with RL agents and with people.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("evaluate", help="score an agent on the fixed held-out test levels (Table 4.1 protocol)")

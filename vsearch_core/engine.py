@@ -335,3 +335,56 @@ class SearchEngine:
 
     def scene(self, i: int = 0) -> Scene:
         return self.pool.scene(int(self.level[i]))
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
+class SearcherView:
+    """What a player may know of its B episodes: the rules' public side (docs/RULES.md §3).
+
+    The spec, where each episode stands and has been, which cell each move reaches, the
+    steps taken and the number of targets found so far; never where the targets are.
+    Policies act on this, not on the engine. The scripted baselines' oracle detector
+    (`target_here`) is a grant the player asks for by name (`uses_oracle_detector`).
+    """
+
+    def __init__(self, engine: SearchEngine, *, oracle: bool = False):
+        self._engine = engine
+        self._oracle = bool(oracle)
+
+    @property
+    def spec(self) -> EnvSpec:
+        return self._engine.spec
+
+    @property
+    def num_envs(self) -> int:
+        return self._engine.num_envs
+
+    @property
+    def position(self) -> np.ndarray:
+        return _read_only(self._engine.position)
+
+    @property
+    def visited(self) -> np.ndarray:
+        """bool [B, H, W], read-only."""
+        return _read_only(self._engine.visited)
+
+    @property
+    def steps(self) -> np.ndarray:
+        return _read_only(self._engine.steps)
+
+    @property
+    def found_count(self) -> np.ndarray:
+        return self._engine.found.sum(axis=1)
+
+    def neighbours(self) -> np.ndarray:
+        return self._engine.neighbours()
+
+    def target_here(self) -> np.ndarray:
+        if not self._oracle:
+            raise PermissionError("target_here is the baselines' oracle detector; a learned policy sees only its view")
+        return self._engine.target_here()

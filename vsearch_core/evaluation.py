@@ -3,49 +3,29 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from .engine import ScenePool, SearchEngine
+from .engine import ScenePool, SearchEngine, SearcherView
 from .envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, EnvSpec, test_levels
-from .metrics import RunMetrics, run_metrics, shortest_search_length, spl_term, summarise
+from .metrics import RunMetrics, run_metrics, summarise
+from .replay import Replay
 
 
 class Policy(Protocol):
-    """Anything that plays: baselines and trained agents alike."""
+    """Anything that plays: baselines and trained agents alike. A policy sees a `SearcherView`
+    of the episodes, never the engine and its targets; a baseline that declares
+    `uses_oracle_detector = True` is granted `target_here`."""
 
     name: str
 
-    def reset(self, engine: SearchEngine, seed: int | None = None) -> None: ...
+    def reset(self, searcher: SearcherView, seed: int | None = None) -> None: ...
 
     def act(
-        self, engine: SearchEngine, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray
+        self, searcher: SearcherView, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray
     ) -> np.ndarray: ...
-
-
-@dataclass
-class EpisodeRecord:
-    """One finished episode: enough to replay it and to score it."""
-
-    env: str
-    grid: tuple[int, int]
-    level: int
-    agent: str
-    seed: int
-    actions: list[int]
-    positions: list[tuple[int, int]]  # start cell first, then one per step
-    found_steps: list[int]  # the step number (1-based) of each INDICATE that found targets, once per target
-    target_cells: list[tuple[int, int]]
-    steps: int
-    success: bool
-    shortest: int
-    spl: float
-    memory: np.ndarray | None = field(default=None, repr=False)  # [steps+1, C, H, W] for spatial agents
-
-    def metrics(self) -> dict:
-        return {"steps": self.steps, "success": self.success, "shortest": self.shortest, "spl": self.spl}
 
 
 ProgressFn = Callable[[int], None]
@@ -59,22 +39,23 @@ def play_episodes(
     *,
     record_memory: bool = False,
     on_episode_done: ProgressFn | None = None,
-) -> list[EpisodeRecord]:
+) -> list[Replay]:
     """Play one episode per level in parallel (engine batch = len(levels)) until all end."""
     spec = engine.spec
     assert engine.num_envs == len(levels), "the engine batch must equal the number of levels"
     image, position = engine.reset(levels=list(levels))
-    policy.reset(engine, seed=seed)
+    searcher = SearcherView(engine, oracle=getattr(policy, "uses_oracle_detector", False))
+    policy.reset(searcher, seed=seed)
     b = engine.num_envs
     actions_log: list[np.ndarray] = []
     positions_log = [position.copy()]
     found_log: list[np.ndarray] = []
+    reward_log: list[np.ndarray] = []
     memory_log = [] if record_memory and hasattr(policy, "memory") else None
     finished_at = np.full(b, -1, dtype=np.int64)
-    succeeded = np.zeros(b, dtype=bool)
     first = np.ones(b, dtype=bool)
     while (finished_at < 0).any():
-        actions = policy.act(engine, image, position, first)
+        actions = policy.act(searcher, image, position, first)
         if memory_log is not None:  # the map after this step's write, [B, C, H, W]
             memory_log.append(np.asarray(policy.memory()).copy())
         result = engine.step(actions)
@@ -82,42 +63,37 @@ def play_episodes(
         actions_log.append(np.asarray(actions).copy())
         positions_log.append(position.copy())
         found_log.append(result.found_now.copy())
+        reward_log.append(np.asarray(result.reward, dtype=np.float64).copy())
         first = np.zeros(b, dtype=bool)
         newly = (result.terminated | result.truncated) & (finished_at < 0)
         finished_at[newly] = engine.steps[newly]
-        succeeded[newly] = result.terminated[newly]
         if on_episode_done is not None and newly.any():
             on_episode_done(int(newly.sum()))
 
     acts = np.stack(actions_log)  # [T, B]
     poss = np.stack(positions_log)  # [T+1, B, 2]
     founds = np.stack(found_log)  # [T, B]
+    rewards = np.stack(reward_log)  # [T, B]
     records = []
     for i, level in enumerate(levels):
         n = int(finished_at[i])
-        success = bool(succeeded[i])
-        targets = engine.targets[i]
-        shortest = shortest_search_length(engine.start[i], targets, spec.grid, spec.wrap_cols)
-        found_steps = [t + 1 for t in range(n) for _ in range(int(founds[t, i]))]
         mem = None
         if memory_log is not None:
             maps = [m[i] for m in memory_log[:n]]
             mem = np.stack([np.zeros_like(maps[0])] + maps)  # memory is zeroed at the episode start
         records.append(
-            EpisodeRecord(
+            Replay(
                 env=spec.name,
                 grid=spec.grid,
                 level=int(level),
+                player="agent",
                 agent=policy.name,
                 seed=int(seed),
                 actions=[int(a) for a in acts[:n, i]],
                 positions=[(int(r), int(c)) for r, c in poss[: n + 1, i]],
-                found_steps=found_steps,
-                target_cells=[(int(r), int(c)) for r, c in targets],
-                steps=n,
-                success=success,
-                shortest=shortest,
-                spl=spl_term(success, n, shortest),
+                found_steps=[t + 1 for t in range(n) for _ in range(int(founds[t, i]))],
+                target_cells=[(int(r), int(c)) for r, c in engine.targets[i]],
+                rewards=[float(r) for r in rewards[:n, i]],
                 memory=mem,
             )
         )
@@ -134,7 +110,7 @@ class Evaluation:
     episodes: int
     runs: int
     per_run: list[RunMetrics]
-    records: list[list[EpisodeRecord]]
+    records: list[list[Replay]]
 
     def summary(self) -> dict:
         stats = summarise(self.per_run)
@@ -182,7 +158,7 @@ def evaluate(
     seed: int = 0,
     record_memory: bool = False,
     on_episode_done: ProgressFn | None = None,
-    on_run_done: Callable[[int, list[EpisodeRecord]], None] | None = None,
+    on_run_done: Callable[[int, list[Replay]], None] | None = None,
     pool: ScenePool | None = None,
 ) -> Evaluation:
     """Run the protocol: the same levels in every run, runs differing only in the policy seed.

@@ -28,6 +28,12 @@ def shortest_search_length(start, target_cells, grid: tuple[int, int], wrap_cols
     return (best or 0) + len(cells)
 
 
+def episode_success(found: int, num_targets: int) -> bool:
+    """An episode succeeds when every target has been found (docs/RULES.md §4.1): the one
+    definition the engine's `terminated`, the replays, the server and the pages all agree with."""
+    return int(found) >= int(num_targets)
+
+
 def spl_term(success: bool, steps: int, shortest: int) -> float:
     """One episode's S·l/max(p, l)."""
     return float(success) * shortest / max(steps, shortest) if success else 0.0

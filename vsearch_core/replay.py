@@ -8,19 +8,22 @@ from __future__ import annotations
 import io
 import json
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
 from .envs.specs import make_spec
-from .metrics import shortest_search_length, spl_term
+from .metrics import episode_success, shortest_search_length, spl_term
 
 FORMAT = "vsearch-replay/1"
 
 
 @dataclass
 class Replay:
+    """The one episode record: what evaluation plays, the server stores and the viewers show."""
+
     env: str
     grid: tuple[int, int]
     level: int
@@ -32,6 +35,7 @@ class Replay:
     target_cells: list[tuple[int, int]]
     seed: int | None = None
     timestamps: list[float] | None = None  # seconds since the episode start, one per action
+    rewards: list[float] | None = None  # one per action, where the player's rewards were logged
     version: str = __version__
     memory: np.ndarray | None = field(default=None, repr=False)  # [steps+1, C, H, W]
 
@@ -41,18 +45,20 @@ class Replay:
 
     @property
     def success(self) -> bool:
-        return len(self.found_steps) >= len(self.target_cells)
+        return episode_success(len(self.found_steps), len(self.target_cells))
+
+    @cached_property
+    def shortest(self) -> int:
+        spec = make_spec(self.env, tuple(self.grid))
+        return shortest_search_length(self.positions[0], self.target_cells, spec.grid, spec.wrap_cols)
+
+    @property
+    def spl(self) -> float:
+        return spl_term(self.success, self.steps, self.shortest)
 
     def metrics(self) -> dict:
-        spec = make_spec(self.env, tuple(self.grid))
-        shortest = shortest_search_length(self.positions[0], self.target_cells, spec.grid, spec.wrap_cols)
-        return {
-            "steps": self.steps,
-            "success": self.success,
-            "shortest": shortest,
-            "spl": spl_term(self.success, self.steps, shortest),
-            "found": len(self.found_steps),
-        }
+        return {"steps": self.steps, "success": self.success, "shortest": self.shortest, "spl": self.spl,
+                "found": len(self.found_steps)}
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -81,25 +87,9 @@ class Replay:
             target_cells=[tuple(int(v) for v in c) for c in d["target_cells"]],
             seed=d.get("seed"),
             timestamps=d.get("timestamps"),
+            rewards=d.get("rewards"),
             version=d.get("version", __version__),
             memory=memory,
-        )
-
-    @classmethod
-    def from_record(cls, record) -> Replay:
-        """From an `evaluation.EpisodeRecord`."""
-        return cls(
-            env=record.env,
-            grid=tuple(record.grid),
-            level=record.level,
-            player="agent",
-            agent=record.agent,
-            actions=list(record.actions),
-            positions=list(record.positions),
-            found_steps=list(record.found_steps),
-            target_cells=list(record.target_cells),
-            seed=record.seed,
-            memory=record.memory,
         )
 
     # ---- files ------------------------------------------------------------------------

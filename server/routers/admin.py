@@ -3,107 +3,51 @@
 from __future__ import annotations
 
 import os
-from typing import Annotated, Literal
+from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Path, Query, Request
-from pydantic import BaseModel, Field
-from sqlalchemy import select
+from fastapi import APIRouter, Path, Query, Request
 
-from vsearch_core.envs.specs import NUM_TEST_RUNS, make_spec
-
-from .. import models
 from ..deps import AdminDep, DbDep, JobsDep, SessionDep, SettingsDep, Slug
-from ..players import check_agent
-from ..schemas import AdminEpisode, EvaluationAccepted, ParticipantAdmin, ParticipantStatusUpdate, StudyAdmin
-from ..services.sessions import current_episode
-from ..services.studies import study_admin
-from ..study_store import (
-    delete_participant_data,
-    human_row,
-    protocol_of,
-    quality_flags,
-    restored_status,
-    set_status,
-    study_by_slug,
+from ..schemas import (
+    AdminEpisode,
+    EvaluationAccepted,
+    ParticipantAdmin,
+    ParticipantStatusUpdate,
+    StudyAdmin,
+    StudyEvaluationCreate,
+    StudyPublish,
+    StudyState,
 )
+from ..services import admin as service
 
 router = APIRouter(prefix="/admin", tags=["admin"])
-
-
-def participant_admin(p: models.Participant, slug: str, flags: list[str]) -> ParticipantAdmin:
-    return ParticipantAdmin(
-        participant_id=p.id, pid=p.pid, claimed_pid=p.claimed_pid, study=slug, phase=p.phase,
-        practice_index=p.practice_index, trial_index=p.trial_index, created_at=p.created_at,
-        completed_at=p.completed_at, completion_code=p.completion_code, status=p.status,
-        status_reason=p.status_reason, condition=p.condition, flags=flags)
+ParticipantId = Annotated[str, Path(max_length=32)]
 
 
 @router.get("/participants", response_model=list[ParticipantAdmin])
 def participants(_: AdminDep, session: SessionDep,
                  study: Annotated[str | None, Query(max_length=64)] = None) -> list[ParticipantAdmin]:
     """Every participant (of one study), with status, condition and automatic quality flags to review."""
-    q = select(models.Participant, models.Study).join(models.Study, models.Study.id == models.Participant.study_id)
-    if study is not None:
-        q = q.where(models.Participant.study_id == study_by_slug(session, study).id)
-    flags: dict[int, dict[str, list[str]]] = {}
-    out = []
-    for p, s in session.execute(q.order_by(models.Participant.created_at)):
-        if s.id not in flags:
-            flags[s.id] = quality_flags(session, s)
-        out.append(participant_admin(p, s.slug, flags[s.id].get(p.id, [])))
-    return out
-
-
-def _participant(session, participant_id: str) -> models.Participant:
-    participant = session.get(models.Participant, participant_id)
-    if participant is None:
-        raise HTTPException(404, "no such participant")
-    return participant
+    return service.list_participants(session, study)
 
 
 @router.post("/participants/{participant_id}/status", response_model=ParticipantAdmin)
-def participant_status(participant_id: Annotated[str, Path(max_length=32)], body: ParticipantStatusUpdate,
+def participant_status(participant_id: ParticipantId, body: ParticipantStatusUpdate,
                        _: AdminDep, db: DbDep, session: SessionDep) -> ParticipantAdmin:
     """Exclude a participant from the human rows (with a reason), or restore them."""
-    p = _participant(session, participant_id)
-    study = session.get(models.Study, p.study_id)
-    if p.status in (models.Status.WITHDRAWN, models.Status.DECLINED):
-        raise HTTPException(409, f"the participant has {p.status}; their status cannot change")
-    if body.status == models.Status.EXCLUDED:
-        if not (body.reason or "").strip():
-            raise HTTPException(422, "say why the participant is excluded (reason)")
-        set_status(db, session, p, models.Status.EXCLUDED, body.reason.strip())
-    elif p.status == models.Status.EXCLUDED:
-        set_status(db, session, p, restored_status(study, p), None)
-    return participant_admin(p, study.slug, quality_flags(session, study).get(p.id, []))
+    return service.change_status(db, session, participant_id, body.status, body.reason)
 
 
 @router.post("/participants/{participant_id}/reset", response_model=ParticipantAdmin)
-def participant_reset(participant_id: Annotated[str, Path(max_length=32)], _: AdminDep, db: DbDep,
-                      session: SessionDep) -> ParticipantAdmin:
+def participant_reset(participant_id: ParticipantId, _: AdminDep, db: DbDep, session: SessionDep) -> ParticipantAdmin:
     """Delete a participant's data and send them back to consent (a test run, or a broken session)."""
-    p = _participant(session, participant_id)
-    study = session.get(models.Study, p.study_id)
-    delete_participant_data(db, session, p)
-    with db.transaction(session):
-        p.phase, p.practice_index, p.trial_index, p.comprehension_attempts = "consent", 0, 0, 0
-        p.consent_at = p.instructions_at = p.trials_done_at = p.completed_at = None
-        p.declined_at = p.withdrawn_at = None
-        p.completion_code, p.status_reason = None, None
-        p.status = models.Status.PREVIEW if restored_status(study, p) == models.Status.PREVIEW else models.Status.ACTIVE
-    return participant_admin(p, study.slug, [])
+    return service.reset_participant(db, session, participant_id)
 
 
 @router.delete("/participants/{participant_id}/data")
-def participant_delete_data(participant_id: Annotated[str, Path(max_length=32)], _: AdminDep, db: DbDep,
-                            session: SessionDep) -> dict:
+def participant_delete_data(participant_id: ParticipantId, _: AdminDep, db: DbDep, session: SessionDep) -> dict:
     """Delete a participant's data on their request; the row stays, marked withdrawn, so counts stay right."""
-    p = _participant(session, participant_id)
-    deleted = delete_participant_data(db, session, p)
-    if p.status != models.Status.WITHDRAWN:
-        with db.transaction(session):
-            p.status, p.withdrawn_at = models.Status.WITHDRAWN, p.withdrawn_at or models.utcnow()
-    return {"participant_id": p.id, "deleted": deleted}
+    return service.withdraw_participant(db, session, participant_id)
 
 
 @router.get("/stats")
@@ -128,103 +72,33 @@ def stats(_: AdminDep, request: Request) -> dict:
 
 
 @router.get("/participants/{participant_id}/episode", response_model=AdminEpisode)
-def participant_episode(participant_id: Annotated[str, Path(max_length=32)], _: AdminDep,
-                        session: SessionDep) -> AdminEpisode:
+def participant_episode(participant_id: ParticipantId, _: AdminDep, session: SessionDep) -> AdminEpisode:
     """The participant's current episode with its level and target cells."""
-    participant = session.get(models.Participant, participant_id)
-    if participant is None:
-        raise HTTPException(404, "no such participant")
-    e = current_episode(session, participant)
-    if e is None:
-        raise HTTPException(404, f"the participant has no open episode (phase {participant.phase!r})")
-    return AdminEpisode(episode_id=e.id, participant_id=participant.id, kind=e.kind, index=e.index, level=e.level,
-                        position=[e.row, e.col], step=e.step, found=e.found, done=e.done, target_cells=e.target_cells)
-
-
-class StudyState(BaseModel):
-    state: Literal["open", "closed"]
-
-
-class StudyPublish(BaseModel):
-    published: bool
-    """True serves the study's trial levels publicly: scenes, replays, agent comparisons."""
-
-
-class StudyEvaluationCreate(BaseModel):
-    agent: Annotated[str, Field(min_length=1, max_length=128)]
-    runs: Annotated[int, Field(ge=1, le=5)] = NUM_TEST_RUNS
-    deterministic: bool = False
-    seed: Annotated[int, Field(ge=0, le=2**31)] = 0
+    return service.open_episode(session, participant_id)
 
 
 @router.post("/studies/{slug}/state", response_model=StudyAdmin)
 def study_state(slug: Slug, body: StudyState, _: AdminDep, db: DbDep, session: SessionDep) -> StudyAdmin:
     """Open a study to new participants, or close it (those already in it can finish)."""
-    study = study_by_slug(session, slug)
-    with db.transaction(session):
-        study.state = body.state
-    return study_admin(session, study)
+    return service.set_study_state(db, session, slug, body.state)
 
 
 @router.post("/studies/{slug}/publish", response_model=StudyAdmin)
 def study_publish(slug: Slug, body: StudyPublish, _: AdminDep, db: DbDep, session: SessionDep) -> StudyAdmin:
     """Publish the study's trial levels (once the study is over), or make them private again."""
-    study = study_by_slug(session, slug)
-    with db.transaction(session):
-        study.published = body.published
-    return study_admin(session, study)
+    return service.set_study_published(db, session, slug, body.published)
 
 
 @router.post("/studies/{slug}/evaluations", status_code=202, response_model=EvaluationAccepted)
 def study_evaluation(slug: Slug, body: StudyEvaluationCreate, _: AdminDep, db: DbDep, session: SessionDep,
                      jobs: JobsDep, settings: SettingsDep) -> EvaluationAccepted:
     """Evaluate an agent on the study's own trial levels, to compare it with the study's participants."""
-    study = study_by_slug(session, slug)
-    protocol = protocol_of(study)
-    spec = make_spec(protocol.env, protocol.grid)
-    check_agent(session, settings.resolved_data_dir(), body.agent, spec)
-    n = len(protocol.trial_levels)
-    job = models.Evaluation(
-        id=models.new_id(), env=spec.name, grid_h=spec.grid[0], grid_w=spec.grid[1], agent=body.agent,
-        episodes=n, runs=body.runs, seed=body.seed, deterministic=body.deterministic, status="queued", done=0,
-        total=n * body.runs, created_at=models.utcnow(), client="admin", study_id=study.id)
-    with db.transaction(session):
-        session.add(job)
-    jobs.submit(job.id)
-    return EvaluationAccepted(id=job.id, status=job.status)
+    return service.queue_study_evaluation(db, session, jobs, settings, slug, body.agent, body.runs, seed=body.seed,
+                                          deterministic=body.deterministic)
 
 
 @router.get("/studies/{slug}/compare")
 def study_compare(slug: Slug, _: AdminDep, session: SessionDep) -> dict:
     """Humans and agents on the study's levels: the human row, each agent evaluation's metrics, and per level
     the participants' and agents' replays (for /replays/compare)."""
-    study = study_by_slug(session, slug)
-    protocol = protocol_of(study)
-    evaluations = list(session.scalars(select(models.Evaluation).where(models.Evaluation.study_id == study.id)
-                                       .order_by(models.Evaluation.created_at)))
-    counted = {p for p, in session.execute(select(models.Participant.id).where(
-        models.Participant.study_id == study.id, models.Participant.status == models.Status.COMPLETE))}
-    levels = []
-    for i, level in enumerate(protocol.trial_levels):
-        humans = session.execute(
-            select(models.Episode.replay_id, models.Episode.participant_id, models.Episode.step,
-                   models.Episode.terminated)
-            .join(models.Participant, models.Participant.id == models.Episode.participant_id)
-            .where(models.Participant.study_id == study.id, models.Episode.kind == "trial",
-                   models.Episode.level == level, models.Episode.replay_id.is_not(None))).all()
-        agents = session.execute(
-            select(models.Replay.id, models.Replay.agent, models.Replay.steps, models.Replay.success)
-            .where(models.Replay.level == level, models.Replay.evaluation_id.in_([e.id for e in evaluations]))
-            .order_by(models.Replay.run)).all() if evaluations else []
-        levels.append({
-            "trial": i, "level": level,
-            "humans": [{"replay_id": r, "participant_id": p, "steps": s, "success": bool(t), "counts": p in counted}
-                       for r, p, s, t in humans],
-            "agents": [{"replay_id": r, "agent": a, "steps": s, "success": bool(ok)} for r, a, s, ok in agents],
-        })
-    return {
-        "study": study.slug, "env": protocol.env, "human": human_row(session, study),
-        "evaluations": [{"id": e.id, "agent": e.agent, "status": e.status, "runs": e.runs, "metrics": e.metrics,
-                         "progress": {"done": e.done, "total": e.total}} for e in evaluations],
-        "levels": levels,
-    }
+    return service.study_comparison(session, slug)

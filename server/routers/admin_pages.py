@@ -27,23 +27,10 @@ from vsearch_core.envs.specs import SpecError
 from .. import models
 from ..deps import ADMIN_COOKIE, DbDep, SessionDep, admin_cookie_value, is_admin, token_hash
 from ..errors import DomainError, NotFound
-from ..schemas import ParticipantStatusUpdate
-from ..services.studies import study_admin
+from ..schemas import StudyEvaluationCreate, StudyState
+from ..services import admin as service
+from ..services.studies import all_studies, study_admin
 from ..study_store import StudyExists, create_study, join_refusal, study_by_slug
-from .admin import (
-    StudyEvaluationCreate,
-    StudyPublish,
-    StudyState,
-    participant_delete_data,
-    participant_reset,
-    participant_status,
-    participants,
-    study_compare,
-    study_evaluation,
-    study_publish,
-    study_state,
-)
-from .studies import list_studies
 
 router = APIRouter(prefix="/admin", include_in_schema=False)
 
@@ -178,7 +165,7 @@ def logout(request: Request) -> Response:
 def _index(request: Request, session, *, error: str | None = None, notice: str | None = None,
            protocol: str = "", status: int = 200) -> HTMLResponse:
     rows = []
-    for s in list_studies(None, session):
+    for s in all_studies(session):
         state = s.state + ("" if s.open or s.state != "open" else " (full)")
         rows.append(
             f'<tr><td><a href="{esc(_study_url(s.slug))}">{esc(s.slug)}</a></td><td class="text">{esc(s.title)}</td>'
@@ -279,7 +266,7 @@ def _post_button(action: str, label: str, fields: dict[str, str], *, secondary: 
 
 
 def _participants_section(session, study) -> str:
-    people = participants(None, session, study=study.slug)
+    people = service.list_participants(session, study=study.slug)
     replays: dict[str, list[tuple[str, int, str]]] = {}
     for who, kind, index, replay_id in session.execute(
             select(models.Episode.participant_id, models.Episode.kind, models.Episode.index, models.Episode.replay_id)
@@ -394,7 +381,7 @@ def study_page(slug: str, request: Request, session: SessionDep, error: str | No
         return missing
     s = study_admin(session, study)
     refusal = join_refusal(session, study)
-    compare = study_compare(study.slug, None, session)
+    compare = service.study_comparison(session, study.slug)
     url = _study_url(study.slug)
     if study.state == "open":
         state_button = _post_button(f"{url}/state", "Close", {"state": "closed"}, testid="close")
@@ -446,7 +433,7 @@ def set_state(slug: str, request: Request, db: DbDep, session: SessionDep,
               state: Annotated[str, Form()] = "") -> Response:
     if not is_admin(request):
         return _see("/admin")
-    return _act(request, slug, lambda: study_state(slug, StudyState(state=state), None, db, session),
+    return _act(request, slug, lambda: service.set_study_state(db, session, slug, StudyState(state=state).state),
                 f"the study is {state} now")
 
 
@@ -456,7 +443,7 @@ def set_published(slug: str, request: Request, db: DbDep, session: SessionDep,
     if not is_admin(request):
         return _see("/admin")
     on = published == "true"
-    return _act(request, slug, lambda: study_publish(slug, StudyPublish(published=on), None, db, session),
+    return _act(request, slug, lambda: service.set_study_published(db, session, slug, on),
                 "the trial levels are public now" if on else "the trial levels are private again")
 
 
@@ -472,8 +459,8 @@ def evaluate(slug: str, request: Request, db: DbDep, session: SessionDep,
             n = int(runs)
         except ValueError:
             raise ValueError("runs must be a whole number from 1 to 5") from None
-        body = StudyEvaluationCreate(agent=agent.strip(), runs=n)
-        study_evaluation(slug, body, None, db, session, state.jobs, state.settings)
+        body = StudyEvaluationCreate(agent=agent.strip(), runs=n)  # the API's limits on agent and runs
+        service.queue_study_evaluation(db, session, state.jobs, state.settings, slug, body.agent, body.runs)
 
     return _act(request, slug, queue, f"queued an evaluation of {agent.strip()}")
 
@@ -494,12 +481,10 @@ def participant_action(participant_id: str, action: str, request: Request, db: D
         return _see(_study_url(slug, error=f"unknown action {action!r}"))
     pid = p.pid
     run = {
-        "exclude": lambda: participant_status(participant_id, ParticipantStatusUpdate(status="excluded", reason=reason),
-                                              None, db, session),
-        "restore": lambda: participant_status(participant_id, ParticipantStatusUpdate(status="restored"),
-                                              None, db, session),
-        "reset": lambda: participant_reset(participant_id, None, db, session),
-        "delete": lambda: participant_delete_data(participant_id, None, db, session),
+        "exclude": lambda: service.change_status(db, session, participant_id, "excluded", reason),
+        "restore": lambda: service.change_status(db, session, participant_id, "restored", None),
+        "reset": lambda: service.reset_participant(db, session, participant_id),
+        "delete": lambda: service.withdraw_participant(db, session, participant_id),
     }[action]
     done = {"exclude": "excluded", "restore": "restored", "reset": "reset", "delete": "deleted the data of"}[action]
     return _act(request, slug, run, f"{done} {pid}")

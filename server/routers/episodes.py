@@ -12,7 +12,7 @@ from vsearch_core.viz import encode_png
 
 from .. import models
 from ..deps import ComputeDep, DbDep, LivesDep, SessionDep, SettingsDep, is_admin
-from ..live import apply_step, current_view, start_episode
+from ..live import current_view
 from ..players import check_agent
 from ..schemas import EpisodeCreate, EpisodePublic, StepCreate, StepPublic, StepRecord
 from ..services.episodes import (
@@ -21,8 +21,10 @@ from ..services.episodes import (
     episode_public,
     limit_episodes,
     play_spec,
+    start_episode,
     store_agent_episode,
 )
+from ..steps import apply_step
 from ..study_store import level_is_private
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])

@@ -10,6 +10,7 @@ from fastapi import APIRouter, File, HTTPException, UploadFile
 from fastapi.concurrency import run_in_threadpool
 from sqlalchemy import select
 
+from vsearch_core.agents.checkpoint import agent_from_checkpoint, load_checkpoint
 from vsearch_core.baselines import BASELINES
 from vsearch_core.envs.specs import ENV_NAMES, SpecError
 from vsearch_core.policies import TRAINED_KINDS
@@ -18,7 +19,7 @@ from .. import models
 from ..checkpoints import CheckpointRefused, inspect_checkpoint
 from ..deps import AdminDep, DbDep, SessionDep, SettingsDep
 from ..files import private_dir
-from ..players import checkpoint_path, shipped_envs, shipped_status
+from ..players import LOAD_ERRORS, checkpoint_path, shipped_envs, shipped_status
 from ..schemas import PolicyPublic, PolicyUploaded
 
 router = APIRouter(prefix="/policies", tags=["policies"])
@@ -54,14 +55,10 @@ def checkpoint_facts(blob: bytes, tensor_limit: int) -> dict:
 def load_check(path: Path, label: str) -> None:
     """The real, weights-only load of a file that passed the inspection (never runs code from it)."""
     try:
-        from vsearch_core.agents.checkpoint import agent_from_checkpoint, load_checkpoint
-    except ImportError:  # without the agents package the file is kept, and checked when played
-        return
-    try:
         agent_from_checkpoint(load_checkpoint(path))
     except SpecError as err:
         raise HTTPException(422, str(err).replace(str(path), label)) from None
-    except Exception as err:  # anything else a hostile file provokes is still the uploader's problem
+    except LOAD_ERRORS as err:  # what a wrong file provokes is the uploader's problem; other errors are bugs
         raise HTTPException(422, f"checkpoint {label} does not load ({type(err).__name__})") from None
 
 

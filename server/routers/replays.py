@@ -19,7 +19,7 @@ from vsearch_core.replay import memory_from_bytes
 from vsearch_core.viz import encode_png, pca_colour_maps, upscale_map
 
 from .. import models
-from ..deps import AdminDep, ComputeDep, DbDep, SessionDep, SettingsDep, is_admin
+from ..deps import AdminDep, CachesDep, ComputeDep, DbDep, SessionDep, SettingsDep, is_admin
 from ..schemas import ReplayPublic, ReplayRef, ReplaySummary
 from ..services.scenes import scene_png
 from ..study_store import level_is_private
@@ -107,19 +107,18 @@ def record_showcase(db, session) -> bool:
     """Record the showcase replay once in the database's life; False if it was recorded before."""
     from vsearch_core.policies import make_policy
 
-    from ..players import play_agent, record_to_rows
+    from ..players import play_agent, row_values
+    from ..recording import agent_episode_rows
+    from ..services.episodes import add_agent_episode
 
     if session.get(models.ServerConfig, "showcase_recorded") is not None:
         return False
     env, agent, level = SHOWCASE
     spec = make_spec(env)
-    episode, steps, replay = record_to_rows(spec, play_agent(spec, make_policy(agent, spec, seed=0), level, 0), agent)
+    episode, steps, replay = agent_episode_rows(spec, play_agent(spec, make_policy(agent, spec, seed=0), level, 0), agent)
     with contextlib.suppress(IntegrityError), db.writing():
         session.add(models.ServerConfig(key="showcase_recorded", value="1"))
-        session.add(episode)
-        session.flush()
-        session.add_all(steps)
-        session.add(replay)
+        add_agent_episode(session, {"episode": row_values(episode), "steps": steps, "replay": row_values(replay)})
         session.commit()
     return True
 
@@ -189,11 +188,11 @@ def read_replay(replay_id: str, request: Request, session: SessionDep) -> Replay
 
 
 @router.get("/{replay_id}/scene.png", response_class=Response, responses=PNG)
-def replay_scene(replay_id: str, request: Request, session: SessionDep,
+def replay_scene(replay_id: str, request: Request, session: SessionDep, caches: CachesDep,
                  upto: Annotated[int | None, Query(ge=0, le=100_000, description="draw only the first t steps")] = None) -> Response:
     """The full scene with the path overlaid (up to step `upto`), found events and targets marked."""
     r = visible_replay(session, request, replay_id)
-    response = scene_png(r, upto)
+    response = scene_png(caches, r, upto)
     if r.level >= STUDY_LEVEL_START:  # never in a shared cache: it may be the admin's only
         response.headers["Cache-Control"] = "private, no-store"
     return response

@@ -21,18 +21,10 @@ from vsearch_core.viz import encode_png
 
 from .. import models
 from ..db import Database
-from ..deps import DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
+from ..deps import CachesDep, DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
 from ..limits import RateLimited
-from ..live import (
-    apply_step,
-    as_utc,
-    current_view,
-    episode_path,
-    start_episode,
-    truncate_episode,
-    view_at,
-    visited_cells,
-)
+from ..live import current_view, view_at
+from ..recording import as_utc
 from ..schemas import (
     ComprehensionCreate,
     EventsCreate,
@@ -43,8 +35,10 @@ from ..schemas import (
     SessionStepCreate,
     SessionStepPublic,
 )
+from ..services.episodes import episode_path, start_episode, visited_cells
 from ..services.scenes import scene_png
 from ..services.sessions import current_episode, current_slot
+from ..steps import apply_step, truncate_episode
 from ..study_store import delete_participant_data, protocol_of
 
 router = APIRouter(prefix="/session", tags=["session"])
@@ -72,7 +66,7 @@ def episode_view(session: Session, e: models.Episode, protocol: Protocol, aid: b
     return SessionEpisode(
         episode_id=e.id, kind=e.kind, index=e.index, grid=[e.grid_h, e.grid_w], position=[e.row, e.col], step=e.step,
         found=e.found, targets=e.num_targets, done=done, terminated=e.terminated, truncated=e.truncated,
-        visited=visited_cells(session, e) if aid else None,
+        success=e.success if done else None, visited=visited_cells(session, e) if aid else None,
         target_cells=e.target_cells if done else None,
         step_limit=e.max_steps, time_left_s=None if left is None else round(left, 3),
         path=episode_path(session, e),
@@ -259,12 +253,12 @@ def view(participant: ParticipantImgDep, session: SessionDep, lives: LivesDep) -
 
 @router.get("/episode/scene.png", response_class=Response,
             responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
-def scene(participant: ParticipantImgDep, session: SessionDep) -> Response:
+def scene(participant: ParticipantImgDep, session: SessionDep, caches: CachesDep) -> Response:
     """Feedback once the current episode is over: the full scene with the path and the targets."""
     e = _playing(session, participant)
     if not e.done or e.replay_id is None:
         raise HTTPException(409, "the full scene is shown only once the episode is over")
-    response = scene_png(session.get(models.Replay, e.replay_id))
+    response = scene_png(caches, session.get(models.Replay, e.replay_id))
     response.headers["Cache-Control"] = "no-store"
     return response
 
@@ -284,7 +278,8 @@ def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, sessio
     done = s.terminated or s.truncated
     view = "data:image/png;base64," + base64.b64encode(encode_png(view_at(session, lives, e, s.row, s.col))).decode()
     return SessionStepPublic(seq=s.seq, position=[s.row, s.col], found=s.found, step=s.seq, terminated=s.terminated,
-                             truncated=s.truncated, done=done, target_cells=episode.target_cells if done else None,
+                             truncated=s.truncated, done=done, success=episode.success if done else None,
+                             target_cells=episode.target_cells if done else None,
                              view=view)
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import hmac
 import logging
@@ -22,12 +21,12 @@ from vsearch_core.envs.specs import make_spec
 from vsearch_core.viz import draw_path, encode_png
 
 from .. import models
-from ..deps import AdminDep, DbDep, SessionDep, SettingsDep, Slug
+from ..deps import AdminDep, CachesDep, DbDep, SessionDep, SettingsDep, Slug
 from ..limits import RateLimited, client_key
 from ..live import new_engine
 from ..schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
 from ..services.scenes import cached_scene
-from ..services.studies import study_admin, study_public
+from ..services.studies import all_studies, study_admin, study_public
 from ..study_store import (
     StudyExists,
     create_study,
@@ -54,7 +53,7 @@ def new_study(body: StudyCreate, _: AdminDep, db: DbDep, session: SessionDep) ->
 
 @router.get("", response_model=list[StudyAdmin])
 def list_studies(_: AdminDep, session: SessionDep) -> list[StudyAdmin]:
-    return [study_admin(session, s) for s in session.scalars(select(models.Study).order_by(models.Study.created_at))]
+    return all_studies(session)
 
 
 @router.get("/{slug}", response_model=StudyPublic)
@@ -65,20 +64,19 @@ def read_study(slug: Slug, session: SessionDep) -> StudyPublic:
 
 @router.get("/{slug}/examples/{k}.png", response_class=Response,
             responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
-def example_scene(slug: Slug, k: Annotated[int, Path(ge=0, le=100)], session: SessionDep) -> Response:
+def example_scene(slug: Slug, k: Annotated[int, Path(ge=0, le=100)], session: SessionDep, caches: CachesDep) -> Response:
     """Full example scene k (a training level, never a trial) with its targets marked."""
     study = study_by_slug(session, slug)
     p = protocol_of(study)
     if k >= p.n_examples:
         raise HTTPException(404, f"this study has {p.n_examples} example scenes (0..{p.n_examples - 1})")
     spec = make_spec(p.env, p.grid)
-    scene = cached_scene(p.env, tuple(p.grid), p.example_levels[k])
+    scene = cached_scene(caches, p.env, tuple(p.grid), p.example_levels[k])
     image = draw_path(scene.image, [], p.grid,
                       target_cells=[tuple(c) for c in scene.target_cells.tolist()], wrap_cols=spec.wrap_cols)
     return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=86400"})
 
 
-@functools.lru_cache(maxsize=32)
 def _example_views(env: str, grid: tuple[int, int], level: int) -> dict[str, bytes]:
     """One view with a target in it and one without, from an example scene (a training level)."""
     spec = make_spec(env, grid)
@@ -94,11 +92,12 @@ def _example_views(env: str, grid: tuple[int, int], level: int) -> dict[str, byt
 
 @router.get("/{slug}/example-views/{which}.png", response_class=Response,
             responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
-def example_view(slug: Slug, which: Literal["target", "empty"], session: SessionDep) -> Response:
+def example_view(slug: Slug, which: Literal["target", "empty"], session: SessionDep, caches: CachesDep) -> Response:
     """What one view looks like with a target in it, and without (from example scene 0, a training level)."""
     p = protocol_of(study_by_slug(session, slug))
     level = p.example_levels[0] if p.example_levels else DEFAULT_EXAMPLE_START
-    png = _example_views(p.env, tuple(p.grid), level)[which]
+    grid = tuple(p.grid)
+    png = caches.example_views.get((p.env, grid, level), lambda: _example_views(p.env, grid, level))[which]
     return Response(png, media_type="image/png", headers={"Cache-Control": "public, max-age=86400"})
 
 

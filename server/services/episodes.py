@@ -1,30 +1,103 @@
-"""Episodes over the API: their public shape, which spec a request may play, quotas, and storing agent episodes."""
+"""The episodes service: every episode row is built here, and the API's view of episodes.
+
+- `new_episode_row` / `start_episode`: a new episode of any kind (API, agent, practice, trial);
+- `store_agent_episode`: an agent episode played whole, stored in one transaction;
+- `episode_path` / `visited_cells`: read-outs of the stored steps;
+- the API's public shape, which spec a request may play, and its episode quota.
+"""
 
 from __future__ import annotations
 
-from fastapi import HTTPException, Request
-from sqlalchemy import insert
+import dataclasses
 
+from fastapi import Request
+from sqlalchemy import insert, select
+from sqlalchemy.orm import Session
+
+from vsearch_core.engine import SearchEngine
 from vsearch_core.envs.specs import EnvSpec, make_spec
-from vsearch_core.metrics import spl_term
+from vsearch_core.metrics import shortest_search_length, spl_term
 
 from .. import models
 from ..deps import is_admin
+from ..errors import Invalid, NotFound
 from ..limits import client_key
+from ..live import new_engine
+from ..models import EpisodeKind
 from ..schemas import EpisodeMetrics, EpisodePublic
 
+
+def new_episode_row(spec: EnvSpec, level: int, start, targets, *, kind: str, agent: str | None = None,
+                    participant_id: str | None = None, index: int | None = None,
+                    max_steps: int | None = None) -> models.Episode:
+    """A new episode row at step 0 (not yet added to a session)."""
+    targets = [[int(r), int(c)] for r, c in targets]
+    return models.Episode(
+        id=models.new_id(), env=spec.name, grid_h=spec.grid[0], grid_w=spec.grid[1], level=int(level), kind=kind,
+        agent=agent, participant_id=participant_id, index=index,
+        start_row=int(start[0]), start_col=int(start[1]), row=int(start[0]), col=int(start[1]), step=0, found=0,
+        num_targets=len(targets), target_cells=targets,
+        shortest=shortest_search_length(start, targets, spec.grid, spec.wrap_cols),
+        terminated=False, truncated=False, max_steps=max_steps, created_at=models.utcnow(),
+    )
+
+
+def start_episode(spec: EnvSpec, level: int, *, kind: str, agent: str | None = None,
+                  participant_id: str | None = None, index: int | None = None,
+                  max_steps: int | None = None) -> tuple[models.Episode, SearchEngine]:
+    """A new episode row (not yet added to a session) and its engine at step 0.
+
+    `max_steps` is a study's step limit, below the env's own."""
+    if max_steps:
+        spec = dataclasses.replace(spec, max_steps=min(int(max_steps), spec.max_steps))
+    engine = new_engine(spec, level)
+    episode = new_episode_row(spec, level, engine.start[0], engine.targets[0], kind=kind, agent=agent,
+                              participant_id=participant_id, index=index,
+                              max_steps=spec.max_steps if max_steps else None)
+    return episode, engine
+
+
+def add_agent_episode(session: Session, rows: dict) -> models.Episode:
+    """Add an agent episode's rows ({"episode", "steps", "replay"}: column values) to the open transaction."""
+    episode = models.Episode(**rows["episode"])
+    session.add(episode)
+    session.flush()
+    session.execute(insert(models.Step.__table__), [{k: v for k, v in s.items() if k != "id"} for s in rows["steps"]])
+    session.add(models.Replay(**rows["replay"]))
+    return episode
+
+
+def store_agent_episode(rows: dict, db, session: Session) -> EpisodePublic:
+    with db.transaction(session):
+        episode = add_agent_episode(session, rows)
+    return episode_public(episode)
+
+
+def episode_path(session: Session, episode) -> list[list[int]]:
+    """The positions the player stood on, from the start, in order (only cells they paid steps to see)."""
+    rows = session.execute(select(models.Step.row, models.Step.col).where(models.Step.episode_id == episode.id)
+                           .order_by(models.Step.seq))
+    return [[episode.start_row, episode.start_col]] + [[r, c] for r, c in rows]
+
+
+def visited_cells(session: Session, episode) -> list[list[int]]:
+    rows = session.execute(select(models.Step.row, models.Step.col).where(models.Step.episode_id == episode.id))
+    cells = {(episode.start_row, episode.start_col)} | {(r, c) for r, c in rows}
+    return [list(c) for c in sorted(cells)]
+
+
+# ---- the episodes API ------------------------------------------------------------------
 
 def grid_arg(grid) -> tuple[int, int] | int | None:
     return tuple(grid) if isinstance(grid, list) else grid
 
 
-def episode_public(e: models.Episode) -> EpisodePublic:
+def episode_public(e) -> EpisodePublic:
     done = e.done
     metrics = None
     if done:
-        success = e.terminated
-        metrics = EpisodeMetrics(steps=e.step, success=success, shortest=e.shortest,
-                                 spl=spl_term(success, e.step, e.shortest), found=e.found)
+        metrics = EpisodeMetrics(steps=e.step, success=e.success, shortest=e.shortest,
+                                 spl=spl_term(e.success, e.step, e.shortest), found=e.found)
     return EpisodePublic(
         id=e.id, env=e.env, grid=[e.grid_h, e.grid_w], level=e.level, agent=e.agent, position=[e.row, e.col],
         step=e.step, found=e.found, targets=e.num_targets, done=done, terminated=e.terminated, truncated=e.truncated,
@@ -32,13 +105,13 @@ def episode_public(e: models.Episode) -> EpisodePublic:
     )
 
 
-API_KINDS = ("api", "agent")  # participants' episodes are reachable only through /api/session
+API_KINDS = (EpisodeKind.API, EpisodeKind.AGENT)  # participants' episodes are reachable only through /api/session
 
 
-def api_episode(session, episode_id: str) -> models.Episode:
+def api_episode(session: Session, episode_id: str) -> models.Episode:
     e = session.get(models.Episode, episode_id)
     if e is None or e.kind not in API_KINDS:
-        raise HTTPException(404, "no such episode")
+        raise NotFound("no such episode")
     return e
 
 
@@ -46,21 +119,11 @@ def play_spec(body, request: Request, settings) -> EnvSpec:
     """The env spec a request asks for; grids with a side over `public_grid_max` need the admin token."""
     spec = make_spec(body.env, grid_arg(body.grid))
     if max(spec.grid) > settings.public_grid_max and not is_admin(request):
-        raise HTTPException(422, f"grid {spec.grid[0]}x{spec.grid[1]} is larger than {settings.public_grid_max} on a "
-                                 "side; larger grids need the admin token")
+        raise Invalid(f"grid {spec.grid[0]}x{spec.grid[1]} is larger than {settings.public_grid_max} on a "
+                      "side; larger grids need the admin token")
     return spec
 
 
 def limit_episodes(request: Request) -> None:
     if not is_admin(request):
         request.app.state.episode_buckets.check(client_key(request), "episodes from this client")
-
-
-def store_agent_episode(rows: dict, db, session) -> EpisodePublic:
-    episode = models.Episode(**rows["episode"])
-    with db.transaction(session):
-        session.add(episode)
-        session.flush()
-        session.execute(insert(models.Step.__table__), [{k: v for k, v in s.items() if k != "id"} for s in rows["steps"]])
-        session.add(models.Replay(**rows["replay"]))
-    return episode_public(episode)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from fastapi import Response
 
@@ -12,23 +10,24 @@ from vsearch_core.scenes.base import Scene
 from vsearch_core.viz import draw_path, encode_png
 
 from .. import models
+from ..caches import Caches
 
 
-@functools.lru_cache(maxsize=16)
-def cached_scene(env: str, grid: tuple[int, int], level: int) -> Scene:
+def cached_scene(caches: Caches, env: str, grid: tuple[int, int], level: int) -> Scene:
     """A level's scene (cached: the camera panorama takes a while to render)."""
-    return make_spec(env, grid).generate(level)
+    grid = tuple(grid)
+    return caches.scenes.get((env, grid, int(level)), lambda: make_spec(env, grid).generate(level))
 
 
-def scene_image(env: str, grid: tuple[int, int], level: int) -> np.ndarray:
-    return cached_scene(env, tuple(grid), level).image
+def scene_image(caches: Caches, env: str, grid: tuple[int, int], level: int) -> np.ndarray:
+    return cached_scene(caches, env, grid, level).image
 
 
-def scene_png(r: models.Replay, upto: int | None = None) -> Response:
+def scene_png(caches: Caches, r: models.Replay, upto: int | None = None) -> Response:
     """The replay's scene as PNG with its path up to step `upto`, found events and targets."""
     d = r.data
     spec = make_spec(r.env, (r.grid_h, r.grid_w))
-    image = draw_path(scene_image(r.env, spec.grid, r.level), d["positions"], spec.grid, upto=upto,
+    image = draw_path(scene_image(caches, r.env, spec.grid, r.level), d["positions"], spec.grid, upto=upto,
                       found_steps=[s for s in d["found_steps"] if upto is None or s <= upto],
                       target_cells=d["target_cells"], wrap_cols=spec.wrap_cols)
     return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=3600"})

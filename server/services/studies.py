@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from sqlalchemy import select
+
 from .. import models
 from ..schemas import StudyAdmin, StudyPublic
 from ..study_store import join_refusal, protocol_of, study_counts
@@ -20,6 +22,10 @@ def study_public(study: models.Study, session=None) -> StudyPublic:
         fullscreen=p.fullscreen,
         open=session is None or join_refusal(session, study) is None,
     )
+
+
+def all_studies(session) -> list[StudyAdmin]:
+    return [study_admin(session, s) for s in session.scalars(select(models.Study).order_by(models.Study.created_at))]
 
 
 def study_admin(session, study: models.Study) -> StudyAdmin:

@@ -9,6 +9,8 @@ A checkpoint is a `torch.save`d dict of plain values and tensors, loadable with
 
 from __future__ import annotations
 
+import pickle
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -23,11 +25,11 @@ _REQUIRED = ("kind", "arch", "env", "grid", "state_dict")
 
 
 def _package_version() -> str:
-    try:
-        from importlib.metadata import version
+    from importlib.metadata import PackageNotFoundError, version
 
+    try:
         return version("vsearch")
-    except Exception:  # an uninstalled checkout still saves
+    except PackageNotFoundError:  # an uninstalled checkout still saves
         return "unknown"
 
 
@@ -73,7 +75,8 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         raise SpecError(f"checkpoint {path} does not exist")
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as err:
+    except (OSError, EOFError, RuntimeError, ValueError, KeyError, TypeError, AttributeError, IndexError,
+            pickle.UnpicklingError, zipfile.BadZipFile) as err:  # what a truncated, corrupt or foreign file raises
         raise SpecError(f"checkpoint {path} is corrupt or not a vsearch checkpoint ({type(err).__name__}: {err})") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
         raise SpecError(f"{path} is not a vsearch agent checkpoint (no '{FORMAT}' format tag)")

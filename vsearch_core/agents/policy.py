@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..engine import SearchEngine
+from ..engine import SearcherView
 from ..envs.specs import EnvSpec, SpecError
 from .actor_critic import AGENT_KINDS, ActorCritic, State
 from .checkpoint import agent_from_checkpoint, check_compatible, load_checkpoint
@@ -34,14 +34,14 @@ class TrainedPolicy:
         self.generator = torch.Generator(device=self.device)
         self.state: State | None = None
 
-    def reset(self, engine: SearchEngine, seed: int | None = None) -> None:
-        if tuple(engine.spec.grid) != self.agent.grid:
-            raise SpecError(f"{self.name} was trained on a {self.agent.grid} grid, not {engine.spec.grid}")
-        self.state = self.agent.initial_state(engine.num_envs, self.device)
+    def reset(self, searcher: SearcherView, seed: int | None = None) -> None:
+        if tuple(searcher.spec.grid) != self.agent.grid:
+            raise SpecError(f"{self.name} was trained on a {self.agent.grid} grid, not {searcher.spec.grid}")
+        self.state = self.agent.initial_state(searcher.num_envs, self.device)
         self.generator.manual_seed(0 if seed is None else int(seed))
 
     @torch.no_grad()
-    def act(self, engine: SearchEngine, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+    def act(self, searcher: SearcherView, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
         if self.state is None or self.state[0].shape[0] != len(image):
             self.state = self.agent.initial_state(len(image), self.device)
         obs = (torch.as_tensor(image, device=self.device), torch.as_tensor(position, device=self.device))

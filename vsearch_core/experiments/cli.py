@@ -34,7 +34,7 @@ def cmd_table(args: argparse.Namespace) -> int:
 def cmd_figures(args: argparse.Namespace) -> int:
     from .figures import reproduce_figures
 
-    run_dirs = [Path(p) for p in args.runs]
+    run_dirs = [Path(p) for p in args.run_dirs]
     missing = [str(p) for p in run_dirs if not (p / "progress.csv").is_file()]
     if missing:
         raise CliError(f"not training run directories (no progress.csv): {', '.join(missing)}")
@@ -100,7 +100,7 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_table)
     p = rsub.add_parser("figures", help="Appendix B search paths, Appendix C memory, learning curves")
     p.add_argument("--out", default="figures", help="output dir for the PNGs")
-    p.add_argument("--runs", nargs="*", default=[], help="training run dirs for the learning curves")
+    p.add_argument("--run-dirs", nargs="*", default=[], metavar="DIR", help="training run dirs for the learning curves")
     p.set_defaults(func=cmd_figures)
 
     exp = sub.add_parser("experiment", help="the thesis's sweeps (Figs 4.1, 4.2) as Ray tasks")

@@ -88,8 +88,7 @@ def play_live(env: str, grid, level: int, agent: str, seed: int) -> Replay:
     level = check_level(level)
     policy = make_policy(agent, spec, seed=seed)
     engine = SearchEngine(spec, 1, pool_capacity=1)
-    record = play_episodes(engine, policy, [level], seed, record_memory=True)[0]
-    return Replay.from_record(record)
+    return play_episodes(engine, policy, [level], seed, record_memory=True)[0]
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -164,11 +163,7 @@ def register(subparsers) -> None:
     source = p.add_argument_group("source (one of)")
     source.add_argument("--replay", metavar="ID", help="a replay id on the vsearch server given by --server")
     source.add_argument("--replay-file", metavar="FILE", help="a replay JSON file (Replay.save; memory maps beside it)")
-    add_env_args(source)
-    # add_env_args makes --env required, as `evaluate` needs it; here it is one source of three
-    for action in source._group_actions:
-        if "--env" in action.option_strings:
-            action.required = False
+    add_env_args(source, required=False)  # one source of three here (cmd_view checks that one is given)
     source.add_argument("--level", type=int, help="with --env: the level to play")
     source.add_argument("--agent", help="with --env: a baseline, temporal, spatial, or a checkpoint .pt")
     source.add_argument("--seed", type=int, default=0, help="with --env: the policy's random seed")

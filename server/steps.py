@@ -1,0 +1,147 @@
+"""The step transaction: one action applied to a live episode, idempotently by seq.
+
+The database is the truth (see `server.live` for the engine cache). A step's row and the
+episode's new state are committed together before the answer is sent, so nothing the
+client was told can be lost; a retried seq answers with the stored step.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+from sqlalchemy import bindparam, insert, select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from vsearch_core.engine import Action
+from vsearch_core.metrics import episode_success
+
+from . import models
+from .db import Database
+from .errors import Conflict, NotFound
+from .live import LiveEpisodes
+from .recording import replay_of, step_values
+
+_EPISODES = models.Episode.__table__
+_STEPS = models.Step.__table__
+# built once: the step path runs these on every key press, and building a statement costs more than running it
+_SELECT_EPISODE = select(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
+_INSERT_STEP = insert(_STEPS)
+_UPDATE_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
+                   .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
+                           found=bindparam("u_found"), terminated=bindparam("u_terminated"),
+                           truncated=bindparam("u_truncated")))
+_FINISH_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
+                   .values(finished_at=bindparam("u_finished_at"), replay_id=bindparam("u_replay_id")))
+
+
+class RowSnapshot(SimpleNamespace):
+    """A row's values as plain attributes. The step path reads and writes rows through prebuilt
+    statements; building ORM objects for them cost a third of a step (measured: 0.35 of 1.3 ms)."""
+
+
+class EpisodeSnapshot(RowSnapshot):
+    done = property(lambda self: self.terminated or self.truncated)
+    success = property(lambda self: episode_success(self.found, self.num_targets))
+    grid = property(lambda self: (self.grid_h, self.grid_w))
+
+
+def load_episode(session: Session, episode_id: str) -> EpisodeSnapshot | None:
+    """A snapshot of the episode row (never flushed back)."""
+    row = session.execute(_SELECT_EPISODE, {"episode_id": episode_id}).mappings().one_or_none()
+    return None if row is None else EpisodeSnapshot(**row)
+
+
+def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: str, seq: int,
+               action: str, client_ts: float | None, *, kinds: tuple[str, ...]) -> tuple[models.Episode, models.Step]:
+    """Step an episode by one action, idempotently by `seq`; the step row is committed on return.
+
+    Only episodes of the given `kinds` are found (participants' episodes are not open to
+    the episodes API). The returned episode is a snapshot after this step.
+    """
+    code = int(Action[action])
+    if lives.get(episode_id) is None:  # not cached: make sure it exists before it takes a cache slot
+        found = load_episode(session, episode_id)
+        if found is None or found.kind not in kinds:
+            raise NotFound("no such episode")
+    entry = lives.entry(episode_id)
+    with entry.lock:
+        episode = load_episode(session, episode_id)
+        if episode is None or episode.kind not in kinds:
+            raise NotFound("no such episode")
+        if seq == episode.step:
+            return episode, _stored_retry(session, episode, seq, code)
+        if episode.done:
+            raise Conflict(f"the episode is over after {episode.step} steps; no more steps are accepted")
+        if seq != episode.step + 1:
+            raise Conflict(f"expected seq {episode.step + 1} (or {episode.step} to retry the last step), got {seq}")
+        engine = entry.engine_at(session, episode)
+        result = engine.step(np.array([code], dtype=np.int64))
+        values = step_values(
+            episode.id, seq, code, result.position[0], reward=result.reward[0], found_now=result.found_now[0],
+            found=engine.found[0].sum(), terminated=result.terminated[0], truncated=result.truncated[0],
+            server_ts=models.utcnow(), client_ts=client_ts)
+        step = RowSnapshot(**values)
+        episode.step, episode.row, episode.col, episode.found = seq, step.row, step.col, step.found
+        episode.terminated, episode.truncated = step.terminated, step.truncated
+        replay = None
+        if episode.done:
+            episode.finished_at = step.server_ts
+            replay = replay_of(session, episode, pending=[step])
+            episode.replay_id = replay.id
+        try:
+            with db.transaction(session):
+                session.execute(_INSERT_STEP, [values])
+                session.execute(_UPDATE_EPISODE, {
+                    "episode_id": episode.id, "u_step": seq, "u_row": step.row, "u_col": step.col, "u_found": step.found,
+                    "u_terminated": step.terminated, "u_truncated": step.truncated})
+                if replay is not None:
+                    session.execute(_FINISH_EPISODE, {"episode_id": episode.id, "u_finished_at": episode.finished_at,
+                                                      "u_replay_id": replay.id})
+                    session.add(replay)
+        except IntegrityError:
+            # another process committed this seq first: answer as a retry of it
+            session.rollback()
+            entry.engine = None
+            episode = load_episode(session, episode_id)
+            return episode, _stored_retry(session, episode, seq, code)
+        except BaseException:
+            session.rollback()
+            entry.engine = None
+            raise
+        return episode, step
+
+
+def truncate_episode(db: Database, session: Session, lives: LiveEpisodes, episode_id: str) -> models.Episode:
+    """End an open episode as truncated where it stands (a study's time limit ran out) and record its replay."""
+    entry = lives.entry(episode_id)
+    with entry.lock:
+        episode = load_episode(session, episode_id)
+        if episode is None or episode.done:
+            return episode
+        episode.truncated = True
+        episode.finished_at = models.utcnow()
+        replay = replay_of(session, episode)
+        episode.replay_id = replay.id
+        with db.transaction(session):
+            # only if no step ended it meanwhile (another worker process)
+            ended = session.execute(
+                update(_EPISODES).where(_EPISODES.c.id == episode_id, _EPISODES.c.terminated.is_(False),
+                                        _EPISODES.c.truncated.is_(False))
+                .values(truncated=True, finished_at=episode.finished_at, replay_id=replay.id)).rowcount == 1
+            if ended:
+                session.add(replay)
+        entry.engine = None
+        return load_episode(session, episode_id)
+
+
+def _stored_retry(session: Session, episode: models.Episode, seq: int, code: int) -> models.Step:
+    step = session.scalar(select(models.Step).where(models.Step.episode_id == episode.id, models.Step.seq == seq))
+    if step is None:
+        raise Conflict(f"expected seq {episode.step + 1}, got {seq}")
+    if step.action != code:
+        raise Conflict(
+            f"seq {seq} was already used for {Action(step.action).name}; send seq {episode.step + 1} for a new step"
+        )
+    return step
