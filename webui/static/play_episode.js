@@ -281,7 +281,7 @@ export class EpisodeScreen {
     window.removeEventListener("keydown", this.onKey);
     this.targets = state.target_cells || [];
     const total = this.episode.targets;
-    const success = this.found >= total;
+    const success = state.success === true; // the server's verdict (every target found), never recomputed here
     if (success) this.foundCells = this.targets; // after a reload the page knows only the count
     this.updateStats();
     const isPractice = this.episode.kind === "practice";
