@@ -199,10 +199,16 @@ def current_view(session: Session, lives: LiveEpisodes, episode: models.Episode)
 
 
 def view_at(session: Session, lives: LiveEpisodes, episode: models.Episode, row: int, col: int) -> np.ndarray:
-    """The 64×64 RGB view of one cell of the episode's level (a cell the participant has entered)."""
+    """The 64×64 RGB view of one cell of the episode's level (a cell the participant has entered).
+
+    Any engine on the level has its views, whatever step it is at, so the cached one serves
+    as it is: catching it up (or rebuilding it, scene and all) would cost a step's answer
+    tens of milliseconds for pixels it already holds."""
     entry = lives.entry(episode.id)
     with entry.lock:
-        engine = entry.engine_at(session, episode)
+        engine = entry.engine
+        if engine is None or int(engine.level[0]) != episode.level:
+            engine = entry.engine_at(session, episode)
         return engine.pool.views[int(engine.slot[0]), row, col].copy()
 
 

@@ -286,3 +286,26 @@ def test_reproduce_table_reads_human_rows_from_the_study_database(tmp_path):
     assert [(r["env"], r["agent"], r["study"], r["runs"]) for r in rows] == [("gaussian", "human", "counted", 1)]
     row = compare({**rows[0], "kind": "human"}, "gaussian", "human")
     assert row["kind"] == "human" and row["spl"]["thesis"]["mean"] == 0.23 and row["success"]["ours"]["mean"] == 1.0
+
+
+def test_a_key_press_steps_the_cached_engine_and_never_rebuilds_it(client, monkeypatch):
+    """Each step's answer carries the new view; it comes from the live engine as it stands. (It once
+    came from an engine rebuilt from scratch on every press, scene and all: tens of ms a key.)"""
+    import server.live as live
+
+    rebuilds = []
+    real = live.rebuild
+    monkeypatch.setattr(live, "rebuild", lambda *a: rebuilds.append(a) or real(*a))
+    p = Recorder(client, "no-rebuild")
+    p.call("POST", "/api/session/consent")
+    p.call("POST", "/api/session/instructions")
+    episode = p.call("POST", "/api/session/episode").json()
+    p.seq = episode["step"]
+    engine = client.app.state.lives.get(episode["episode_id"]).engine
+    views = set()
+    for action in ("DOWN", "UP", "RIGHT", "LEFT") * 3:
+        answer = p.step(action)
+        assert answer.status_code == 200, answer.text
+        views.add(answer.json()["view"])
+    assert rebuilds == [] and client.app.state.lives.get(episode["episode_id"]).engine is engine
+    assert int(engine.steps[0]) == p.seq and len(views) > 1

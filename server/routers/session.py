@@ -276,7 +276,7 @@ def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, sessio
     episode, s = apply_step(db, session, lives, e.id, body.seq, body.action, body.client_ts,
                             kinds=("practice", "trial"))
     done = s.terminated or s.truncated
-    view = "data:image/png;base64," + base64.b64encode(encode_png(view_at(session, lives, e, s.row, s.col))).decode()
+    view = "data:image/png;base64," + base64.b64encode(encode_png(view_at(session, lives, episode, s.row, s.col))).decode()
     return SessionStepPublic(seq=s.seq, position=[s.row, s.col], found=s.found, step=s.seq, terminated=s.terminated,
                              truncated=s.truncated, done=done, success=episode.success if done else None,
                              target_cells=episode.target_cells if done else None,
