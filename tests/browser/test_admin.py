@@ -43,6 +43,8 @@ def complete_study(live_server, pid: str) -> str:
         return r.json()
 
     for r, c in secret["target_cells"]:
+        if last is not None and last["done"]:
+            break  # a target that shares a cell with an earlier one was found with it
         while pos != [r, c]:
             last = step("DOWN" if pos[0] < r else "UP" if pos[0] > r else "RIGHT" if pos[1] < c else "LEFT")
             pos = last["position"]
