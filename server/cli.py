@@ -124,6 +124,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from .jobs import JobRunner
     from .main import announce_token, create_app
     from .migrate import DatabaseTooNew
+    from .services.episodes import recover_plays
 
     if not 1 <= args.workers <= 64:
         raise CliError("--workers must be between 1 and 64")
@@ -156,6 +157,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         # the state lives in the database, so worker processes share it; the parent sets it up once
         db, admin = _init_database(settings)  # upgrades the schema before any worker starts
         JobRunner(db, settings.resolved_data_dir()).recover(settings.resume_jobs, submit=False)
+        recover_plays(db)
         db.dispose()
         # each worker builds its app from these settings (uvicorn pickles the Config into it)
         settings = settings.model_copy(update={"jobs_recovered": True, "create_demo": False})

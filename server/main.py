@@ -34,6 +34,7 @@ from .jobs import JobRunner
 from .limits import Buckets, Refused
 from .live import LiveEpisodes
 from .schemas import Health
+from .services.episodes import recover_plays
 from .settings import Settings
 from .study_store import StudyExists, create_study
 
@@ -304,7 +305,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if resumed and not settings.jobs_recovered:
             log.warning("%s %d unfinished evaluation job(s) from a previous run",
                         "resuming" if settings.resume_jobs else "marked failed", len(resumed))
+        if not settings.jobs_recovered and (lost := recover_plays(db)):
+            log.warning("marked failed %d agent play(s) a previous run left playing", lost)
         yield
+        for task in list(app.state.background):  # agent plays still going: their rows say playing
+            task.cancel()
         compute.shutdown()  # first: a job waiting on an agent process is released at once
         jobs.stop()
         db.dispose()
@@ -327,6 +332,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.token_announced = False  # `vsearch serve` prints the token itself
     app.state.lives = LiveEpisodes(settings.live_episodes, settings.live_bytes)
     app.state.caches = Caches.from_settings(settings)
+    app.state.background = set()  # agent plays answered 202, until their episode is stored
     app.state.jobs = jobs
     app.state.compute = compute
     app.state.episode_buckets = Buckets(settings.episodes_per_minute)

@@ -195,6 +195,23 @@ class Event(Base):
     detail: Mapped[Any | None] = mapped_column(JSON)
 
 
+class Play(Base):
+    """An agent episode asked for over the API that was still playing when its request was answered
+    (202): the client polls it by id until `status` is done (with `episode_id`) or failed."""
+
+    __tablename__ = "plays"
+    __table_args__ = (Index("ix_plays_status", "status"),)
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    status: Mapped[str] = mapped_column(String(16))  # playing | done | failed
+    env: Mapped[str] = mapped_column(String(32))
+    agent: Mapped[str] = mapped_column(String(128))
+    level: Mapped[int] = mapped_column(BigInteger)
+    episode_id: Mapped[str | None] = mapped_column(String(32))
+    error: Mapped[str | None] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    finished_at: Mapped[datetime | None]
+
+
 class Evaluation(Base):
     """A persisted evaluation job: policy × env × test levels × runs."""
 

@@ -87,6 +87,21 @@ class EpisodePublic(BaseModel):
     metrics: EpisodeMetrics | None = None
 
 
+class AgentPlay(BaseModel):
+    """An agent episode still playing when `POST /api/episodes` answered (202): poll `url`."""
+
+    id: str
+    status: Literal["playing", "done", "failed"]
+    env: str
+    agent: str
+    level: int
+    url: str
+    episode: EpisodePublic | None = None
+    """The finished episode, once `status` is done."""
+    error: str | None = None
+    """Why the play failed (the agent processes were busy or stopped, the server restarted...)."""
+
+
 class StepCreate(Strict):
     seq: Annotated[int, Field(ge=1, le=100_000)]
     """1 for the first step; must be the steps so far plus one (or the last seq again, to retry)."""

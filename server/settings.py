@@ -49,6 +49,10 @@ class Settings(BaseSettings):
     agent_prewarm: bool = False
     """Start the agent processes when the server starts (`vsearch serve` does) instead of on first use."""
     agent_queue: int = 4
+    agent_wait_s: float = 1.0
+    """How long `POST /api/episodes` with an agent waits for the episode to end. One that plays on
+    is answered 202 with a play to poll (`GET /api/episodes/plays/{id}`), so no request waits for
+    seconds (a spatial agent's 1000-step episode takes several)."""
     """Agent episodes one worker accepts at once (playing or waiting for a process); 503 beyond."""
     agent_nice: int = 10
     """How much lower (os.nice) the agent processes run than the server."""

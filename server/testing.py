@@ -169,3 +169,22 @@ def bomb_checkpoint(tensor_bytes: int, *, compressed: bool = True, chunk: int = 
                 f.write(zeros[:min(chunk, left)])
                 left -= chunk
     return out.getvalue()
+
+
+def agent_episode(client, body: dict, *, timeout: float = 120.0) -> dict:
+    """POST /api/episodes with an agent and return the finished episode: at once (201), or by polling
+    the play a 202 answer gives until it is done. `client` is an httpx or TestClient client."""
+    r = client.post("/api/episodes", json=body)
+    if r.status_code == 201:
+        return r.json()
+    if r.status_code != 202:
+        raise AssertionError(f"POST /api/episodes answered {r.status_code}: {r.text}")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        play = client.get(r.json()["url"]).json()
+        if play["status"] == "done":
+            return play["episode"]
+        if play["status"] == "failed":
+            raise AssertionError(f"the agent play failed: {play['error']}")
+        time.sleep(0.05)
+    raise AssertionError(f"the agent play {r.json()['url']} did not finish within {timeout:.0f} s")

@@ -257,9 +257,19 @@ def test_agent_episodes_are_capped_and_steps_keep_going(http, server):
     for t in threads:
         t.join(120)
     codes = sorted(r.status_code for r in results)
-    assert 201 in codes and 503 in codes and set(codes) <= {201, 503}, codes
+    # 201: played within the request's wait; 202: playing on, a play to poll; 503: over the cap
+    assert 503 in codes and (201 in codes or 202 in codes) and set(codes) <= {201, 202, 503}, codes
     assert all(int(r.headers["Retry-After"]) >= 1 for r in results if r.status_code == 503)
     assert all(r.json()["done"] and r.json()["replay_id"] for r in results if r.status_code == 201)
+    for r in results:
+        if r.status_code == 202:
+            assert r.headers["Location"] == r.json()["url"]
+            for _ in range(600):
+                play = http.get(r.json()["url"]).json()
+                if play["status"] != "playing":
+                    break
+                time.sleep(0.1)
+            assert play["status"] == "done" and play["episode"]["done"] and play["episode"]["replay_id"], play
     assert max(latencies) < 5.0, max(latencies)  # loose here (a shared 2-core CI box): benchmarks/abuse.py measures the p95
 
 

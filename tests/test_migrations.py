@@ -251,6 +251,8 @@ def test_release_rows_upgrade_on_postgresql(tmp_path, postgres):
         out = {}
         with engine.connect() as conn:
             for table in Base.metadata.sorted_tables:
+                if table.name not in old_columns:  # a table the release did not have yet
+                    continue
                 cols = [c for c in table.columns if c.name in old_columns[table.name]]
                 out[table.name] = conn.execute(select(*cols).order_by(*table.primary_key.columns)).all()
         return out
@@ -259,6 +261,8 @@ def test_release_rows_upgrade_on_postgresql(tmp_path, postgres):
     with pg.engine.begin() as conn:
         plain = MetaData()  # the old columns only, without the models' Python-side defaults
         for table in Base.metadata.sorted_tables:
+            if table.name not in before:
+                continue
             cols = [Column(c.name, c.type) for c in table.columns if c.name in old_columns[table.name]]
             if before[table.name]:
                 conn.execute(Table(table.name, plain, *cols).insert(), [dict(zip([c.name for c in cols], r)) for r in before[table.name]])

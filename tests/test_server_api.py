@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 
 from server.main import create_app
 from server.settings import Settings
+from server.testing import agent_episode
 
 ADMIN = {"Authorization": "Bearer test-admin"}
 LEVEL = 1_000_000_000
@@ -29,7 +30,10 @@ def client(app):
 
 
 def new_episode(client, **kw) -> dict:
-    r = client.post("/api/episodes", json={"env": "gaussian", "level": LEVEL, **kw})
+    body = {"env": "gaussian", "level": LEVEL, **kw}
+    if "agent" in kw:  # answered at once, or as a play to poll (the first play also starts the agent processes)
+        return agent_episode(client, body)
+    r = client.post("/api/episodes", json=body)
     assert r.status_code == 201, r.text
     return r.json()
 
@@ -450,3 +454,49 @@ def test_scene_cache_lives_on_the_app_and_is_bounded_by_the_settings(tmp_path):
         assert scenes.loads == 3  # the most recent level was kept
         assert c.get(f"/api/replays/{ids[0]}/scene.png").status_code == 200
         assert scenes.loads == 4 and len(scenes) == 2  # the first was dropped
+
+
+def test_an_agent_episode_that_plays_on_is_answered_202_and_polled(tmp_path):
+    """No request waits for a long agent episode: past `agent_wait_s` the answer is 202 with a play,
+    which says `playing` until the episode is stored, then `done` with it."""
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'p.db'}", agent_wait_s=0.0, create_demo=False))
+    with TestClient(app) as c:
+        r = c.post("/api/episodes", json={"env": "gaussian", "level": LEVEL, "agent": "exhaustive"})
+        assert r.status_code == 202, r.text
+        play = r.json()
+        assert play["status"] == "playing" and play["episode"] is None and r.headers["Location"] == play["url"]
+        for _ in range(300):
+            play = c.get(play["url"]).json()
+            if play["status"] != "playing":
+                break
+            time.sleep(0.05)
+        assert play["status"] == "done", play
+        e = play["episode"]
+        assert e["done"] and e["agent"] == "exhaustive" and e["level"] == LEVEL and e["replay_id"]
+        assert c.get(f"/api/episodes/{e['id']}").json() == e
+        assert len(c.get(f"/api/episodes/{e['id']}/steps").json()) == e["step"]
+        assert c.get("/api/episodes/plays/nope").status_code == 404
+
+
+def test_a_play_that_fails_says_why_and_a_restart_fails_the_plays_it_left(tmp_path):
+    from server import models
+
+    url = f"sqlite:///{tmp_path / 'f.db'}"
+    app = create_app(Settings(database_url=url, agent_wait_s=0.0, create_demo=False, agent_workers=0))
+    with TestClient(app) as c:
+        r = c.post("/api/episodes", json={"env": "terrain", "level": LEVEL, "agent": "handcrafted"})
+        if r.status_code == 202:  # the refusal came after the wait: the play records it
+            for _ in range(100):
+                play = c.get(r.json()["url"]).json()
+                if play["status"] != "playing":
+                    break
+                time.sleep(0.05)
+            assert play["status"] == "failed" and "only works" in play["error"]
+        else:
+            assert r.status_code == 422 and "only works" in r.text
+        with app.state.db.session() as s:
+            s.add(models.Play(id="left", status="playing", env="gaussian", agent="spatial", level=1))
+            s.commit()
+    with TestClient(create_app(Settings(database_url=url, create_demo=False))) as c:
+        play = c.get("/api/episodes/plays/left").json()
+        assert play["status"] == "failed" and "server stopped" in play["error"]

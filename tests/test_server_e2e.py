@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from server.live import rebuild
-from server.testing import ServerProcess
+from server.testing import ServerProcess, agent_episode
 from vsearch_core.envs.specs import make_spec
 
 ADMIN = {"Authorization": "Bearer e2e-admin"}
@@ -39,7 +39,7 @@ def test_real_server_serves_api_pages_and_a_participant(db_url, tmp_path):
         chunked = http.post("/api/episodes", content=(b" " * 8192 for _ in range(20)),
                             headers={"Content-Type": "application/json"})
         assert chunked.status_code == 413  # no Content-Length, still refused at the limit
-        agent = http.post("/api/episodes", json={"env": "gaussian", "level": 1_000_000_003, "agent": "greedy"}).json()
+        agent = agent_episode(http, {"env": "gaussian", "level": 1_000_000_003, "agent": "greedy"})
         assert agent["done"] and http.get(f"/api/replays/{agent['replay_id']}/scene.png").status_code == 200
 
 

@@ -2,24 +2,35 @@
 
 from __future__ import annotations
 
+import asyncio
+import logging
+
 from fastapi import APIRouter, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse
 from sqlalchemy import select
 
 from vsearch_core.engine import Action
-from vsearch_core.envs.specs import STUDY_LEVEL_START
+from vsearch_core.envs.specs import STUDY_LEVEL_START, SpecError
 from vsearch_core.viz import encode_png
 
 from .. import models
 from ..deps import ComputeDep, DbDep, LivesDep, SessionDep, SettingsDep, is_admin
+from ..errors import DomainError
+from ..limits import Refused
 from ..live import current_view
 from ..players import check_agent
-from ..schemas import EpisodeCreate, EpisodePublic, StepCreate, StepPublic, StepRecord
+from ..schemas import AgentPlay, EpisodeCreate, EpisodePublic, StepCreate, StepPublic, StepRecord
 from ..services.episodes import (
     API_KINDS,
     api_episode,
+    begin_play,
+    complete_play,
     episode_public,
+    fail_play,
+    get_play,
     limit_episodes,
+    play_public,
     play_spec,
     start_episode,
     store_agent_episode,
@@ -28,15 +39,21 @@ from ..steps import apply_step
 from ..study_store import level_is_private
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
+log = logging.getLogger("vsearch.server")
 PNG = {"content": {"image/png": {}}, "description": "a PNG image"}
 
 
 @router.post("", status_code=201, response_model=EpisodePublic,
-             responses={429: {"description": "this client's episode quota is spent (Retry-After)"},
+             responses={202: {"model": AgentPlay, "description": "the agent plays on: poll the play's url"},
+                        429: {"description": "this client's episode quota is spent (Retry-After)"},
                         503: {"description": "the agent players are busy (Retry-After)"}})
 async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, session: SessionDep, lives: LivesDep,
                          settings: SettingsDep, compute: ComputeDep) -> EpisodePublic:
-    """Start an episode on (env, level); with `agent`, that agent plays it to the end now (in the agent pool)."""
+    """Start an episode on (env, level); with `agent`, that agent plays it to the end (in the agent pool).
+
+    An agent episode that ends within `agent_wait_s` (1 s) is answered 201 with the episode; one
+    that plays on is answered 202 with a play whose `url` says `done` and gives the episode
+    once it is stored."""
     spec = play_spec(body, request, settings)
     if body.level >= STUDY_LEVEL_START and not is_admin(request) and level_is_private(session, body.level):
         raise HTTPException(403, "levels from 2**62 up belong to human studies and are private; "
@@ -44,9 +61,39 @@ async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, sessi
     limit_episodes(request)
     if body.agent is None:
         return await run_in_threadpool(_start_api_episode, spec, body.level, db, session, lives)
-    rows = await compute.play(spec.name, tuple(spec.grid), body.agent, None, body.level, body.seed, body.deterministic,
-                              check=lambda: check_agent(session, settings.resolved_data_dir(), body.agent, spec))
-    return await run_in_threadpool(store_agent_episode, rows, db, session)
+    playing = asyncio.ensure_future(compute.play(
+        spec.name, tuple(spec.grid), body.agent, None, body.level, body.seed, body.deterministic,
+        check=lambda: check_agent(session, settings.resolved_data_dir(), body.agent, spec)))
+    await asyncio.wait({playing}, timeout=settings.agent_wait_s)
+    if playing.done():
+        return await run_in_threadpool(store_agent_episode, playing.result(), db, session)
+    play = await run_in_threadpool(begin_play, db, session, spec, body.agent, body.level)
+    background = request.app.state.background  # held here until done, so the task is not collected
+    task = asyncio.create_task(_finish_play(db, play.id, playing))
+    background.add(task)
+    task.add_done_callback(background.discard)
+    answer = await run_in_threadpool(play_public, session, play)
+    return JSONResponse(answer.model_dump(), status_code=202, headers={"Location": answer.url})
+
+
+async def _finish_play(db, play_id: str, playing: asyncio.Future) -> None:
+    """Store a play's episode when its agent is done, or record why it failed."""
+    try:
+        rows = await playing
+    except (DomainError, Refused, HTTPException, SpecError) as err:
+        await run_in_threadpool(fail_play, db, play_id, getattr(err, "detail", None) or str(err))
+        return
+    except Exception as err:  # a background task has no caller: whatever broke is recorded on the play
+        log.exception("agent play %s failed", play_id)
+        await run_in_threadpool(fail_play, db, play_id, f"{type(err).__name__}: {err}")
+        return
+    await run_in_threadpool(complete_play, db, play_id, rows)
+
+
+@router.get("/plays/{play_id}", response_model=AgentPlay)
+def read_play(play_id: str, session: SessionDep) -> AgentPlay:
+    """An agent episode answered 202: `playing`, then `done` with the episode, or `failed` with why."""
+    return get_play(session, play_id)
 
 
 def _start_api_episode(spec, level: int, db, session, lives) -> EpisodePublic:

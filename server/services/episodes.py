@@ -2,6 +2,7 @@
 
 - `new_episode_row` / `start_episode`: a new episode of any kind (API, agent, practice, trial);
 - `store_agent_episode`: an agent episode played whole, stored in one transaction;
+- plays: an agent episode that outlived its request (202), polled by id until stored;
 - `episode_path` / `visited_cells`: read-outs of the stored steps;
 - the API's public shape, which spec a request may play, and its episode quota.
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 
 from fastapi import Request
-from sqlalchemy import insert, select
+from sqlalchemy import insert, select, update
 from sqlalchemy.orm import Session
 
 from vsearch_core.engine import SearchEngine
@@ -24,7 +25,7 @@ from ..errors import Invalid, NotFound
 from ..limits import client_key
 from ..live import new_engine
 from ..models import EpisodeKind
-from ..schemas import EpisodeMetrics, EpisodePublic
+from ..schemas import AgentPlay, EpisodeMetrics, EpisodePublic
 
 
 def new_episode_row(spec: EnvSpec, level: int, start, targets, *, kind: str, agent: str | None = None,
@@ -71,6 +72,56 @@ def store_agent_episode(rows: dict, db, session: Session) -> EpisodePublic:
     with db.transaction(session):
         episode = add_agent_episode(session, rows)
     return episode_public(episode)
+
+
+# ---- plays: agent episodes that outlive their request --------------------------------------
+
+PLAYING, DONE, FAILED = "playing", "done", "failed"
+
+
+def begin_play(db, session: Session, spec: EnvSpec, agent: str, level: int) -> models.Play:
+    play = models.Play(id=models.new_id(), status=PLAYING, env=spec.name, agent=agent, level=int(level),
+                       created_at=models.utcnow())
+    with db.transaction(session):
+        session.add(play)
+    return play
+
+
+def complete_play(db, play_id: str, rows: dict) -> None:
+    """Store the finished episode and mark its play done, in one transaction (a session of its own:
+    the request that started the play has been answered)."""
+    with db.session() as session, db.transaction(session):
+        episode = add_agent_episode(session, rows)
+        session.execute(update(models.Play).where(models.Play.id == play_id)
+                        .values(status=DONE, episode_id=episode.id, finished_at=models.utcnow()))
+
+
+def fail_play(db, play_id: str, error: str) -> None:
+    with db.session() as session, db.transaction(session):
+        session.execute(update(models.Play).where(models.Play.id == play_id)
+                        .values(status=FAILED, error=error[:2000], finished_at=models.utcnow()))
+
+
+def recover_plays(db) -> int:
+    """Plays a previous process left playing cannot finish (their agent processes are gone)."""
+    with db.session() as session, db.transaction(session):
+        return session.execute(update(models.Play).where(models.Play.status == PLAYING).values(
+            status=FAILED, error="the server stopped while the agent played; ask for the episode again",
+            finished_at=models.utcnow())).rowcount
+
+
+def play_public(session: Session, play: models.Play) -> AgentPlay:
+    episode = session.get(models.Episode, play.episode_id) if play.episode_id else None
+    return AgentPlay(id=play.id, status=play.status, env=play.env, agent=play.agent, level=play.level,
+                     url=f"/api/episodes/plays/{play.id}", episode=episode_public(episode) if episode else None,
+                     error=play.error)
+
+
+def get_play(session: Session, play_id: str) -> AgentPlay:
+    play = session.get(models.Play, play_id)
+    if play is None:
+        raise NotFound("no such play")
+    return play_public(session, play)
 
 
 def episode_path(session: Session, episode) -> list[list[int]]:

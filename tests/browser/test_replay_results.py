@@ -7,6 +7,8 @@ import base64
 import pytest
 from playwright.sync_api import expect
 
+from server.testing import agent_episode
+
 pytestmark = pytest.mark.browser
 
 LEVEL = 1_000_000_000  # the first held-out test level
@@ -16,9 +18,7 @@ PNG_1x1 = base64.b64decode(
 
 
 def agent_replay(live_server, agent: str, level: int = LEVEL) -> dict:
-    response = live_server.public.post("/api/episodes", json={"env": "gaussian", "level": level, "agent": agent})
-    assert response.status_code == 201, response.text
-    replay_id = response.json()["replay_id"]
+    replay_id = agent_episode(live_server.public, {"env": "gaussian", "level": level, "agent": agent})["replay_id"]
     replay = live_server.public.get(f"/api/replays/{replay_id}").json()
     return replay
 
