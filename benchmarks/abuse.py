@@ -49,6 +49,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 from serve_load import RawConnection as _RawConnection  # noqa: E402
+from serve_load import pct  # noqa: E402
 
 from server.testing import ServerProcess, bomb_checkpoint, child_pids, rss_bytes  # noqa: E402
 
@@ -261,13 +262,6 @@ async def players(url: str, n: int, seconds: float, think_s: float) -> tuple[lis
 
     await asyncio.gather(*(one(i) for i in range(n)))
     return lat, errors
-
-
-def pct(xs: list[float], q: float) -> float:
-    if not xs:
-        return float("nan")
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
 
 
 def _is_tracker(pid: int) -> bool:

@@ -30,6 +30,9 @@ from pathlib import Path
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from serve_load import pct  # noqa: E402
 
 from server.testing import ServerProcess, agent_episode  # noqa: E402
 
@@ -46,11 +49,6 @@ def untrained_spatial(path: Path) -> Path:
     torch.manual_seed(0)
     return save_checkpoint(path, make_agent("spatial", (10, 10), read_position=False), env="gaussian",
                            train_levels=None, config={}, global_step=0)
-
-
-def pct(xs: list[float], q: float) -> float:
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
 
 
 def measure(client: httpx.Client, env: str, agent: str | None, levels: int) -> dict:

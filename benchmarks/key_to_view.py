@@ -32,7 +32,7 @@ from urllib.parse import urlsplit
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from serve_load import RawConnection  # noqa: E402
+from serve_load import RawConnection, pct  # noqa: E402
 
 from server.testing import ServerProcess  # noqa: E402
 
@@ -122,11 +122,6 @@ async def participant(url: str, i: int, args, out: dict[str, list[float]]) -> No
             out["two_requests"].append(time.perf_counter() - t)
     await raw.close()
     await api_raw.close()
-
-
-def pct(xs: list[float], q: float) -> float:
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
 
 
 def main() -> int:

@@ -44,6 +44,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from server.testing import ServerProcess  # noqa: E402
 
 MOVES = ("UP", "DOWN", "LEFT", "RIGHT")  # no INDICATE, so no episode ends before its last step
+
+
+def pct(xs: list[float], q: float) -> float:
+    """The q-th percentile (nearest rank) of `xs`; nan when empty. The benchmarks' one definition."""
+    if not xs:
+        return float("nan")
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
 TEST_LEVEL_START = 1_000_000_000
 RETRIES = 5
 
@@ -169,8 +177,7 @@ class Timings:
     server_cpu: float = float("nan")  # CPU seconds of the server process attributed to these requests
 
     def pct(self, q: float) -> float:
-        xs = sorted(self.seconds)
-        return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
+        return pct(self.seconds, q)
 
     def row(self) -> dict:
         return {

@@ -433,14 +433,19 @@ def test_each_tab_gets_its_own_timeline_and_nothing_autoplays(server, gaussian, 
         assert second.step >= 2 and first.step == 5 and not first._playing
         assert first.layer is not second.layer
         # the side panel needs no scrolling at 1366×768: no scrollable box in it overflows
-        overflowing = pages[0].evaluate(
-            """() => [...document.querySelectorAll('*')].filter(e => {
-                   const s = getComputedStyle(e);
-                   return /(auto|scroll)/.test(s.overflowY) && e.scrollHeight > e.clientHeight + 2 && e.clientHeight > 0;
-               }).length"""
-        )
+        # (the panel's boxes animate open: on a loaded machine give the layout a few seconds to settle)
+        for _ in range(20):
+            overflowing = pages[0].evaluate(
+                """() => [...document.querySelectorAll('*')].filter(e => {
+                       const s = getComputedStyle(e);
+                       return /(auto|scroll)/.test(s.overflowY) && e.scrollHeight > e.clientHeight + 2 && e.clientHeight > 0;
+                   }).map(e => `${e.tagName}.${e.className} ${e.scrollHeight}>${e.clientHeight}`)"""
+            )
+            if not overflowing:
+                break
+            time.sleep(0.5)
         pages[0].screenshot(path=str(artifacts_dir() / "viewer-1366x768.png"))
-        assert overflowing == 0
+        assert overflowing == [], overflowing
         pages[1].close()
         deadline = time.time() + 30
         while len(hub.viewers) > 1 and time.time() < deadline:
