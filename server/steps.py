@@ -34,6 +34,20 @@ _UPDATE_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_
                            truncated=bindparam("u_truncated")))
 _FINISH_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
                    .values(finished_at=bindparam("u_finished_at"), replay_id=bindparam("u_replay_id")))
+# the cached engine's step, committed only if the row is still where that engine stood: one
+# statement instead of a SELECT and an UPDATE, so a step costs one round trip to the database less
+_ADVANCE_EPISODE = (update(_EPISODES)
+                    .where(_EPISODES.c.id == bindparam("episode_id"), _EPISODES.c.step == bindparam("expect"),
+                           _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False),
+                           _EPISODES.c.kind.in_(bindparam("kinds", expanding=True)))
+                    .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
+                            found=bindparam("u_found"), terminated=bindparam("u_terminated"),
+                            truncated=bindparam("u_truncated"))
+                    .returning(*_EPISODES.c))
+
+
+class _Stale(Exception):
+    """The episode row is not where the cached engine stood (another worker, a time limit): go the slow way."""
 
 
 class RowSnapshot(SimpleNamespace):
@@ -67,6 +81,11 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             raise NotFound("no such episode")
     entry = lives.entry(episode_id)
     with entry.lock:
+        engine = entry.engine
+        if engine is not None and not engine.done[0] and int(engine.steps[0]) == seq - 1:
+            answer = _step_cached(db, session, entry, episode_id, seq, code, client_ts, kinds)
+            if answer is not None:
+                return answer
         episode = load_episode(session, episode_id)
         if episode is None or episode.kind not in kinds:
             raise NotFound("no such episode")
@@ -111,6 +130,44 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             entry.engine = None
             raise
         return episode, step
+
+
+def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: int, code: int,
+                 client_ts: float | None, kinds: tuple[str, ...]):
+    """The usual key press: the cached engine is at seq - 1, so step it and commit the step if the
+    row agrees (UPDATE ... WHERE step = seq - 1 RETURNING the row, then the step's INSERT).
+    None when the row disagrees; the engine is then dropped and the caller takes the slow path."""
+    engine = entry.engine
+    result = engine.step(np.array([code], dtype=np.int64))
+    values = step_values(
+        episode_id, seq, code, result.position[0], reward=result.reward[0], found_now=result.found_now[0],
+        found=engine.found[0].sum(), terminated=result.terminated[0], truncated=result.truncated[0],
+        server_ts=models.utcnow(), client_ts=client_ts)
+    step = RowSnapshot(**values)
+    try:
+        with db.transaction(session):
+            row = session.execute(_ADVANCE_EPISODE, {
+                "episode_id": episode_id, "expect": seq - 1, "kinds": list(kinds), "u_step": seq, "u_row": step.row,
+                "u_col": step.col, "u_found": step.found, "u_terminated": step.terminated,
+                "u_truncated": step.truncated}).mappings().one_or_none()
+            if row is None:
+                raise _Stale
+            session.execute(_INSERT_STEP, [values])
+            episode = EpisodeSnapshot(**row)
+            if episode.done:
+                episode.finished_at = step.server_ts
+                replay = replay_of(session, episode, pending=[step])
+                episode.replay_id = replay.id
+                session.execute(_FINISH_EPISODE, {"episode_id": episode_id, "u_finished_at": episode.finished_at,
+                                                  "u_replay_id": replay.id})
+                session.add(replay)
+    except (_Stale, IntegrityError):  # rolled back; the slow path rebuilds the engine and answers
+        entry.engine = None
+        return None
+    except BaseException:
+        entry.engine = None
+        raise
+    return episode, step
 
 
 def truncate_episode(db: Database, session: Session, lives: LiveEpisodes, episode_id: str) -> models.Episode:
