@@ -95,13 +95,7 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             raise Conflict(f"the episode is over after {episode.step} steps; no more steps are accepted")
         if seq != episode.step + 1:
             raise Conflict(f"expected seq {episode.step + 1} (or {episode.step} to retry the last step), got {seq}")
-        engine = entry.engine_at(session, episode)
-        result = engine.step(np.array([code], dtype=np.int64))
-        values = step_values(
-            episode.id, seq, code, result.position[0], reward=result.reward[0], found_now=result.found_now[0],
-            found=engine.found[0].sum(), terminated=result.terminated[0], truncated=result.truncated[0],
-            server_ts=models.utcnow(), client_ts=client_ts)
-        step = RowSnapshot(**values)
+        values, step = _engine_step(entry.engine_at(session, episode), episode.id, seq, code, client_ts)
         episode.step, episode.row, episode.col, episode.found = seq, step.row, step.col, step.found
         episode.terminated, episode.truncated = step.terminated, step.truncated
         replay = None
@@ -132,18 +126,22 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
         return episode, step
 
 
-def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: int, code: int,
-                 client_ts: float | None, kinds: tuple[str, ...]):
-    """The usual key press: the cached engine is at seq - 1, so step it and commit the step if the
-    row agrees (UPDATE ... WHERE step = seq - 1 RETURNING the row, then the step's INSERT).
-    None when the row disagrees; the engine is then dropped and the caller takes the slow path."""
-    engine = entry.engine
+def _engine_step(engine, episode_id: str, seq: int, code: int, client_ts: float | None) -> tuple[dict, RowSnapshot]:
+    """Step the engine by `code`: the new step row's values, and the same as a snapshot."""
     result = engine.step(np.array([code], dtype=np.int64))
     values = step_values(
         episode_id, seq, code, result.position[0], reward=result.reward[0], found_now=result.found_now[0],
         found=engine.found[0].sum(), terminated=result.terminated[0], truncated=result.truncated[0],
         server_ts=models.utcnow(), client_ts=client_ts)
-    step = RowSnapshot(**values)
+    return values, RowSnapshot(**values)
+
+
+def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: int, code: int,
+                 client_ts: float | None, kinds: tuple[str, ...]):
+    """The usual key press: the cached engine is at seq - 1, so step it and commit the step if the
+    row agrees (UPDATE ... WHERE step = seq - 1 RETURNING the row, then the step's INSERT).
+    None when the row disagrees; the engine is then dropped and the caller takes the slow path."""
+    values, step = _engine_step(entry.engine, episode_id, seq, code, client_ts)
     try:
         with db.transaction(session):
             row = session.execute(_ADVANCE_EPISODE, {
