@@ -175,6 +175,7 @@ class Timings:
     seconds: list[float]
     wall: float
     server_cpu: float = float("nan")  # CPU seconds of the server process attributed to these requests
+    context: dict | None = None
 
     def pct(self, q: float) -> float:
         return pct(self.seconds, q)
@@ -185,6 +186,26 @@ class Timings:
             "p99_ms": 1e3 * self.pct(99), "mean_ms": 1e3 * statistics.fmean(self.seconds), "per_s": len(self.seconds) / self.wall,
             "server_cpu_ms_per_request": 1e3 * self.server_cpu / len(self.seconds),
         }
+
+
+async def settle(pid: int, quiet_cpu_s: float = 0.05, limit_s: float = 180.0) -> float:
+    """Wait until the server's process tree uses under `quiet_cpu_s` of CPU in a second: `vsearch serve`
+    starts its agent processes in the background, and a floor measured while they import torch
+    would be slow and ease every ratio against it. Returns the seconds waited."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < limit_s:
+        c0 = cpu_seconds(pid)
+        await asyncio.sleep(1.0)
+        if cpu_seconds(pid) - c0 < quiet_cpu_s:
+            break
+    return time.perf_counter() - t0
+
+
+async def measured_floor(client, pid: int, args: argparse.Namespace, dropped: list[str]) -> Timings:
+    cpu0 = cpu_seconds(pid)
+    floor = await health_floor(client, args.players, max(10, args.steps // 4), args.think_ms / 1e3, dropped)
+    floor.server_cpu = cpu_seconds(pid) - cpu0
+    return floor
 
 
 async def health_floor(client, players: int, per_player: int, think_s: float, dropped: list[str]) -> Timings:
@@ -236,9 +257,8 @@ async def run(url: str, pid: int, args: argparse.Namespace):
     dropped: list[str] = []
     try:
         await call(client.player(), "GET", "/api/health", None, dropped)
-        cpu0 = cpu_seconds(pid)
-        floor = await health_floor(client, args.players, max(10, args.steps // 4), args.think_ms / 1e3, dropped)
-        floor.server_cpu = cpu_seconds(pid) - cpu0
+        settled_s = await settle(pid)
+        floors = [await measured_floor(client, pid, args, dropped)]
         step_lat: list[float] = []
         retry_lat: list[float] = []
         problems: list[str] = []
@@ -247,9 +267,13 @@ async def run(url: str, pid: int, args: argparse.Namespace):
         ids = await asyncio.gather(*(play(conns[i], i, args.steps, args.retry_rate, args.think_ms / 1e3, step_lat,
                                           retry_lat, problems, dropped) for i in range(args.players)))
         wall, cpu, client_cpu = time.perf_counter() - t0, cpu_seconds(pid) - cpu0, time.process_time() - client0
+        floors.append(await measured_floor(client, pid, args, dropped))
     finally:
         await client.close()
     n = len(step_lat) + len(retry_lat)  # the play phase's server CPU also covers episode creation and retries
+    # the floor is the faster of the two, so that a floor measured while something else ran never eases the bar
+    floor = max(floors, key=lambda f: len(f.seconds) / f.wall)
+    floor.context = {"floor_per_s_before_after": [len(f.seconds) / f.wall for f in floors], "settled_s": settled_s}
     out = [floor, Timings("POST .../steps (new step)", step_lat, wall, cpu * len(step_lat) / n)]
     if retry_lat:
         out.append(Timings("POST .../steps (retried seq)", retry_lat, wall, cpu * len(retry_lat) / n))
@@ -330,7 +354,7 @@ def main() -> int:
               "baseline": floor["name"], "rows": rows, "steps_per_s": step["per_s"], "step_p50_ms": step["p50_ms"],
               "step_p95_ms": step["p95_ms"], "bar_p95_ms": 50.0, "storage": check, "problems": problems[:20],
               "resent_after_dropped_connection": len(dropped), "client_cpu_ms_per_step": client_ms,
-              "cpus": os.cpu_count(), "load_average": os.getloadavg(), "ok": check["ok"] and not problems}
+              **timings[0].context, "cpus": os.cpu_count(), "load_average": os.getloadavg(), "ok": check["ok"] and not problems}
     if args.json:
         print(json.dumps(result))
         return 0 if result["ok"] else 1
@@ -338,7 +362,10 @@ def main() -> int:
           f"against vsearch serve --workers {args.workers} ({'SQLite WAL' if args.backend == 'sqlite' else 'PostgreSQL'}) "
           f"on {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.1f}")
-    print(f"baseline: {floor['name']}, the same players at the same pace")
+    before, after = timings[0].context["floor_per_s_before_after"]
+    print(f"baseline: {floor['name']}, the same players at the same pace, measured before and after the steps "
+          f"({before:.0f} and {after:.0f} req/s; the faster is the floor), once the server was idle "
+          f"({timings[0].context['settled_s']:.0f} s after its start)")
     print(f"{'request':<30}{'n':>7}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'req/s':>9}{'p50 ×':>8}{'p95 ×':>8}"
           f"{'cpu ms':>8}{'cpu ×':>7}")
     for r in rows:

@@ -102,7 +102,8 @@ def require_admin(request: Request, authorization: Annotated[str | None, Header(
 AdminDep = Annotated[None, Depends(require_admin)]
 
 
-def _participant(session: Session, token: str | None) -> models.Participant:
+def participant_of(session: Session, token: str | None) -> models.Participant:
+    """The participant whose token this is; 401 without a token or for an unknown one."""
     if not token:
         raise HTTPException(401, "participant token required: send the X-Participant-Token header from join")
     participant = session.scalar(select(models.Participant).where(models.Participant.token == token))
@@ -111,9 +112,11 @@ def _participant(session: Session, token: str | None) -> models.Participant:
     return participant
 
 
-def current_participant(session: SessionDep,
-                        x_participant_token: Annotated[str | None, Header(max_length=128)] = None) -> models.Participant:
-    return _participant(session, x_participant_token)
+ParticipantToken = Annotated[str | None, Header(max_length=128)]
+
+
+def current_participant(session: SessionDep, x_participant_token: ParticipantToken = None) -> models.Participant:
+    return participant_of(session, x_participant_token)
 
 
 def current_participant_or_query(
@@ -121,7 +124,7 @@ def current_participant_or_query(
     x_participant_token: Annotated[str | None, Header(max_length=128)] = None,
     token: Annotated[str | None, Query(max_length=128, description="the participant token, for <img> tags")] = None,
 ) -> models.Participant:
-    return _participant(session, x_participant_token or token)
+    return participant_of(session, x_participant_token or token)
 
 
 ParticipantDep = Annotated[models.Participant, Depends(current_participant)]

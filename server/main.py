@@ -272,7 +272,7 @@ def ensure_demo_study(db: Database) -> None:
 
 def init_database(settings: Settings) -> tuple[Database, AdminToken]:
     private_sqlite_file(settings.database_url)
-    db = Database(settings.database_url, sqlite_synchronous=settings.sqlite_synchronous)
+    db = Database(settings.database_url, sqlite_synchronous=settings.sqlite_synchronous, background_checkpoints=True)
     db.upgrade()  # raises migrate.DatabaseTooNew before touching a newer database
     admin = admin_token(db, settings)
     if settings.create_demo:
@@ -300,6 +300,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             anyio.to_thread.current_default_thread_limiter().total_tokens = settings.threads
         if settings.agent_prewarm:
             compute.prewarm()
+        db.start_checkpoints()
         jobs.start()
         resumed = jobs.pickup() if settings.jobs_recovered else jobs.recover(settings.resume_jobs)
         if resumed and not settings.jobs_recovered:

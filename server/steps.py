@@ -35,11 +35,12 @@ _UPDATE_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_
 _FINISH_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
                    .values(finished_at=bindparam("u_finished_at"), replay_id=bindparam("u_replay_id")))
 # the cached engine's step, committed only if the row is still where that engine stood: one
-# statement instead of a SELECT and an UPDATE, so a step costs one round trip to the database less
+# statement instead of a SELECT and an UPDATE, so a step costs one round trip to the database less.
+# The episode's kind is checked on the returned row (rolled back if wrong): an expanding IN
+# parameter cost more to render on every step than the rest of the statement.
 _ADVANCE_EPISODE = (update(_EPISODES)
                     .where(_EPISODES.c.id == bindparam("episode_id"), _EPISODES.c.step == bindparam("expect"),
-                           _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False),
-                           _EPISODES.c.kind.in_(bindparam("kinds", expanding=True)))
+                           _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False))
                     .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
                             found=bindparam("u_found"), terminated=bindparam("u_terminated"),
                             truncated=bindparam("u_truncated"))
@@ -142,23 +143,14 @@ def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: in
     row agrees (UPDATE ... WHERE step = seq - 1 RETURNING the row, then the step's INSERT).
     None when the row disagrees; the engine is then dropped and the caller takes the slow path."""
     values, step = _engine_step(entry.engine, episode_id, seq, code, client_ts)
+    advance = {"episode_id": episode_id, "expect": seq - 1, "u_step": seq, "u_row": step.row,
+               "u_col": step.col, "u_found": step.found, "u_terminated": step.terminated,
+               "u_truncated": step.truncated}
     try:
-        with db.transaction(session):
-            row = session.execute(_ADVANCE_EPISODE, {
-                "episode_id": episode_id, "expect": seq - 1, "kinds": list(kinds), "u_step": seq, "u_row": step.row,
-                "u_col": step.col, "u_found": step.found, "u_terminated": step.terminated,
-                "u_truncated": step.truncated}).mappings().one_or_none()
-            if row is None:
-                raise _Stale
-            session.execute(_INSERT_STEP, [values])
-            episode = EpisodeSnapshot(**row)
-            if episode.done:
-                episode.finished_at = step.server_ts
-                replay = replay_of(session, episode, pending=[step])
-                episode.replay_id = replay.id
-                session.execute(_FINISH_EPISODE, {"episode_id": episode_id, "u_finished_at": episode.finished_at,
-                                                  "u_replay_id": replay.id})
-                session.add(replay)
+        if not (step.terminated or step.truncated):
+            episode = _advance_on_connection(db, advance, values, kinds)
+        else:
+            episode = _advance_and_finish(db, session, advance, values, step, kinds)
     except (_Stale, IntegrityError):  # rolled back; the slow path rebuilds the engine and answers
         entry.engine = None
         return None
@@ -166,6 +158,41 @@ def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: in
         entry.engine = None
         raise
     return episode, step
+
+
+def _advance_on_connection(db: Database, advance: dict, values: dict, kinds: tuple[str, ...]) -> EpisodeSnapshot:
+    """A step that does not end the episode: two statements on a plain Core connection. The ORM
+    session's bookkeeping around them cost as much as the step's engine and SQL together."""
+    with db.engine.connect() as conn:
+        with db.writing():
+            try:
+                row = conn.execute(_ADVANCE_EPISODE, advance).mappings().one_or_none()
+                if row is None or row["kind"] not in kinds:
+                    raise _Stale
+                conn.execute(_INSERT_STEP, values)
+                conn.commit()
+            except BaseException:
+                conn.rollback()
+                raise
+    return EpisodeSnapshot(**row)
+
+
+def _advance_and_finish(db: Database, session: Session, advance: dict, values: dict, step: RowSnapshot,
+                        kinds: tuple[str, ...]) -> EpisodeSnapshot:
+    """The step that ends the episode: the same statements, and its replay, in one session transaction."""
+    with db.transaction(session):
+        row = session.execute(_ADVANCE_EPISODE, advance).mappings().one_or_none()
+        if row is None or row["kind"] not in kinds:
+            raise _Stale
+        session.execute(_INSERT_STEP, values)
+        episode = EpisodeSnapshot(**row)
+        episode.finished_at = step.server_ts
+        replay = replay_of(session, episode, pending=[step])
+        episode.replay_id = replay.id
+        session.execute(_FINISH_EPISODE, {"episode_id": episode.id, "u_finished_at": episode.finished_at,
+                                          "u_replay_id": replay.id})
+        session.add(replay)
+    return episode
 
 
 def truncate_episode(db: Database, session: Session, lives: LiveEpisodes, episode_id: str) -> models.Episode:

@@ -131,6 +131,11 @@ def test_bad_ids_actions_and_bodies(client):
     assert r.status_code == 422 and "action" in r.json()["detail"]
     r = client.post(f"/api/episodes/{e['id']}/steps", content=b"{not json", headers={"Content-Type": "application/json"})
     assert r.status_code == 422
+    for bad, words in (({"action": "UP"}, "seq: Field required"), ({"seq": 1, "action": "UP", "x": 1}, "x: Extra"),
+                       ({"seq": 0, "action": "UP"}, "seq: Input should be greater"), (None, "body")):
+        r = client.post(f"/api/episodes/{e['id']}/steps", json=bad)
+        assert r.status_code == 422 and words in r.json()["detail"] and r.json()["errors"], r.text
+    assert client.get(f"/api/episodes/{e['id']}").json()["step"] == 0  # nothing was stepped
     big = {"env": "gaussian", "level": 1, "pad": "x" * 70_000}
     r = client.post("/api/episodes", json=big)
     assert r.status_code == 413 and "too large" in r.json()["detail"]
@@ -500,3 +505,13 @@ def test_a_play_that_fails_says_why_and_a_restart_fails_the_plays_it_left(tmp_pa
     with TestClient(create_app(Settings(database_url=url, create_demo=False))) as c:
         play = c.get("/api/episodes/plays/left").json()
         assert play["status"] == "failed" and "server stopped" in play["error"]
+
+
+def test_the_step_endpoints_document_their_bodies_and_answers(client):
+    """The key-press endpoints read their bodies themselves (server/hotpath.py); /docs still shows both shapes."""
+    paths = client.get("/openapi.json").json()["paths"]
+    for path, answer in (("/api/episodes/{episode_id}/steps", "StepPublic"), ("/api/session/steps", "SessionStepPublic")):
+        post = paths[path]["post"]
+        body = post["requestBody"]["content"]["application/json"]["schema"]
+        assert post["requestBody"]["required"] and {"seq", "action"} <= set(body["properties"]) and "seq" in body["required"]
+        assert post["responses"]["200"]["content"]["application/json"]["schema"]["$ref"].endswith("/" + answer)

@@ -1,10 +1,14 @@
 """The step transaction: a cached engine's step costs two statements, and a stale cache falls back safely."""
 
+import threading
+import time
+
 import numpy as np
-from sqlalchemy import event, select
+from sqlalchemy import event, func, select
 
 from server import models
 from server.db import Database
+from server.errors import NotFound
 from server.live import LiveEpisodes, current_view, new_engine
 from server.migrate import upgrade
 from server.services.episodes import start_episode
@@ -81,3 +85,70 @@ def test_a_cache_a_step_behind_the_row_answers_the_stored_step(tmp_path):
         assert second.get(eid).engine is None  # stepped past the row, so dropped
         assert s.scalar(select(models.Episode.step).where(models.Episode.id == eid)) == 2
         assert len(list(s.scalars(select(models.Step.seq).where(models.Step.episode_id == eid)))) == 2
+
+
+def test_a_cached_engine_of_another_kind_is_not_stepped(tmp_path):
+    """The kind is checked on the row the UPDATE returns: a participant's cached episode is not the API's."""
+    db, lives = _database(tmp_path), LiveEpisodes(8)
+    eid = _episode(db, lives)
+    with db.session() as s:
+        try:
+            apply_step(db, s, lives, eid, 1, "DOWN", None, kinds=("practice", "trial"))
+        except NotFound:
+            pass
+        else:
+            raise AssertionError("stepped an episode of another kind")
+        assert s.scalar(select(models.Episode.step).where(models.Episode.id == eid)) == 0
+        assert s.scalar(select(func.count()).select_from(models.Step).where(models.Step.episode_id == eid)) == 0
+        _, step = apply_step(db, s, lives, eid, 1, "DOWN", None, kinds=("api",))  # its own kind still steps it
+        assert step.seq == 1
+
+
+def test_writers_of_two_processes_queue_on_the_lock_file(tmp_path):
+    """Two Database objects open the lock file separately, as two worker processes do: one waits for the other."""
+    url = f"sqlite:///{tmp_path / 'lock.db'}"
+    first, second = Database(url), Database(url)
+    order = []
+    inside = threading.Event()
+
+    def hold():
+        with first.writing():
+            inside.set()
+            time.sleep(0.3)
+            order.append("first out")
+
+    thread = threading.Thread(target=hold)
+    thread.start()
+    assert inside.wait(5)
+    t = time.perf_counter()
+    with second.writing():
+        order.append("second in")
+        waited = time.perf_counter() - t
+    thread.join()
+    assert order == ["first out", "second in"] and waited > 0.2
+    assert (tmp_path / "lock.db-writer.lock").exists()
+    first.dispose()
+    second.dispose()
+
+
+def test_the_server_checkpoints_the_wal_from_its_own_thread(tmp_path):
+    """Commits leave the WAL alone (no checkpoint inside a writer's lock); the background thread copies it back."""
+    path = tmp_path / "wal.db"
+    db = Database(f"sqlite:///{path}", background_checkpoints=True)
+    upgrade(db.engine, db.url)
+    with db.engine.connect() as conn:
+        assert conn.exec_driver_sql("PRAGMA wal_autocheckpoint").scalar() == 0
+    lives = LiveEpisodes(8)
+    for _ in range(30):
+        _episode(db, lives)
+    wal = path.with_name(path.name + "-wal")
+    size_before = path.stat().st_size
+    assert wal.stat().st_size > 0
+    db.start_checkpoints(every_s=0.05)
+    deadline = time.time() + 10
+    while path.stat().st_size == size_before and time.time() < deadline:
+        time.sleep(0.05)
+    db.dispose()
+    assert path.stat().st_size > size_before  # the episodes reached the database file itself
+    with Database(f"sqlite:///{path}").session() as s:
+        assert s.scalar(select(func.count()).select_from(models.Episode)) == 30

@@ -17,6 +17,7 @@ from vsearch_core.viz import encode_png
 from .. import models
 from ..deps import ComputeDep, DbDep, LivesDep, SessionDep, SettingsDep, is_admin
 from ..errors import DomainError
+from ..hotpath import json_answer, openapi_body, read_json
 from ..limits import Refused
 from ..live import current_view
 from ..players import check_agent
@@ -117,12 +118,16 @@ def episode_view(episode_id: str, session: SessionDep, lives: LivesDep) -> Respo
                     headers={"Cache-Control": "no-store"})
 
 
-@router.post("/{episode_id}/steps", response_model=StepPublic)
-def step_episode(episode_id: str, body: StepCreate, db: DbDep, session: SessionDep, lives: LivesDep) -> StepPublic:
+@router.post("/{episode_id}/steps", response_model=StepPublic, openapi_extra=openapi_body(StepCreate))
+async def step_episode(episode_id: str, request: Request) -> Response:
     """One action; `seq` must be the steps so far plus one. Re-sending the last seq returns its stored answer."""
-    _, step = apply_step(db, session, lives, episode_id, body.seq, body.action, body.client_ts, kinds=API_KINDS)
-    return StepPublic(seq=step.seq, position=[step.row, step.col], reward=step.reward, found=step.found,
-                      step=step.seq, terminated=step.terminated, truncated=step.truncated)
+    body = await read_json(request, StepCreate)
+    db, lives = request.app.state.db, request.app.state.lives
+    step = await db.run(lambda session: apply_step(db, session, lives, episode_id, body.seq, body.action,
+                                                   body.client_ts, kinds=API_KINDS)[1])
+    return json_answer({"seq": step.seq, "position": [int(step.row), int(step.col)], "reward": float(step.reward),
+                        "found": int(step.found), "step": step.seq, "terminated": bool(step.terminated),
+                        "truncated": bool(step.truncated)})
 
 
 @router.get("/{episode_id}/steps", response_model=list[StepRecord])

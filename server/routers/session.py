@@ -9,7 +9,7 @@ from __future__ import annotations
 import base64
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, Response
+from fastapi import APIRouter, HTTPException, Request, Response
 from sqlalchemy import case, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -21,7 +21,18 @@ from vsearch_core.viz import encode_png
 
 from .. import models
 from ..db import Database
-from ..deps import CachesDep, DbDep, LivesDep, ParticipantDep, ParticipantImgDep, SessionDep, SettingsDep
+from ..deps import (
+    CachesDep,
+    DbDep,
+    LivesDep,
+    ParticipantDep,
+    ParticipantImgDep,
+    ParticipantToken,
+    SessionDep,
+    SettingsDep,
+    participant_of,
+)
+from ..hotpath import json_answer, openapi_body, read_json
 from ..limits import RateLimited
 from ..live import current_view, view_at
 from ..recording import as_utc
@@ -263,12 +274,19 @@ def scene(participant: ParticipantImgDep, session: SessionDep, caches: CachesDep
     return response
 
 
-@router.post("/steps", response_model=SessionStepPublic)
-def step(body: SessionStepCreate, participant: ParticipantDep, db: DbDep, session: SessionDep,
-         lives: LivesDep) -> SessionStepPublic:
+@router.post("/steps", response_model=SessionStepPublic, openapi_extra=openapi_body(SessionStepCreate))
+async def step(request: Request, x_participant_token: ParticipantToken = None) -> Response:
     """One key press as one step, idempotent by seq like /api/episodes/{id}/steps.
 
     Past a trial's time limit the trial is ended instead (409: fetch the session again)."""
+    body = await read_json(request, SessionStepCreate)
+    state = request.app.state
+    answer = await state.db.run(lambda session: _step(state.db, session, state.lives, x_participant_token, body))
+    return json_answer(answer)
+
+
+def _step(db: Database, session: Session, lives, token: str | None, body: SessionStepCreate) -> SessionStepPublic:
+    participant = participant_of(session, token)
     e = _playing(session, participant)
     if not e.done and time_left(e, _protocol(session, participant)) == 0.0:
         truncate_episode(db, session, lives, e.id)
