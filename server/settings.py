@@ -25,8 +25,9 @@ class Settings(BaseSettings):
     """Largest accepted JSON request body, in bytes."""
     upload_limit: int = 16 * 1024 * 1024
     """Largest accepted checkpoint upload, in bytes."""
-    live_episodes: int = 128
-    """How many live episode engines stay in memory (LRU); evicted ones are rebuilt from their steps."""
+    live_episodes: int = 1024
+    """How many live episode engines stay in memory per worker (LRU); evicted ones are rebuilt from
+    their steps, at a scene generation and a replay per key press while the study is too big for it."""
     max_requests: int = 512
     """Requests in progress at once per worker (idle connections not counted); 503 + Retry-After beyond.
     `vsearch serve --limit-concurrency` sets it."""
@@ -36,9 +37,11 @@ class Settings(BaseSettings):
     keyboard makes two (a step and its view) per key press."""
     body_timeout: float = 30.0
     """Seconds a request body may take to arrive (a 16 MB upload on a slow link included); 408 beyond."""
-    live_bytes: int = 256 * 1024 * 1024
+    live_bytes: int = 1024 * 1024 * 1024
     """Memory the live engines of one worker may take, in bytes (a 10x10 gaussian engine counts about
-    5 MB, a 32x32 one about 50 MB); the least recently used are evicted first."""
+    5 MB, a 32x32 one about 50 MB); the least recently used are evicted first. The default holds about
+    200 playing participants per worker: at 256 MB, 150 players on two workers evicted each other's
+    engines on every key press and the server fell to a few steps per second."""
     public_grid_max: int = 20
     """Largest grid side an anonymous client may ask for; larger grids (up to 32) need the admin token."""
     episodes_per_minute: int = 60
