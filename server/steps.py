@@ -7,10 +7,11 @@ client was told can be lost; a retried seq answers with the stored step.
 
 from __future__ import annotations
 
+import functools
 from types import SimpleNamespace
 
 import numpy as np
-from sqlalchemy import bindparam, insert, select, update
+from sqlalchemy import bindparam, cast, insert, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -45,6 +46,30 @@ _ADVANCE_EPISODE = (update(_EPISODES)
                             found=bindparam("u_found"), terminated=bindparam("u_terminated"),
                             truncated=bindparam("u_truncated"))
                     .returning(*_EPISODES.c))
+
+
+# PostgreSQL: the same UPDATE and INSERT as one statement (a data-modifying CTE), sent in
+# autocommit, so a step is one round trip to the server instead of four (BEGIN, UPDATE, INSERT,
+# COMMIT). SQLite has no DML in a CTE, and no round trips to save.
+_STEP_COLUMNS = [c for c in _STEPS.c if c.name != "id"]
+
+
+@functools.cache
+def _advance_in_one_statement(kinds: tuple[str, ...]):
+    advanced = (update(_EPISODES)
+                .where(_EPISODES.c.id == bindparam("episode_id"), _EPISODES.c.step == bindparam("expect"),
+                       _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False),
+                       or_(*(_EPISODES.c.kind == bindparam(f"kind_{i}", k) for i, k in enumerate(kinds))))
+                .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
+                        found=bindparam("u_found"), terminated=bindparam("u_terminated"),
+                        truncated=bindparam("u_truncated"))
+                .returning(*_EPISODES.c)
+                .cte("advanced"))
+    stored = (insert(_STEPS)
+              .from_select([c.name for c in _STEP_COLUMNS],
+                           select(*(cast(bindparam(f"s_{c.name}"), c.type) for c in _STEP_COLUMNS)).select_from(advanced))
+              .cte("stored"))
+    return select(advanced).add_cte(stored)
 
 
 class _Stale(Exception):
@@ -163,6 +188,13 @@ def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: in
 def _advance_on_connection(db: Database, advance: dict, values: dict, kinds: tuple[str, ...]) -> EpisodeSnapshot:
     """A step that does not end the episode: two statements on a plain Core connection. The ORM
     session's bookkeeping around them cost as much as the step's engine and SQL together."""
+    if not db.is_sqlite:
+        params = advance | {f"s_{k}": v for k, v in values.items()}
+        with db.engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+            row = conn.execute(_advance_in_one_statement(kinds), params).mappings().one_or_none()
+        if row is None:
+            raise _Stale
+        return EpisodeSnapshot(**row)
     with db.engine.connect() as conn:
         with db.writing():
             try:

@@ -4,6 +4,8 @@ import threading
 import time
 
 import numpy as np
+import pytest
+from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 from sqlalchemy import event, func, select
 
 from server import models
@@ -18,11 +20,22 @@ from vsearch_core.envs.specs import make_spec
 LEVEL = 1_000_000_000
 
 
-def _database(tmp_path) -> Database:
-    url = f"sqlite:///{tmp_path / 'steps.db'}"
-    db = Database(url)
-    upgrade(db.engine, url)
-    return db
+@pytest.fixture(params=["sqlite", "postgres"])
+def backend(request, tmp_path):
+    """The database URL the step tests run on: a SQLite file, then a throwaway PostgreSQL server
+    (where the cached step is one statement; tests/postgres_server.py)."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'steps.db'}"
+    return new_database(request.getfixturevalue("postgres"))
+
+
+@pytest.fixture
+def _database(backend):
+    def make(_tmp_path=None) -> Database:
+        db = Database(backend)
+        upgrade(db.engine, backend)
+        return db
+    return make
 
 
 def _episode(db, lives):
@@ -33,7 +46,7 @@ def _episode(db, lives):
     return ep.id
 
 
-def test_a_cached_step_is_one_update_and_one_insert(tmp_path):
+def test_a_cached_step_is_one_update_and_one_insert_or_one_statement(tmp_path, _database):
     db, lives = _database(tmp_path), LiveEpisodes(8)
     eid = _episode(db, lives)
     statements = []
@@ -42,10 +55,14 @@ def test_a_cached_step_is_one_update_and_one_insert(tmp_path):
         for seq in range(1, 6):
             statements.clear()
             _, step = apply_step(db, s, lives, eid, seq, "DOWN", None, kinds=("api",))
-            assert step.seq == seq and statements == ["UPDATE", "INSERT"], statements
+            expected = ["UPDATE", "INSERT"] if db.is_sqlite else ["WITH"]  # PostgreSQL: one data-modifying CTE
+            assert step.seq == seq and statements == expected, statements
+        rows = s.execute(select(models.Step.seq, models.Step.row).where(models.Step.episode_id == eid)
+                         .order_by(models.Step.seq)).all()
+        assert [r.seq for r in rows] == [1, 2, 3, 4, 5] and s.get(models.Episode, eid).step == 5
 
 
-def test_two_workers_stepping_one_episode_store_every_step_once_in_order(tmp_path):
+def test_two_workers_stepping_one_episode_store_every_step_once_in_order(tmp_path, _database):
     """Two caches (two worker processes) take turns: each finds its engine stale and rebuilds it."""
     db = _database(tmp_path)
     first, second = LiveEpisodes(8), LiveEpisodes(8)
@@ -69,7 +86,7 @@ def test_two_workers_stepping_one_episode_store_every_step_once_in_order(tmp_pat
     assert episode.step == len(actions) and (episode.row, episode.col) == expected[-1]
 
 
-def test_a_cache_a_step_behind_the_row_answers_the_stored_step(tmp_path):
+def test_a_cache_a_step_behind_the_row_answers_the_stored_step(tmp_path, _database):
     """Both workers' engines stand at step 1; the first commits step 2, then the second is sent the same
     seq (a client's retry landing on the other worker): its engine is stale, so it answers the stored step."""
     db = _database(tmp_path)
@@ -87,7 +104,7 @@ def test_a_cache_a_step_behind_the_row_answers_the_stored_step(tmp_path):
         assert len(list(s.scalars(select(models.Step.seq).where(models.Step.episode_id == eid)))) == 2
 
 
-def test_a_cached_engine_of_another_kind_is_not_stepped(tmp_path):
+def test_a_cached_engine_of_another_kind_is_not_stepped(tmp_path, _database):
     """The kind is checked on the row the UPDATE returns: a participant's cached episode is not the API's."""
     db, lives = _database(tmp_path), LiveEpisodes(8)
     eid = _episode(db, lives)
