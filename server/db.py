@@ -131,8 +131,7 @@ class Database:
         pool and the loop serves other requests meanwhile.
         """
         if self.inline:
-            with self.sessions() as session:
-                return work(session)
+            return self._in_session(work)
         return await run_in_threadpool(self._in_session, work)
 
     def _in_session(self, work: Callable[[Session], T]) -> T:

@@ -121,7 +121,7 @@ def current_participant(session: SessionDep, x_participant_token: ParticipantTok
 
 def current_participant_or_query(
     session: SessionDep,
-    x_participant_token: Annotated[str | None, Header(max_length=128)] = None,
+    x_participant_token: ParticipantToken = None,
     token: Annotated[str | None, Query(max_length=128, description="the participant token, for <img> tags")] = None,
 ) -> models.Participant:
     return participant_of(session, x_participant_token or token)
