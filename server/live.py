@@ -8,6 +8,7 @@ replaying the committed actions through the same engine.
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import sys
 import threading
@@ -95,6 +96,13 @@ class LiveEntry:
     lock: threading.Lock = field(default_factory=threading.Lock)
     engine: SearchEngine | None = None
     owner: LiveEpisodes | None = None
+    # the async step path's step in flight (`server.steps.step_async`): the next request for the
+    # episode waits for it, so one episode's steps are applied one at a time, in order
+    inflight: asyncio.Future | None = None
+    # (seq, action, episode, step) of the step this worker last committed through that path, so that
+    # a client re-sending it (a lost answer) is answered without a trip to the database: a stored
+    # step never changes
+    last: tuple | None = None
 
     @property
     def nbytes(self) -> int:
@@ -150,8 +158,10 @@ class LiveEpisodes:
             e = self._entries.get(episode_id)
             if e is None:
                 e = self._entries[episode_id] = LiveEntry(owner=self)
+                # only a new entry can take the cache over its bounds (a rebuilt engine calls evict()):
+                # summing every entry's bytes on each key press cost 0.3 ms with 150 players
+                self._evict_locked(keep=episode_id)
             self._entries.move_to_end(episode_id)
-            self._evict_locked(keep=episode_id)
             return e
 
     def evict(self) -> None:
@@ -167,7 +177,7 @@ class LiveEpisodes:
             if len(self._entries) <= self.capacity and (self.max_bytes is None or total <= self.max_bytes):
                 break
             e = self._entries[key]
-            if key != keep and not e.lock.locked():
+            if key != keep and not e.lock.locked() and e.inflight is None:
                 total -= e.nbytes
                 del self._entries[key]
 

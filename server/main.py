@@ -25,6 +25,7 @@ from vsearch_core.envs.specs import SpecError
 
 from . import logs, models
 from .caches import Caches
+from .commits import StepCommits
 from .compute import AgentPool
 from .db import Database
 from .deps import admin_authorized, token_hash
@@ -313,6 +314,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             task.cancel()
         compute.shutdown()  # first: a job waiting on an agent process is released at once
         jobs.stop()
+        await app.state.commits.close()
         db.dispose()
 
     # FastAPIOffline serves Swagger UI's and ReDoc's assets from the package, not a CDN, so /docs
@@ -332,6 +334,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.admin_token_generated = secret.generated
     app.state.token_announced = False  # `vsearch serve` prints the token itself
     app.state.lives = LiveEpisodes(settings.live_episodes, settings.live_bytes)
+    app.state.commits = StepCommits(db)  # the step endpoints' group commit (server.commits)
     app.state.caches = Caches.from_settings(settings)
     app.state.background = set()  # agent plays answered 202, until their episode is stored
     app.state.jobs = jobs
@@ -386,7 +389,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         studies,
     )
 
-    for module in (envs, episodes, policies, evaluations, replays, results, studies, session, admin):
+    # the key-press routers first: a request is matched against the routers in this order, and each
+    # router passed costs its own route scan (measured: 11 % of a step's CPU when session came last)
+    for module in (session, episodes, envs, policies, evaluations, replays, results, studies, admin):
         app.include_router(module.router, prefix="/api")
     app.include_router(pages.router)
     app.include_router(admin_pages.router)  # /admin: HTML pages behind the login cookie

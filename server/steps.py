@@ -7,6 +7,7 @@ client was told can be lost; a retried seq answers with the stored step.
 
 from __future__ import annotations
 
+import asyncio
 import functools
 from types import SimpleNamespace
 
@@ -19,6 +20,7 @@ from vsearch_core.engine import Action
 from vsearch_core.metrics import episode_success
 
 from . import models
+from .commits import StepCommits
 from .db import Database
 from .errors import Conflict, NotFound
 from .live import LiveEpisodes
@@ -152,6 +154,64 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
         return episode, step
 
 
+async def step_async(db: Database, commits: StepCommits, lives: LiveEpisodes, episode_id: str, seq: int,
+                     action: str, client_ts: float | None, *, kinds: tuple[str, ...]) -> tuple[EpisodeSnapshot, RowSnapshot]:
+    """`apply_step` for the async endpoints: the usual key press is group-committed (`server.commits`).
+
+    When the cached engine stands at seq - 1, it is stepped here and its step queued for the
+    worker's next group commit; the answer comes once that commit is done. Anything else (no
+    cached engine, a retried or out-of-order seq, a row another worker moved, the step that
+    ends the episode) goes through `apply_step`, which reads the row and decides; a re-sent step
+    this worker committed is answered from memory. One episode's requests are taken one at a
+    time: a request waits for the step in flight before it looks.
+    """
+    code = int(Action[action])
+    entry = lives.get(episode_id)
+    while entry is not None and entry.inflight is not None:
+        await asyncio.wait([entry.inflight])
+    last = None if entry is None else entry.last
+    if last is not None and last[0] == seq and last[1] == code:
+        return last[2], last[3]
+    engine = None if entry is None else entry.engine
+    if engine is not None and not engine.done[0] and int(engine.steps[0]) == seq - 1 and entry.lock.acquire(blocking=False):
+        done = entry.inflight = asyncio.get_running_loop().create_future()
+        try:
+            try:
+                values, step = _engine_step(engine, episode_id, seq, code, client_ts)
+            finally:
+                entry.lock.release()
+            advance = _advance_values(episode_id, seq, step)
+            if step.terminated or step.truncated:
+                episode = await db.run(lambda session: _finish_or_none(db, session, advance, values, step, kinds))
+            else:
+                row = await commits.advance(kinds, advance, values)
+                episode = None if row is None else EpisodeSnapshot(**row)
+            if episode is not None:
+                entry.last = (seq, code, episode, step)
+                return episode, step
+            entry.engine = None  # the row disagreed: the slow path rebuilds the engine from the database
+        except BaseException:
+            entry.engine = None
+            raise
+        finally:
+            entry.inflight = None
+            done.set_result(None)
+    return await db.run(lambda session: apply_step(db, session, lives, episode_id, seq, action, client_ts, kinds=kinds))
+
+
+def _advance_values(episode_id: str, seq: int, step: RowSnapshot) -> dict:
+    return {"episode_id": episode_id, "expect": seq - 1, "u_step": seq, "u_row": step.row, "u_col": step.col,
+            "u_found": step.found, "u_terminated": step.terminated, "u_truncated": step.truncated}
+
+
+def _finish_or_none(db: Database, session: Session, advance: dict, values: dict, step: RowSnapshot,
+                    kinds: tuple[str, ...]) -> EpisodeSnapshot | None:
+    try:
+        return _advance_and_finish(db, session, advance, values, step, kinds)
+    except (_Stale, IntegrityError):  # rolled back
+        return None
+
+
 def _engine_step(engine, episode_id: str, seq: int, code: int, client_ts: float | None) -> tuple[dict, RowSnapshot]:
     """Step the engine by `code`: the new step row's values, and the same as a snapshot."""
     result = engine.step(np.array([code], dtype=np.int64))
@@ -168,9 +228,7 @@ def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: in
     row agrees (UPDATE ... WHERE step = seq - 1 RETURNING the row, then the step's INSERT).
     None when the row disagrees; the engine is then dropped and the caller takes the slow path."""
     values, step = _engine_step(entry.engine, episode_id, seq, code, client_ts)
-    advance = {"episode_id": episode_id, "expect": seq - 1, "u_step": seq, "u_row": step.row,
-               "u_col": step.col, "u_found": step.found, "u_terminated": step.terminated,
-               "u_truncated": step.truncated}
+    advance = _advance_values(episode_id, seq, step)
     try:
         if not (step.terminated or step.truncated):
             episode = _advance_on_connection(db, advance, values, kinds)

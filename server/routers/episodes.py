@@ -36,7 +36,7 @@ from ..services.episodes import (
     start_episode,
     store_agent_episode,
 )
-from ..steps import apply_step
+from ..steps import step_async
 from ..study_store import level_is_private
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
@@ -122,9 +122,9 @@ def episode_view(episode_id: str, session: SessionDep, lives: LivesDep) -> Respo
 async def step_episode(episode_id: str, request: Request) -> Response:
     """One action; `seq` must be the steps so far plus one. Re-sending the last seq returns its stored answer."""
     body = await read_json(request, StepCreate)
-    db, lives = request.app.state.db, request.app.state.lives
-    step = await db.run(lambda session: apply_step(db, session, lives, episode_id, body.seq, body.action,
-                                                   body.client_ts, kinds=API_KINDS)[1])
+    state = request.app.state
+    _, step = await step_async(state.db, state.commits, state.lives, episode_id, body.seq, body.action,
+                               body.client_ts, kinds=API_KINDS)
     return json_answer({"seq": step.seq, "position": [int(step.row), int(step.col)], "reward": float(step.reward),
                         "found": int(step.found), "step": step.seq, "terminated": bool(step.terminated),
                         "truncated": bool(step.truncated)})

@@ -49,7 +49,7 @@ from ..schemas import (
 from ..services.episodes import episode_path, start_episode, visited_cells
 from ..services.scenes import scene_png
 from ..services.sessions import current_episode, current_slot
-from ..steps import apply_step, truncate_episode
+from ..steps import step_async, truncate_episode
 from ..study_store import delete_participant_data, protocol_of
 
 router = APIRouter(prefix="/session", tags=["session"])
@@ -281,18 +281,23 @@ async def step(request: Request, x_participant_token: ParticipantToken = None) -
     Past a trial's time limit the trial is ended instead (409: fetch the session again)."""
     body = await read_json(request, SessionStepCreate)
     state = request.app.state
-    answer = await state.db.run(lambda session: _step(state.db, session, state.lives, x_participant_token, body))
-    return json_answer(answer)
+    e = await state.db.run(lambda session: _episode_to_step(state.db, session, state.lives, x_participant_token))
+    episode, s = await step_async(state.db, state.commits, state.lives, e.id, body.seq, body.action, body.client_ts,
+                                  kinds=("practice", "trial"))
+    return json_answer(await state.db.run(lambda session: _step_answer(session, state.lives, episode, s)))
 
 
-def _step(db: Database, session: Session, lives, token: str | None, body: SessionStepCreate) -> SessionStepPublic:
+def _episode_to_step(db: Database, session: Session, lives, token: str | None):
+    """The participant's current episode; past a trial's time limit it is ended instead (409)."""
     participant = participant_of(session, token)
     e = _playing(session, participant)
     if not e.done and time_left(e, _protocol(session, participant)) == 0.0:
         truncate_episode(db, session, lives, e.id)
         raise HTTPException(409, "the time for this search is up; the search has ended")
-    episode, s = apply_step(db, session, lives, e.id, body.seq, body.action, body.client_ts,
-                            kinds=("practice", "trial"))
+    return e
+
+
+def _step_answer(session: Session, lives, episode, s) -> SessionStepPublic:
     done = s.terminated or s.truncated
     view = "data:image/png;base64," + base64.b64encode(encode_png(view_at(session, lives, episode, s.row, s.col))).decode()
     return SessionStepPublic(seq=s.seq, position=[s.row, s.col], found=s.found, step=s.seq, terminated=s.terminated,
