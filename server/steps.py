@@ -8,11 +8,10 @@ client was told can be lost; a retried seq answers with the stored step.
 from __future__ import annotations
 
 import asyncio
-import functools
 from types import SimpleNamespace
 
 import numpy as np
-from sqlalchemy import bindparam, cast, insert, or_, select, update
+from sqlalchemy import bindparam, insert, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -37,10 +36,8 @@ _UPDATE_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_
                            truncated=bindparam("u_truncated")))
 _FINISH_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
                    .values(finished_at=bindparam("u_finished_at"), replay_id=bindparam("u_replay_id")))
-# the cached engine's step, committed only if the row is still where that engine stood: one
-# statement instead of a SELECT and an UPDATE, so a step costs one round trip to the database less.
-# The episode's kind is checked on the returned row (rolled back if wrong): an expanding IN
-# parameter cost more to render on every step than the rest of the statement.
+# the step that ends an episode from the async path: committed only if the row is still where the
+# cached engine stood (the kind is checked on the returned row, and the transaction rolled back)
 _ADVANCE_EPISODE = (update(_EPISODES)
                     .where(_EPISODES.c.id == bindparam("episode_id"), _EPISODES.c.step == bindparam("expect"),
                            _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False))
@@ -48,30 +45,6 @@ _ADVANCE_EPISODE = (update(_EPISODES)
                             found=bindparam("u_found"), terminated=bindparam("u_terminated"),
                             truncated=bindparam("u_truncated"))
                     .returning(*_EPISODES.c))
-
-
-# PostgreSQL: the same UPDATE and INSERT as one statement (a data-modifying CTE), sent in
-# autocommit, so a step is one round trip to the server instead of four (BEGIN, UPDATE, INSERT,
-# COMMIT). SQLite has no DML in a CTE, and no round trips to save.
-_STEP_COLUMNS = [c for c in _STEPS.c if c.name != "id"]
-
-
-@functools.cache
-def _advance_in_one_statement(kinds: tuple[str, ...]):
-    advanced = (update(_EPISODES)
-                .where(_EPISODES.c.id == bindparam("episode_id"), _EPISODES.c.step == bindparam("expect"),
-                       _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False),
-                       or_(*(_EPISODES.c.kind == bindparam(f"kind_{i}", k) for i, k in enumerate(kinds))))
-                .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
-                        found=bindparam("u_found"), terminated=bindparam("u_terminated"),
-                        truncated=bindparam("u_truncated"))
-                .returning(*_EPISODES.c)
-                .cte("advanced"))
-    stored = (insert(_STEPS)
-              .from_select([c.name for c in _STEP_COLUMNS],
-                           select(*(cast(bindparam(f"s_{c.name}"), c.type) for c in _STEP_COLUMNS)).select_from(advanced))
-              .cte("stored"))
-    return select(advanced).add_cte(stored)
 
 
 class _Stale(Exception):
@@ -99,7 +72,10 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
                action: str, client_ts: float | None, *, kinds: tuple[str, ...]) -> tuple[models.Episode, models.Step]:
     """Step an episode by one action, idempotently by `seq`; the step row is committed on return.
 
-    Only episodes of the given `kinds` are found (participants' episodes are not open to
+    The careful path, in one thread: the row is read first and the engine caught up (or rebuilt)
+    to it, so any cache, retry or race is answered right. The endpoints take `step_async`, which
+    group-commits the usual key press and comes here for everything else. Only episodes of the
+    given `kinds` are found (participants' episodes are not open to
     the episodes API). The returned episode is a snapshot after this step.
     """
     code = int(Action[action])
@@ -109,11 +85,6 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             raise NotFound("no such episode")
     entry = lives.entry(episode_id)
     with entry.lock:
-        engine = entry.engine
-        if engine is not None and not engine.done[0] and int(engine.steps[0]) == seq - 1:
-            answer = _step_cached(db, session, entry, episode_id, seq, code, client_ts, kinds)
-            if answer is not None:
-                return answer
         episode = load_episode(session, episode_id)
         if episode is None or episode.kind not in kinds:
             raise NotFound("no such episode")
@@ -220,51 +191,6 @@ def _engine_step(engine, episode_id: str, seq: int, code: int, client_ts: float 
         found=engine.found[0].sum(), terminated=result.terminated[0], truncated=result.truncated[0],
         server_ts=models.utcnow(), client_ts=client_ts)
     return values, RowSnapshot(**values)
-
-
-def _step_cached(db: Database, session: Session, entry, episode_id: str, seq: int, code: int,
-                 client_ts: float | None, kinds: tuple[str, ...]):
-    """The usual key press: the cached engine is at seq - 1, so step it and commit the step if the
-    row agrees (UPDATE ... WHERE step = seq - 1 RETURNING the row, then the step's INSERT).
-    None when the row disagrees; the engine is then dropped and the caller takes the slow path."""
-    values, step = _engine_step(entry.engine, episode_id, seq, code, client_ts)
-    advance = _advance_values(episode_id, seq, step)
-    try:
-        if not (step.terminated or step.truncated):
-            episode = _advance_on_connection(db, advance, values, kinds)
-        else:
-            episode = _advance_and_finish(db, session, advance, values, step, kinds)
-    except (_Stale, IntegrityError):  # rolled back; the slow path rebuilds the engine and answers
-        entry.engine = None
-        return None
-    except BaseException:
-        entry.engine = None
-        raise
-    return episode, step
-
-
-def _advance_on_connection(db: Database, advance: dict, values: dict, kinds: tuple[str, ...]) -> EpisodeSnapshot:
-    """A step that does not end the episode: two statements on a plain Core connection. The ORM
-    session's bookkeeping around them cost as much as the step's engine and SQL together."""
-    if not db.is_sqlite:
-        params = advance | {f"s_{k}": v for k, v in values.items()}
-        with db.engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
-            row = conn.execute(_advance_in_one_statement(kinds), params).mappings().one_or_none()
-        if row is None:
-            raise _Stale
-        return EpisodeSnapshot(**row)
-    with db.engine.connect() as conn:
-        with db.writing():
-            try:
-                row = conn.execute(_ADVANCE_EPISODE, advance).mappings().one_or_none()
-                if row is None or row["kind"] not in kinds:
-                    raise _Stale
-                conn.execute(_INSERT_STEP, values)
-                conn.commit()
-            except BaseException:
-                conn.rollback()
-                raise
-    return EpisodeSnapshot(**row)
 
 
 def _advance_and_finish(db: Database, session: Session, advance: dict, values: dict, step: RowSnapshot,

@@ -1,4 +1,4 @@
-"""The step transaction: a cached engine's step costs two statements, and a stale cache falls back safely."""
+"""The careful step path (server.steps.apply_step): stale caches, retries and races are answered right."""
 
 import threading
 import time
@@ -46,7 +46,7 @@ def _episode(db, lives):
     return ep.id
 
 
-def test_a_cached_step_is_one_update_and_one_insert_or_one_statement(tmp_path, _database):
+def test_the_careful_path_reads_the_row_then_stores_each_step_in_order(tmp_path, _database):
     db, lives = _database(tmp_path), LiveEpisodes(8)
     eid = _episode(db, lives)
     statements = []
@@ -55,8 +55,7 @@ def test_a_cached_step_is_one_update_and_one_insert_or_one_statement(tmp_path, _
         for seq in range(1, 6):
             statements.clear()
             _, step = apply_step(db, s, lives, eid, seq, "DOWN", None, kinds=("api",))
-            expected = ["UPDATE", "INSERT"] if db.is_sqlite else ["WITH"]  # PostgreSQL: one data-modifying CTE
-            assert step.seq == seq and statements == expected, statements
+            assert step.seq == seq and statements[0] == "SELECT" and "INSERT" in statements, statements
         rows = s.execute(select(models.Step.seq, models.Step.row).where(models.Step.episode_id == eid)
                          .order_by(models.Step.seq)).all()
         assert [r.seq for r in rows] == [1, 2, 3, 4, 5] and s.get(models.Episode, eid).step == 5
@@ -88,7 +87,7 @@ def test_two_workers_stepping_one_episode_store_every_step_once_in_order(tmp_pat
 
 def test_a_cache_a_step_behind_the_row_answers_the_stored_step(tmp_path, _database):
     """Both workers' engines stand at step 1; the first commits step 2, then the second is sent the same
-    seq (a client's retry landing on the other worker): its engine is stale, so it answers the stored step."""
+    seq (a client's retry landing on the other worker): the row says step 2, so it answers the stored step."""
     db = _database(tmp_path)
     first, second = LiveEpisodes(8), LiveEpisodes(8)
     eid = _episode(db, first)
@@ -99,13 +98,13 @@ def test_a_cache_a_step_behind_the_row_answers_the_stored_step(tmp_path, _databa
         _, stored = apply_step(db, s, first, eid, 2, "RIGHT", None, kinds=("api",))
         _, again = apply_step(db, s, second, eid, 2, "RIGHT", None, kinds=("api",))
         assert (again.seq, again.row, again.col) == (stored.seq, stored.row, stored.col)
-        assert second.get(eid).engine is None  # stepped past the row, so dropped
+        assert int(second.get(eid).engine.steps[0]) == 1  # the row was read first: the stale engine was not stepped
         assert s.scalar(select(models.Episode.step).where(models.Episode.id == eid)) == 2
         assert len(list(s.scalars(select(models.Step.seq).where(models.Step.episode_id == eid)))) == 2
 
 
 def test_a_cached_engine_of_another_kind_is_not_stepped(tmp_path, _database):
-    """The kind is checked on the row the UPDATE returns: a participant's cached episode is not the API's."""
+    """The kind is checked on the row: a participant's cached episode is not the API's."""
     db, lives = _database(tmp_path), LiveEpisodes(8)
     eid = _episode(db, lives)
     with db.session() as s:
