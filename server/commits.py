@@ -133,6 +133,7 @@ class StepCommits:
         self._flushing = False
         self._raw = None  # SQLite: this worker's DBAPI connection
         self._pg = None  # PostgreSQL: this worker's psycopg.AsyncConnection
+        self._task: asyncio.Task | None = None  # PostgreSQL: the flush in progress
         self._compiled: dict[tuple[str, ...], tuple[Compiled, Compiled]] = {}
         self._returned_names = [c.name for c in RETURNED]
         self.batches = 0  # flushes and steps committed, for tests and benchmarks
@@ -153,7 +154,7 @@ class StepCommits:
         (or the flush failed): nothing of this step was written then."""
         params = dict(advance, **{f"kind_{i}": k for i, k in enumerate(kinds)})
         future = asyncio.get_running_loop().create_future()
-        self._pending.append((kinds, params | values | {f"s_{k}": v for k, v in values.items()}, future))
+        self._pending.append((kinds, params | values, future))
         if not self._flushing:
             self._flushing = True
             asyncio.get_running_loop().call_soon(self._start_flush)
@@ -166,8 +167,8 @@ class StepCommits:
                     self._flush_sqlite(self._take())
             finally:
                 self._flushing = False
-        else:
-            asyncio.get_running_loop().create_task(self._flush_pg_loop())
+        else:  # the loop keeps only a weak reference to a task: hold it until it is done
+            self._task = asyncio.get_running_loop().create_task(self._flush_pg_loop())
 
     def _take(self) -> list:
         batch, self._pending = self._pending[:MAX_BATCH], self._pending[MAX_BATCH:]
