@@ -2,6 +2,7 @@
 transaction, store exactly what the one-by-one path stores, and fall back safely when stale."""
 
 import asyncio
+import concurrent.futures
 
 import pytest
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
@@ -29,6 +30,13 @@ def db(request, tmp_path):
     upgrade(database.engine, url)
     yield database
     database.dispose()
+
+
+def _run(coroutine):
+    """asyncio.run in a thread of its own: the browser tests' Playwright keeps an event loop
+    running in the main thread for the whole session."""
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coroutine).result()
 
 
 def _episodes(db, lives, n):
@@ -59,7 +67,7 @@ def test_steps_that_arrive_together_are_one_commit_and_store_what_the_plain_path
             assert [s.seq for _, s in answers] == [seq] * len(grouped)
         await commits.close()
 
-    asyncio.run(play())
+    _run(play())
     assert commits.batches == len(moves) and commits.committed == len(moves) * len(grouped)
     with db.session() as s:  # the same level and moves through the sync path, one commit per step
         other = LiveEpisodes(64)
@@ -95,7 +103,7 @@ def test_a_row_another_worker_moved_falls_back_and_nothing_is_stored_twice(db):
         await commits.close()
         return again, third
 
-    again, third = asyncio.run(play())
+    again, third = _run(play())
     stored = _stored(db, eid)
     assert [r[1] for r in stored] == [1, 2, 3] and again.seq == 2 and third.seq == 3
     assert stored[1][2] == 3  # RIGHT (Action 3) is what seq 2 holds
@@ -113,7 +121,7 @@ def test_requests_for_one_episode_are_taken_in_order_and_a_resent_step_is_answer
         await commits.close()
         return answers
 
-    (_, a), (_, b), (_, c) = asyncio.run(play())
+    (_, a), (_, b), (_, c) = _run(play())
     assert (a.seq, a.row, a.col) == (b.seq, b.row, b.col) and c.seq == 2
     assert [r[1] for r in _stored(db, eid)] == [1, 2] and commits.committed == 2
 
@@ -129,7 +137,7 @@ def test_a_step_on_an_ended_episode_is_not_committed(db):
             await step_async(db, commits, lives, eid, 1, "DOWN", None, kinds=API)
         await commits.close()
 
-    asyncio.run(play())
+    _run(play())
     assert _stored(db, eid) == [] and commits.committed == 0
 
 
@@ -147,6 +155,6 @@ def test_a_failed_flush_answers_its_steps_by_the_slow_path(db, monkeypatch):
         await commits.close()
         return answers
 
-    answers = asyncio.run(play())
+    answers = _run(play())
     assert [s.seq for _, s in answers] == [1, 1, 1]
     assert all([r[1] for r in _stored(db, e)] == [1] for e in ids) and commits.committed == 0
