@@ -112,7 +112,8 @@ def participant_of(session: Session, token: str | None) -> models.Participant:
     return participant
 
 
-ParticipantToken = Annotated[str | None, Header(max_length=128)]
+PARTICIPANT_TOKEN_MAX = 128
+ParticipantToken = Annotated[str | None, Header(max_length=PARTICIPANT_TOKEN_MAX)]
 
 
 def current_participant(session: SessionDep, x_participant_token: ParticipantToken = None) -> models.Participant:

@@ -7,11 +7,19 @@ in-process, 2.9 ms of CPU a step against 1.2 ms without it (`benchmarks/serve_lo
 measures the served figure). These endpoints are `async def`, read their model with pydantic's
 own JSON parser, run the database work through `Database.run`, and return bytes. Their request
 and response models still document them in /docs (`openapi_body`, `response_model`).
+
+`DirectRoutes` then hands these requests straight to their endpoint, past FastAPI's router:
+matching a request against the routers and wrapping it for the endpoint cost twice the
+endpoint's own CPU (py-spy on one worker at saturation: 31 % of the worker's CPU between
+`Router.__call__` and the step endpoint, 14 % in the endpoint).
 """
 
 from __future__ import annotations
 
+import inspect
 import json
+import re
+from collections.abc import Awaitable, Callable
 
 from fastapi import Request, Response
 from fastapi.exceptions import RequestValidationError
@@ -47,3 +55,62 @@ def json_answer(payload: dict | BaseModel, status_code: int = 200) -> Response:
     else:
         body = json.dumps(payload, separators=(",", ":")).encode()
     return Response(body, status_code=status_code, media_type=JSON)
+
+
+# An endpoint on the direct path: (request=, **path params) -> its response, or None, before it
+# has read the body, for a request it leaves to the framework (which then answers it in full).
+DirectEndpoint = Callable[..., Awaitable[Response | None]]
+
+
+class DirectRoutes:
+    """ASGI middleware: requests matching one of `routes` go straight to their endpoint.
+
+    It sits inside the body and concurrency limits, so they still apply, and outside FastAPI's
+    router. An exception the endpoint raises is answered by the app's own handler for it, as the
+    router would; one without a handler (a bug) goes on to the server-error middleware. The same
+    paths stay routed in FastAPI too, for /docs and for the requests an endpoint declines.
+
+        routes: (method, path with {name} params as in FastAPI, endpoint)
+    """
+
+    def __init__(self, app, routes: list[tuple[str, str, DirectEndpoint]]):
+        self.app = app
+        self.routes = [(method, re.compile(re.sub(r"\{(\w+)\}", r"(?P<\1>[^/]+)", path)), endpoint)
+                       for method, path, endpoint in routes]
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http":
+            path = scope["path"]
+            root = scope.get("root_path", "")
+            if root and path.startswith(root):
+                path = path[len(root):]
+            for method, pattern, endpoint in self.routes:
+                if scope["method"] == method and (match := pattern.fullmatch(path)):
+                    request = Request(scope, receive, send)
+                    response = await self._answer(request, endpoint, match.groupdict())
+                    if response is not None:
+                        return await response(scope, receive, send)
+                    break
+        await self.app(scope, receive, send)
+
+    @staticmethod
+    async def _answer(request: Request, endpoint: DirectEndpoint, params: dict) -> Response | None:
+        try:
+            return await endpoint(request=request, **params)
+        except Exception as exc:
+            handler = _handler_for(request.app.exception_handlers, exc)
+            if handler is None:
+                raise
+            answer = handler(request, exc)
+            return await answer if inspect.isawaitable(answer) else answer
+
+
+def _handler_for(handlers: dict, exc: Exception):
+    """The app's handler for `exc`'s nearest class, as Starlette's ExceptionMiddleware picks it;
+    the catch-all `Exception` handler is the server-error middleware's, so it is skipped here."""
+    for cls in type(exc).__mro__:
+        if cls is Exception:
+            return None
+        if cls in handlers:
+            return handlers[cls]
+    return None

@@ -31,6 +31,7 @@ from .db import Database
 from .deps import admin_authorized, token_hash
 from .errors import DomainError
 from .files import private_dir, private_sqlite_file, tighten, write_private
+from .hotpath import DirectRoutes
 from .jobs import JobRunner
 from .limits import Buckets, Refused
 from .live import LiveEpisodes
@@ -395,6 +396,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router, prefix="/api")
     app.include_router(pages.router)
     app.include_router(admin_pages.router)  # /admin: HTML pages behind the login cookie
+    # the key presses skip FastAPI's routing (server.hotpath); added first, so inside the limits below
+    app.add_middleware(DirectRoutes, routes=[("POST", "/api/episodes/{episode_id}/steps", episodes.step_episode),
+                                             ("POST", "/api/session/steps", session.step_direct)])
     app.add_middleware(BodyLimit, json_limit=settings.json_body_limit, upload_limit=settings.upload_limit,
                        admin_hash=secret.sha256, body_timeout=settings.body_timeout)
     app.add_middleware(ConcurrencyLimit, limit=settings.max_requests, per_client=settings.requests_per_second,

@@ -22,6 +22,7 @@ from vsearch_core.viz import encode_png
 from .. import models
 from ..db import Database
 from ..deps import (
+    PARTICIPANT_TOKEN_MAX,
     CachesDep,
     DbDep,
     LivesDep,
@@ -285,6 +286,14 @@ async def step(request: Request, x_participant_token: ParticipantToken = None) -
     episode, s = await step_async(state.db, state.commits, state.lives, e.id, body.seq, body.action, body.client_ts,
                                   kinds=("practice", "trial"))
     return json_answer(await state.db.run(lambda session: _step_answer(session, state.lives, episode, s)))
+
+
+async def step_direct(request: Request) -> Response | None:
+    """`step` on the direct path (`server.hotpath.DirectRoutes`); a token FastAPI would refuse is left to it."""
+    token = request.headers.get("x-participant-token")
+    if token is not None and len(token) > PARTICIPANT_TOKEN_MAX:
+        return None
+    return await step(request, token)
 
 
 def _episode_to_step(db: Database, session: Session, lives, token: str | None):

@@ -92,19 +92,21 @@ def cmd_train(args: argparse.Namespace) -> int:
         config = PPOConfig(env=spec.name, grid=grid, agent=args.agent, **given)
     config.check()
 
+    resumed_step = 0
+    if args.resume:
+        from .checkpoint import load_checkpoint
+
+        resumed_step = int(load_checkpoint(out / "checkpoint.pt")["global_step"])
     started = time.time()
-    bar = tqdm(total=config.num_iterations * config.batch_size, unit="step", unit_scale=True, desc=f"{spec.name}/{args.agent}",
-               file=sys.stderr, disable=args.quiet, dynamic_ncols=True)
+    # initial= makes the rate and the ETA count only this piece's steps, not the resumed ones
+    bar = tqdm(total=config.num_iterations * config.batch_size, initial=resumed_step, unit="step", unit_scale=True,
+               desc=f"{spec.name}/{args.agent}", file=sys.stderr, disable=args.quiet, dynamic_ncols=True)
 
     def show(stats: dict) -> None:
         bar.n = stats["global_step"]
         bar.set_postfix(sps=f"{stats['sps']:.0f}", length=f"{stats['episode_length']:.1f}", success=f"{stats['success']:.2f}", refresh=False)
         bar.refresh()
 
-    if args.resume:
-        from .checkpoint import load_checkpoint
-
-        bar.n = bar.last_print_n = int(load_checkpoint(out / "checkpoint.pt")["global_step"])
     agent, _, interrupted = train(config, out, resume=args.resume, on_iteration=show)
     bar.close()
     train_seconds = time.time() - started
