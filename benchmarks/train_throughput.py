@@ -9,7 +9,9 @@ is one env step; SPS counts rollout and update together, from the first rollout 
 rollout and update. The spatial agent has no sb3 peer, so its ratio is against sb3's
 temporal agent, the cheapest recurrent PPO that sb3-contrib offers. Every row is measured
 twice, in fp32 and with the encoder (and the spatial read CNN) under bfloat16 autocast,
-the setting the shipped policies train with; the sb3 peer stays fp32.
+the setting the shipped policies train with (float32 where the CPU lacks native bf16);
+the sb3 peer stays fp32. The `spatial-read-only` row times the spatial read CNN's work
+alone, which no exact speed-up removes: an upper bound on the spatial agent's SPS here.
 
     python benchmarks/train_throughput.py [--json] [--iterations 3] [--num-envs 16] [--num-steps 128]
 
@@ -101,6 +103,37 @@ def sb3(args: argparse.Namespace) -> dict:
     return {"sps": steps / wall, "rollout_sps": steps / timer.rollout, "update_sps": steps / (wall - timer.rollout), "steps": steps}
 
 
+def read_cnn_bound(args: argparse.Namespace) -> dict:
+    """The spatial read CNN's own work in this shape and nothing else, so an upper bound on
+    any exact spatial trainer's SPS here: one forward per env step in the rollout (batch
+    num_envs, no grad), then per epoch and minibatch one forward per step at the
+    minibatch's batch and one backward. The map changes at every step, so these forwards
+    cannot be batched over time. Gradients reach the weights only, not back through the
+    map as in training, so the real cost is higher still."""
+    from vsearch_core.agents.spatial import SpatialCore
+    from vsearch_core.envs.specs import make_spec
+
+    grid = make_spec("gaussian").grid
+    core = SpatialCore(grid, read_position=True)  # PPOConfig's default, as in the spatial rows
+    read_in = core.read[0].in_channels
+    envs, mb = args.num_envs, args.num_envs // args.num_minibatches
+    rollout_maps = torch.randn(args.num_steps, envs, read_in, *grid)
+    update_maps = torch.randn(args.num_steps, mb, read_in, *grid)
+    rollout = update = 0.0
+    for _ in range(args.iterations):
+        t = time.perf_counter()
+        with torch.no_grad():
+            for step in range(args.num_steps):
+                core.read(rollout_maps[step])
+        rollout += time.perf_counter() - t
+        t = time.perf_counter()
+        for _ in range(args.epochs * args.num_minibatches):
+            torch.stack([core.read(update_maps[step]) for step in range(args.num_steps)]).sum().backward()
+        update += time.perf_counter() - t
+    steps = args.iterations * envs * args.num_steps
+    return {"sps": steps / (rollout + update), "rollout_sps": steps / rollout, "update_sps": steps / update, "steps": steps}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json", action="store_true", help="print only a JSON list of {agent, ours_sps, sb3_sps, ratio}")
@@ -118,7 +151,8 @@ def main() -> None:
     rows = []
     peer = None if args.no_sb3 else sb3(args)
     # every row against the same fp32 sb3 temporal peer, measured in this run
-    measured = [("temporal", ours("temporal", args), peer), ("spatial", ours("spatial", args), peer)]
+    measured = [("temporal", ours("temporal", args), peer), ("spatial", ours("spatial", args), peer),
+                ("spatial-read-only", read_cnn_bound(args), peer)]
     if not args.no_bf16:
         measured += [("temporal-bf16", ours("temporal", args, bf16=True), peer), ("spatial-bf16", ours("spatial", args, bf16=True), peer)]
     for agent, mine, theirs in measured:
@@ -138,10 +172,11 @@ def main() -> None:
     cfg = f"gaussian, {args.num_envs} envs × {args.num_steps} steps, {args.epochs} epochs, {args.num_minibatches} minibatches, {args.iterations} iterations, {args.threads} thread(s)"
     print(f"training throughput ({cfg}); env steps per second")
     print("ratio = ours / sb3-contrib RecurrentPPO (temporal, fp32); bars: temporal >= 3, spatial >= 2")
-    print(f"{'agent':<14}{'ours':>9}{'rollout':>9}{'update':>9}{'sb3':>9}{'rollout':>9}{'update':>9}{'ratio':>8}")
+    print("spatial-read-only: the spatial read CNN's work alone (fp32), an upper bound on any exact spatial trainer here")
+    print(f"{'agent':<18}{'ours':>9}{'rollout':>9}{'update':>9}{'sb3':>9}{'rollout':>9}{'update':>9}{'ratio':>8}")
     for r in rows:
         fmt = lambda v: "-" if v is None else f"{v:.0f}"  # noqa: E731
-        print(f"{r['agent']:<14}{r['ours_sps']:>9.0f}{r['ours_rollout_sps']:>9.0f}{r['ours_update_sps']:>9.0f}"
+        print(f"{r['agent']:<18}{r['ours_sps']:>9.0f}{r['ours_rollout_sps']:>9.0f}{r['ours_update_sps']:>9.0f}"
               f"{fmt(r['sb3_sps']):>9}{fmt(r['sb3_rollout_sps']):>9}{fmt(r['sb3_update_sps']):>9}"
               f"{'-' if r['ratio'] is None else format(r['ratio'], '.2f'):>8}")
 
