@@ -82,7 +82,7 @@ class DirectRoutes:
         if scope["type"] == "http":
             path = scope["path"]
             root = scope.get("root_path", "")
-            if root and path.startswith(root):
+            if root and path.startswith(root + "/"):  # the app mounted under a prefix (--root-path)
                 path = path[len(root):]
             for method, pattern, endpoint in self.routes:
                 if scope["method"] == method and (match := pattern.fullmatch(path)):

@@ -115,3 +115,11 @@ def test_the_served_app_answers_key_presses_on_the_direct_path(tmp_path):
         assert r.status_code == 422 and "x-participant-token" in r.json()["detail"]
         r = client.post("/api/session/steps", json={"seq": 1, "action": "UP"}, headers={"X-Participant-Token": "t" * 20})
         assert r.status_code in (401, 403, 404) and "detail" in r.json()
+
+
+def test_under_a_root_path_the_route_is_matched_below_the_prefix():
+    calls: list[str] = []
+    with TestClient(direct_app(calls), root_path="/vs") as client:
+        r = client.post("/vs/api/things/a1/press", json={"seq": 2})
+        assert r.status_code == 200 and r.json()["path"] == "direct"
+    assert calls == ["direct a1"]
