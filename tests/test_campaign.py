@@ -34,7 +34,9 @@ def test_status_plot_and_ship(tmp_path, capsys):
 
     shipped = tmp_path / "shipped"
     shipped.mkdir()
-    first = ship(run, shipped_dir=shipped, episodes=2, runs=1)
+    table = tmp_path / "table-4-1.json"
+    table.write_text(json.dumps({"levels": 2, "runs": 1, "rows": [{"env": "gaussian", "agent": "temporal", "note": "old"}]}))
+    first = ship(run, shipped_dir=shipped, episodes=2, runs=1, table_json=table)
     assert first["shipped"] and (shipped / "gaussian_temporal.pt").is_file()
     assert load_checkpoint(shipped / "gaussian_temporal.pt")["state_dict"]["actor.weight"].dtype.is_floating_point
     metrics = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
@@ -42,6 +44,11 @@ def test_status_plot_and_ship(tmp_path, capsys):
     assert "validation levels" in metrics["chosen_on"]
     assert "gaussian_temporal" in (shipped / "README.md").read_text()
     assert (shipped / "curves_gaussian_temporal.png").is_file()
+    # the row in Table 4.1 is replaced in place, with the standard error over levels and where it came from
+    (row,) = json.loads(table.read_text())["rows"]
+    assert row["length"]["ours"]["n_levels"] <= 2 and row["spl"]["ours"]["se"] is not None
+    assert row["note"].startswith("campaign policy campaign/gaussian_temporal_s2 at ") and "validation" in row["note"]
+    assert "| gaussian | temporal |" in table.with_suffix(".md").read_text()
     # the same weights again do not beat themselves on validation, so nothing is replaced
     again = ship(run, shipped_dir=shipped, episodes=2, runs=1)
     assert again["shipped"] is False and "validation SPL" in again["reason"]
@@ -66,3 +73,19 @@ def test_agents_export_writes_a_small_playing_copy(tmp_path, capsys):
     assert main(["agents", "export", str(tmp_path / "junk.pt"), "--out", str(tmp_path / "x.pt")]) == 2
     assert main(["agents", "export", str(out), "--out", str(out)]) == 2
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_table_note_names_a_warm_start():
+    from vsearch_core.agents.campaign import _table_note
+
+    entry = {"run": "campaign/terrain_temporal_s2", "env_steps": 6_496_256,
+             "warm_start": {"from": "campaign/terrain_temporal_s1/best.pt", "env_steps_before": 3_088_384}}
+    assert _table_note(entry) == (
+        "campaign policy campaign/terrain_temporal_s2 (warm-started from terrain_temporal_s1's best at 3,088,384) "
+        "at 3,407,872 of its own env steps (6,496,256 in all), chosen on validation levels; measured by vsearch campaign ship")
+
+
+def test_campaign_ship_cli_refuses_a_run_without_best(tmp_path, capsys):
+    assert main(["campaign", "ship", str(tmp_path)]) == 2
+    assert "no best.pt" in capsys.readouterr().err
+    assert main(["campaign", "ship", str(tmp_path), "--runs", "0"]) == 2

@@ -159,11 +159,12 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
 
 
 def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
-         runs: int = NUM_TEST_RUNS, progress=None) -> dict:
+         runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None) -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
 
     Then measure it on the test levels (sampled play, `runs` runs, and argmax play) and
-    record metrics.json, the curve figure and the README table. Returns its metrics entry.
+    record metrics.json, the curve figure and the README table, and, given `table_json`
+    (a saved Table 4.1), its row there. Returns its metrics entry.
     """
     from ..envs.specs import validation_levels
     from ..evaluation import evaluate
@@ -186,7 +187,10 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
                     f"best.pt {status.best['sampled_spl']:.3f}"}
     export_policy(best_path, target)
     ckpt = load_checkpoint(target)
-    sampled = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs, on_episode_done=progress).summary()
+    sampled_eval = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs, on_episode_done=progress)
+    sampled = sampled_eval.summary()
+    for metric, extra in sampled_eval.level_uncertainty().items():  # the standard error over levels, for Table 4.1
+        sampled[metric].update(extra)
     argmax = evaluate(spec, load_policy(str(target), spec, deterministic=True), episodes=episodes, runs=1).summary()
     config = json.loads((run / "config.json").read_text())
     step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
@@ -214,7 +218,24 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
     metrics[name] = entry
     metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
     write_readme_table(shipped_dir, metrics)
+    if table_json is not None:
+        from ..experiments.table import record_row
+
+        record_row(sampled, status.env, status.agent, _table_note(entry), table_json)
     return {"shipped": True, **entry}
+
+
+def _table_note(entry: dict) -> str:
+    """Where a Table 4.1 agent row comes from, e.g. 'campaign policy campaign/x_s1 at 6,422,528 env steps, ...'."""
+    warm = entry.get("warm_start")
+    if warm:
+        source = Path(warm["from"]).parent.name
+        own = entry["env_steps"] - warm["env_steps_before"]
+        steps = (f"(warm-started from {source}'s best at {warm['env_steps_before']:,}) at {own:,} of its own env steps "
+                 f"({entry['env_steps']:,} in all)")
+    else:
+        steps = f"at {entry['env_steps']:,} env steps"
+    return f"campaign policy {entry['run']} {steps}, chosen on validation levels; measured by vsearch campaign ship"
 
 
 def _fmt(stat: dict, digits: int) -> str:

@@ -166,9 +166,20 @@ def cmd_campaign_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign_ship(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..experiments.thesis import SHIPPED_TABLE
     from .campaign import ship
 
-    result = ship(args.run_dir, force=args.force, runs=args.runs)
+    if args.runs < 1:
+        raise CliError("--runs must be at least 1")
+    if not (Path(args.run_dir) / "best.pt").is_file():
+        raise CliError(f"{args.run_dir} has no best.pt: train it with --validate-every N first")
+    # the bar counts the sampled test episodes, the bulk of the work (validation and argmax play come before and after)
+    with tqdm(total=NUM_TEST_LEVELS * args.runs, desc=f"ship {Path(args.run_dir).name}", unit="ep", file=sys.stderr,
+              disable=args.quiet) as bar:
+        result = ship(args.run_dir, force=args.force, runs=args.runs, progress=bar.update,
+                      table_json=None if args.no_table else SHIPPED_TABLE)
     print(json.dumps(result))
     return 0 if result["shipped"] else 1
 
@@ -221,6 +232,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sh.add_argument("run_dir", help="a campaign run directory with best.pt")
     sh.add_argument("--force", action="store_true", help="ship even if the shipped policy scores better on validation")
     sh.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="sampled test runs (argmax play gets one)")
+    sh.add_argument("--no-table", action="store_true",
+                    help="leave the shipped Table 4.1 (vsearch_core/experiments/results) as it is; by default the "
+                         "policy's row there is replaced by this measurement")
+    add_quiet_option(sh)
     sh.set_defaults(func=cmd_campaign_ship)
 
     agents = subparsers.add_parser("agents", help="trained agents' checkpoints")

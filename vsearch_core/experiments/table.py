@@ -252,8 +252,28 @@ def reproduce_table(
     return rows
 
 
+def record_row(summary: dict, env: str, agent: str, note: str, table_json: Path) -> dict:
+    """Put one measured row into a saved Table 4.1 (its .json and .md), replacing that env/agent's row.
+
+    `summary` is an evaluation summary with each metric's level uncertainty merged in, as
+    evaluate_row makes it. The table keeps its row order; a new row goes last.
+    """
+    table = json.loads(table_json.read_text())
+    row = compare(summary, env, agent)
+    row["note"] = "; ".join(n for n in (row["note"], note) if n)
+    rows = table["rows"]
+    at = next((i for i, r in enumerate(rows) if (r["env"], r["agent"]) == (env, agent)), None)
+    if at is None:
+        rows.append(row)
+    else:
+        rows[at] = row
+    table_json.write_text(json.dumps(table, indent=2))
+    table_json.with_suffix(".md").write_text(to_markdown(rows, table["levels"], table["runs"]))
+    return row
+
+
 def total_episodes(envs, agents, levels: int, runs: int) -> int:
     return len(planned_rows(envs, agents)) * levels * runs
 
 
-__all__ = ["reproduce_table", "planned_rows", "compare", "judge_cell", "to_markdown", "TABLE_4_1"]
+__all__ = ["reproduce_table", "record_row", "planned_rows", "compare", "judge_cell", "to_markdown", "TABLE_4_1"]
