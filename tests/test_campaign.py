@@ -89,3 +89,22 @@ def test_campaign_ship_cli_refuses_a_run_without_best(tmp_path, capsys):
     assert main(["campaign", "ship", str(tmp_path)]) == 2
     assert "no best.pt" in capsys.readouterr().err
     assert main(["campaign", "ship", str(tmp_path), "--runs", "0"]) == 2
+
+
+def test_ships_at_once_take_turns_on_the_shared_files(tmp_path):
+    import threading
+
+    from vsearch_core.agents.campaign import _exclusive
+
+    entered = threading.Event()
+
+    def second_ship():
+        with _exclusive(tmp_path):
+            entered.set()
+
+    with _exclusive(tmp_path):
+        other = threading.Thread(target=second_ship)
+        other.start()
+        assert not entered.wait(0.3)  # blocked while the first holds the lock
+    other.join(5)
+    assert entered.is_set()

@@ -9,8 +9,11 @@ when a policy ships, to measure the row that stands for it.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -213,16 +216,35 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
         "thesis": dict(zip(("spl", "success", "length"), THESIS[(status.env, status.agent)])),
     }
     plot_run(run, shipped_dir / f"curves_{name}.png")
-    metrics_path = shipped_dir / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
-    metrics[name] = entry
-    metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
-    write_readme_table(shipped_dir, metrics)
-    if table_json is not None:
-        from ..experiments.table import record_row
+    # two runs shipped at once (one per core) share these files: read-modify-write them in turn
+    with _exclusive(shipped_dir):
+        metrics_path = shipped_dir / "metrics.json"
+        metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
+        metrics[name] = entry
+        metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
+        write_readme_table(shipped_dir, metrics)
+        if table_json is not None:
+            from ..experiments.table import record_row
 
-        record_row(sampled, status.env, status.agent, _table_note(entry), table_json)
+            record_row(sampled, status.env, status.agent, _table_note(entry), table_json)
     return {"shipped": True, **entry}
+
+
+@contextmanager
+def _exclusive(shipped_dir: Path):
+    """An advisory lock held by one ship at a time, keyed by the shipped folder (POSIX; elsewhere none)."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: shipping one run at a time is the user's to ensure
+        yield
+        return
+    key = hashlib.sha1(str(shipped_dir.resolve()).encode()).hexdigest()[:12]
+    with open(Path(tempfile.gettempdir()) / f"vsearch-ship-{key}.lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _table_note(entry: dict) -> str:
