@@ -66,8 +66,8 @@ def baseline_rows(spec, levels, runs, pool, names=BASELINE_NAMES) -> dict:
     out = {}
     for name in names:
         evaluation = evaluate(spec, make_policy(name, spec), levels=levels, runs=runs, pool=pool)
-        summary, unc = evaluation.summary(), evaluation.level_uncertainty()
-        out[name] = {m: {**summary[m], **unc[m]} for m in ("spl", "success", "length")}
+        summary = evaluation.summary(level_uncertainty=True)
+        out[name] = {m: summary[m] for m in ("spl", "success", "length")}
         out[name]["records"] = evaluation.records
     return out
 

@@ -112,8 +112,12 @@ class Evaluation:
     per_run: list[RunMetrics]
     records: list[list[Replay]]
 
-    def summary(self) -> dict:
+    def summary(self, *, level_uncertainty: bool = False) -> dict:
+        """Each metric's mean and std over runs; with `level_uncertainty`, also its standard error over levels."""
         stats = summarise(self.per_run)
+        if level_uncertainty:
+            for metric, extra in self.level_uncertainty().items():
+                stats[metric] = {**stats[metric], **extra}
         return {
             "env": self.env,
             "agent": self.agent,

@@ -190,10 +190,8 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
                     f"best.pt {status.best['sampled_spl']:.3f}"}
     export_policy(best_path, target)
     ckpt = load_checkpoint(target)
-    sampled_eval = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs, on_episode_done=progress)
-    sampled = sampled_eval.summary()
-    for metric, extra in sampled_eval.level_uncertainty().items():  # the standard error over levels, for Table 4.1
-        sampled[metric].update(extra)
+    sampled = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs,
+                       on_episode_done=progress).summary(level_uncertainty=True)  # Table 4.1 shows the SE over levels
     argmax = evaluate(spec, load_policy(str(target), spec, deterministic=True), episodes=episodes, runs=1).summary()
     config = json.loads((run / "config.json").read_text())
     step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]

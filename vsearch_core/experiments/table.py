@@ -93,9 +93,7 @@ def evaluate_row(
         return json.loads(path.read_text())
     policy = make_policy(agent, spec)
     evaluation = evaluate(spec, policy, episodes=levels, runs=runs, on_episode_done=on_episode_done, pool=pool)
-    summary = evaluation.summary()
-    for metric, extra in evaluation.level_uncertainty().items():
-        summary[metric].update(extra)
+    summary = evaluation.summary(level_uncertainty=True)
     summary["agent"] = agent
     if spec.reference_camera_heights:
         summary["reference_camera_heights"] = True
