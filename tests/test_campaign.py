@@ -85,6 +85,31 @@ def test_table_note_names_a_warm_start():
         "at 3,407,872 of its own env steps (6,496,256 in all), chosen on validation levels; measured by vsearch campaign ship")
 
 
+def test_warm_start_chain_counts_every_run_behind_a_start(tmp_path):
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.campaign import _table_note, warm_start_chain
+    from vsearch_core.agents.checkpoint import save_checkpoint
+
+    agent = make_agent("temporal", (10, 10))
+    s1 = save_checkpoint(tmp_path / "t_s1" / "best.pt", agent, env="terrain", train_levels=None, global_step=300,
+                         config={"env": "terrain", "agent": "temporal", "seed": 1, "init_from": None})
+    # s3 starts from a frozen copy of s2's checkpoint, and s2 itself started from s1's best
+    frozen = save_checkpoint(tmp_path / "t_s3" / "init.pt", agent, env="terrain", train_levels=None, global_step=50,
+                             config={"env": "terrain", "agent": "temporal", "seed": 2, "init_from": str(s1)})
+    chain = warm_start_chain(str(frozen))
+    assert [(link["run"], link["env_steps"]) for link in chain] == [("terrain_temporal_s2", 50), ("terrain_temporal_s1", 300)]
+    entry = {"run": "campaign/terrain_temporal_s3", "env_steps": 360,
+             "warm_start": {"from": str(frozen), "env_steps_before": 350, "chain": chain}}
+    assert _table_note(entry).startswith(
+        "campaign policy campaign/terrain_temporal_s3 (warm-started from terrain_temporal_s2 at 50 of its own steps, "
+        "itself warm-started from terrain_temporal_s1's best at 300) at 10 of its own env steps (360 in all)")
+    # a loop or a missing file ends the chain instead of hanging or raising
+    loop = save_checkpoint(tmp_path / "loop.pt", agent, env="terrain", train_levels=None, global_step=7,
+                           config={"env": "terrain", "agent": "temporal", "seed": 9, "init_from": str(tmp_path / "loop.pt")})
+    assert [link["env_steps"] for link in warm_start_chain(str(loop))] == [7]
+    assert warm_start_chain(str(tmp_path / "missing.pt")) == [] and warm_start_chain(None) == []
+
+
 def test_campaign_ship_cli_refuses_a_run_without_best(tmp_path, capsys):
     assert main(["campaign", "ship", str(tmp_path)]) == 2
     assert "no best.pt" in capsys.readouterr().err

@@ -197,12 +197,13 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
     step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
     # a warm-started run (--init-from) counts from 0: the policy's experience includes its start's
     init = config.get("init_from")
-    before = int(load_checkpoint(init).get("global_step", 0)) if init and Path(init).is_file() else 0
+    chain = warm_start_chain(init)
+    before = sum(link["env_steps"] for link in chain)
     entry = {
         "file": target.name, "env": status.env, "agent": status.agent, "seed": status.seed,
         "run": f"campaign/{run.name}",
         "env_steps": before + int(ckpt["global_step"]),
-        **({"warm_start": {"from": init, "env_steps_before": before}} if before else {}),
+        **({"warm_start": {"from": init, "env_steps_before": before, "chain": chain}} if before else {}),
         "wall_seconds": round(_float(step_rows[-1]["wall_s"]) if step_rows else math.nan, 1),
         "trained_steps_so_far": status.global_step,
         "chosen_on": f"validation levels {val_levels[0]}..{val_levels[-1]}, sampled SPL {status.best['sampled_spl']:.3f}",
@@ -228,6 +229,30 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
     return {"shipped": True, **entry}
 
 
+def warm_start_chain(init: str | None, max_links: int = 16) -> list[dict]:
+    """The runs a warm start stands on, nearest first: [{"from", "run", "env_steps"}, ...].
+
+    Each checkpoint's config names its own `init_from`, so a start taken from a warm-started
+    run (e.g. a frozen copy of its checkpoint) still counts all the experience behind it.
+    A missing file ends the chain; so does a loop.
+    """
+    from .checkpoint import load_checkpoint
+
+    chain: list[dict] = []
+    seen: set[str] = set()
+    while init and Path(init).is_file() and len(chain) < max_links:
+        key = str(Path(init).resolve())
+        if key in seen:
+            break
+        seen.add(key)
+        ckpt = load_checkpoint(init)
+        cfg = ckpt.get("config") or {}
+        run = f"{cfg.get('env')}_{cfg.get('agent')}_s{cfg.get('seed')}" if cfg else Path(init).parent.name
+        chain.append({"from": str(init), "run": run, "env_steps": int(ckpt.get("global_step", 0))})
+        init = cfg.get("init_from")
+    return chain
+
+
 @contextmanager
 def _exclusive(shipped_dir: Path):
     """An advisory lock held by one ship at a time, keyed by the shipped folder (POSIX; elsewhere none)."""
@@ -249,10 +274,13 @@ def _table_note(entry: dict) -> str:
     """Where a Table 4.1 agent row comes from, e.g. 'campaign policy campaign/x_s1 at 6,422,528 env steps, ...'."""
     warm = entry.get("warm_start")
     if warm:
-        source = Path(warm["from"]).parent.name
         own = entry["env_steps"] - warm["env_steps_before"]
-        steps = (f"(warm-started from {source}'s best at {warm['env_steps_before']:,}) at {own:,} of its own env steps "
-                 f"({entry['env_steps']:,} in all)")
+        chain = warm.get("chain") or [{"from": warm["from"], "run": Path(warm["from"]).parent.name,
+                                       "env_steps": warm["env_steps_before"]}]
+        links = ", itself warm-started from ".join(
+            f"{link['run']}'s best at {link['env_steps']:,}" if Path(link["from"]).stem == "best"
+            else f"{link['run']} at {link['env_steps']:,} of its own steps" for link in chain)
+        steps = f"(warm-started from {links}) at {own:,} of its own env steps ({entry['env_steps']:,} in all)"
     else:
         steps = f"at {entry['env_steps']:,} env steps"
     return f"campaign policy {entry['run']} {steps}, chosen on validation levels; measured by vsearch campaign ship"
