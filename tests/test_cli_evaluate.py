@@ -30,6 +30,25 @@ def test_evaluate_prints_a_table():
     assert "SPL" in out.stdout and "length" in out.stdout and "5x5" in out.stdout
 
 
+def test_evaluate_on_the_validation_split_plays_the_validation_levels():
+    from vsearch_core.envs.specs import make_spec, validation_levels
+    from vsearch_core.evaluation import evaluate
+    from vsearch_core.policies import make_policy
+
+    out = run_cli("evaluate", "--env", "gaussian", "--agent", "random", "--split", "validation",
+                  "--episodes", "3", "--runs", "1", "--json")
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["split"] == "validation" and data["episodes"] == 3
+    spec = make_spec("gaussian")
+    expected = evaluate(spec, make_policy("random", spec), levels=validation_levels(3), runs=1).summary()
+    on_test = evaluate(spec, make_policy("random", spec), episodes=3, runs=1).summary()
+    assert data["length"] == expected["length"] and data["spl"] == expected["spl"]
+    assert (on_test["length"], on_test["spl"]) != (expected["length"], expected["spl"])  # not the test levels
+    table = run_cli("evaluate", "--env", "gaussian", "--agent", "greedy", "--split", "validation", "--episodes", "2", "--runs", "1")
+    assert table.returncode == 0 and "2 validation levels" in table.stdout
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -40,6 +59,8 @@ def test_evaluate_prints_a_table():
         (["--env", "terrain", "--agent", "handcrafted"], "only works on"),
         (["--env", "gaussian", "--agent", "nobody"], "unknown agent"),
         (["--env", "gaussian", "--agent", "random", "--episodes", "0"], "at least 1"),
+        (["--env", "gaussian", "--agent", "random", "--split", "train"], "invalid choice"),
+        (["--env", "gaussian", "--agent", "random", "--split", "validation", "--episodes", "2000000"], "validation sets hold"),
     ],
 )
 def test_bad_input_gets_a_clear_error_not_a_traceback(args, message):

@@ -11,7 +11,16 @@ import json
 import sys
 from importlib.metadata import entry_points
 
-from .envs.specs import ENV_NAMES, NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
+from .envs.specs import (
+    ENV_NAMES,
+    NUM_TEST_LEVELS,
+    NUM_TEST_RUNS,
+    TEST_LEVEL_START,
+    VALIDATION_LEVEL_START,
+    SpecError,
+    make_spec,
+    validation_levels,
+)
 
 
 class CliError(Exception):
@@ -34,18 +43,24 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise CliError("--episodes and --runs must be at least 1")
     spec = make_spec(args.env, args.grid, reference_camera_heights=args.reference_camera_heights)
     policy = make_policy(args.agent, spec, deterministic=args.deterministic, device=args.device)
+    # the validation range picks checkpoints; the test range is only for the final table
+    levels = validation_levels(args.episodes) if args.split == "validation" else None
     total = args.episodes * args.runs
     with tqdm(total=total, desc=f"{spec.name}/{args.agent}", unit="ep", file=sys.stderr, disable=args.quiet) as bar:
-        result = evaluate(spec, policy, episodes=args.episodes, runs=args.runs, seed=args.seed, on_episode_done=bar.update)
+        result = evaluate(spec, policy, episodes=args.episodes, runs=args.runs, levels=levels, seed=args.seed,
+                          on_episode_done=bar.update)
     summary = result.summary()
     summary["agent"] = args.agent
+    if levels is not None:
+        summary["split"] = "validation"
     if spec.reference_camera_heights:
         summary["reference_camera_heights"] = True
     if args.json:
         print(json.dumps(summary))
         return 0
     variant = " · reference cube heights" if spec.reference_camera_heights else ""
-    print(f"env {spec.name} {spec.grid[0]}x{spec.grid[1]}{variant} · agent {args.agent} · {args.episodes} test levels × {args.runs} runs")
+    print(f"env {spec.name} {spec.grid[0]}x{spec.grid[1]}{variant} · agent {args.agent} · "
+          f"{args.episodes} {args.split} levels × {args.runs} runs")
     print(f"{'metric':<10}{'mean ± std over runs':>26}")
     print(f"{'SPL':<10}{_fmt(summary['spl'], 3):>26}")
     print(f"{'success':<10}{_fmt(summary['success'], 3):>26}")
@@ -122,7 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="score an agent on the fixed held-out test levels (Table 4.1 protocol)")
     add_env_args(p)
     p.add_argument("--agent", required=True, help="baseline (random, greedy, exhaustive, handcrafted), temporal, spatial, or a checkpoint .pt")
-    p.add_argument("--episodes", type=int, default=NUM_TEST_LEVELS, help="number of test levels (the first N of the held-out range)")
+    p.add_argument("--episodes", type=int, default=NUM_TEST_LEVELS, help="number of levels (the first N of the chosen split)")
+    p.add_argument("--split", choices=("test", "validation"), default="test",
+                   help="test: the held-out levels of Table 4.1; validation: the range that picks checkpoints "
+                        f"(up to {TEST_LEVEL_START - VALIDATION_LEVEL_START:,} levels, never trained on)")
     p.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="runs that differ only in the policy's random seed")
     p.add_argument("--seed", type=int, default=0, help="seed of the first run; run r uses seed+r")
     p.add_argument("--deterministic", action="store_true", help="trained agents take the most likely action instead of sampling")
