@@ -54,6 +54,32 @@ def test_status_plot_and_ship(tmp_path, capsys):
     assert again["shipped"] is False and "validation SPL" in again["reason"]
 
 
+def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
+    run = tmp_path / "gaussian_spatial_s1"
+    train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
+                    total_timesteps=64, seed=1, validate_every=32, validation_episodes=2), run)
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    first = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=["best.pt", "checkpoint.pt"], validation_episodes=3)
+    scores = first["validation_candidates"]
+    assert first["shipped"] and set(scores) == {"best.pt", "checkpoint.pt"}
+    chosen = max(scores, key=scores.__getitem__)
+    assert first["chosen_on"].startswith(f"validation levels 999000000..999000002, sampled SPL {scores[chosen]:.3f} ({chosen}")
+    assert first["env_steps"] == load_checkpoint(run / chosen)["global_step"]
+    # the shipped weights are scored on the same levels, so they do not beat themselves
+    again = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=[chosen], validation_episodes=3)
+    assert again["shipped"] is False and "validation SPL" in again["reason"]
+    # the CLI refuses what cannot be a candidate before any work starts
+    for bad, message in ((["--candidates", "nothing.pt"], "no nothing.pt"),
+                         (["--candidates", "../best.pt"], "file names in"),
+                         (["--validation-episodes", "300"], "rescores --candidates")):
+        assert main(["campaign", "ship", str(run), "--no-table", *bad]) == 2
+        assert message in capsys.readouterr().err
+    (run / "junk.pt").write_bytes(b"not a checkpoint")
+    assert main(["campaign", "ship", str(run), "--no-table", "--candidates", "junk.pt"]) == 2
+    assert "corrupt" in capsys.readouterr().err
+
+
 def test_agents_export_writes_a_small_playing_copy(tmp_path, capsys):
     run = tmp_path / "run"
     train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,

@@ -13,6 +13,7 @@ import hashlib
 import json
 import math
 import tempfile
+from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -162,12 +163,16 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
 
 
 def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
-         runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None) -> dict:
+         runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None,
+         candidates: Sequence[str] = (), validation_episodes: int | None = None) -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
 
-    Then measure it on the test levels (sampled play, `runs` runs, and argmax play) and
-    record metrics.json, the curve figure and the README table, and, given `table_json`
-    (a saved Table 4.1), its row there. Returns its metrics entry.
+    `candidates` (files of the run, e.g. best.pt and checkpoint.pt) are scored afresh on
+    `validation_episodes` validation levels and the best of them stands instead: more
+    levels than training's checks pick with less luck. The test levels are never used to choose.
+    Then measure the chosen weights on the test levels (sampled play, `runs` runs, and argmax
+    play) and record metrics.json, the curve figure and the README table, and, given
+    `table_json` (a saved Table 4.1), its row there. Returns its metrics entry.
     """
     from ..envs.specs import validation_levels
     from ..evaluation import evaluate
@@ -176,24 +181,43 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
 
     status = run_status(run_dir)
     run = Path(run_dir)
-    best_path = run / "best.pt"
-    if not best_path.is_file() or not status.best:
-        raise SpecError(f"{run} has no best.pt yet: train with --validate-every N first")
+    config = json.loads((run / "config.json").read_text())
     spec = make_spec(status.env)
     name = f"{status.env}_{status.agent}"
     target = shipped_dir / f"{name}.pt"
-    val_levels = validation_levels(int(json.loads((run / "config.json").read_text()).get("validation_episodes", 100)))
+    val_levels = validation_levels(validation_episodes or int(config.get("validation_episodes", 100)))
+    levels_text = f"validation levels {val_levels[0]}..{val_levels[-1]}"
+
+    def validation_spl(path: Path) -> float:
+        return evaluate(spec, load_policy(str(path), spec), levels=val_levels, runs=1).summary()["spl"]["mean"]
+
+    scores: dict[str, float] = {}
+    if candidates:
+        paths = [run / c for c in candidates]
+        missing = [str(p) for p in paths if not p.is_file() or p.parent.resolve() != run.resolve()]
+        if missing:
+            raise SpecError(f"candidates must be files in {run}: {', '.join(missing)}")
+        scores = {p.name: validation_spl(p) for p in paths}
+        chosen = run / max(scores, key=scores.__getitem__)
+        chosen_spl = scores[chosen.name]
+        chosen_on = (f"{levels_text}, sampled SPL {chosen_spl:.3f} ({chosen.name}, best of "
+                     + ", ".join(f"{k} {v:.3f}" for k, v in scores.items()) + ")")
+    else:
+        chosen = run / "best.pt"
+        if not chosen.is_file() or not status.best:
+            raise SpecError(f"{run} has no best.pt yet: train with --validate-every N first")
+        chosen_spl = status.best["sampled_spl"]
+        chosen_on = f"{levels_text}, sampled SPL {chosen_spl:.3f}"
     if target.is_file() and not force:
-        current = evaluate(spec, load_policy(str(target), spec), levels=val_levels, runs=1).summary()["spl"]["mean"]
-        if current >= status.best["sampled_spl"]:
+        current = validation_spl(target)
+        if current >= chosen_spl:
             return {"shipped": False, "reason": f"the shipped {name} scores validation SPL {current:.3f}, "
-                    f"best.pt {status.best['sampled_spl']:.3f}"}
-    export_policy(best_path, target)
+                    f"{chosen.name} {chosen_spl:.3f}", **({"validation_candidates": scores} if scores else {})}
+    export_policy(chosen, target)
     ckpt = load_checkpoint(target)
     sampled = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs,
                        on_episode_done=progress).summary(level_uncertainty=True)  # Table 4.1 shows the SE over levels
     argmax = evaluate(spec, load_policy(str(target), spec, deterministic=True), episodes=episodes, runs=1).summary()
-    config = json.loads((run / "config.json").read_text())
     step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
     # a warm-started run (--init-from) counts from 0: the policy's experience includes its start's
     init = config.get("init_from")
@@ -206,7 +230,8 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = 
         **({"warm_start": {"from": init, "env_steps_before": before, "chain": chain}} if before else {}),
         "wall_seconds": round(_float(step_rows[-1]["wall_s"]) if step_rows else math.nan, 1),
         "trained_steps_so_far": status.global_step,
-        "chosen_on": f"validation levels {val_levels[0]}..{val_levels[-1]}, sampled SPL {status.best['sampled_spl']:.3f}",
+        "chosen_on": chosen_on,
+        **({"validation_candidates": scores} if scores else {}),
         "hyper_parameters": {k: config.get(k) for k in (
             "num_envs", "num_steps", "num_minibatches", "update_epochs", "gamma", "learning_rate", "anneal_lr", "ent_coef",
             "bf16", "scene_reuse", "map_channels", "read_position")},

@@ -173,13 +173,19 @@ def cmd_campaign_ship(args: argparse.Namespace) -> int:
 
     if args.runs < 1:
         raise CliError("--runs must be at least 1")
-    if not (Path(args.run_dir) / "best.pt").is_file():
+    if not args.candidates and not (Path(args.run_dir) / "best.pt").is_file():
         raise CliError(f"{args.run_dir} has no best.pt: train it with --validate-every N first")
+    for name in args.candidates or ():
+        if Path(name).name != name or not (Path(args.run_dir) / name).is_file():
+            raise CliError(f"--candidates takes file names in {args.run_dir}, e.g. best.pt checkpoint.pt; no {name} there")
+    if args.validation_episodes is not None and not args.candidates:
+        raise CliError("--validation-episodes rescores --candidates; give them too (e.g. --candidates best.pt checkpoint.pt)")
     # the bar counts the sampled test episodes, the bulk of the work (validation and argmax play come before and after)
     with tqdm(total=NUM_TEST_LEVELS * args.runs, desc=f"ship {Path(args.run_dir).name}", unit="ep", file=sys.stderr,
               disable=args.quiet) as bar:
         result = ship(args.run_dir, force=args.force, runs=args.runs, progress=bar.update,
-                      table_json=None if args.no_table else SHIPPED_TABLE)
+                      table_json=None if args.no_table else SHIPPED_TABLE,
+                      candidates=args.candidates or (), validation_episodes=args.validation_episodes)
     print(json.dumps(result))
     return 0 if result["shipped"] else 1
 
@@ -235,6 +241,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sh.add_argument("--no-table", action="store_true",
                     help="leave the shipped Table 4.1 (vsearch_core/experiments/results) as it is; by default the "
                          "policy's row there is replaced by this measurement")
+    sh.add_argument("--candidates", nargs="+", metavar="FILE",
+                    help="files of the run to score afresh on the validation levels, the best of which ships instead "
+                         "of best.pt (e.g. best.pt checkpoint.pt)")
+    sh.add_argument("--validation-episodes", type=int, default=None,
+                    help="validation levels for --candidates and the shipped policy (default: the run's "
+                         "validation_episodes); more levels pick with less luck")
     add_quiet_option(sh)
     sh.set_defaults(func=cmd_campaign_ship)
 
