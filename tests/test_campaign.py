@@ -147,11 +147,15 @@ def test_ships_at_once_take_turns_on_the_shared_files(tmp_path):
 
     from vsearch_core.agents.campaign import _exclusive
 
-    entered = threading.Event()
+    entered, same = threading.Event(), threading.Event()
 
     def second_ship():
         with _exclusive(tmp_path):
             entered.set()
+
+    def same_policy():
+        with _exclusive(tmp_path, "terrain_spatial"):
+            same.set()
 
     with _exclusive(tmp_path):
         other = threading.Thread(target=second_ship)
@@ -159,3 +163,12 @@ def test_ships_at_once_take_turns_on_the_shared_files(tmp_path):
         assert not entered.wait(0.3)  # blocked while the first holds the lock
     other.join(5)
     assert entered.is_set()
+    # a ship holds its policy's lock throughout; another policy's ship is not held up by it
+    with _exclusive(tmp_path, "terrain_spatial"):
+        with _exclusive(tmp_path, "terrain_temporal"), _exclusive(tmp_path):
+            pass
+        other = threading.Thread(target=same_policy)
+        other.start()
+        assert not same.wait(0.3)
+    other.join(5)
+    assert same.is_set()

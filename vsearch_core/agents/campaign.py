@@ -162,9 +162,21 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     return out
 
 
-def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
-         runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None,
-         candidates: Sequence[str] = (), validation_episodes: int | None = None) -> dict:
+def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, **kwargs) -> dict:
+    """Ship a run's chosen weights (see `_ship`), one ship per policy at a time.
+
+    Two ships of the same policy (two seeds, one per core) then run one after the other,
+    and the second is compared against the weights the first shipped; ships of different
+    policies run side by side.
+    """
+    status = run_status(run_dir)
+    with _exclusive(shipped_dir, f"{status.env}_{status.agent}"):
+        return _ship(run_dir, shipped_dir=shipped_dir, **kwargs)
+
+
+def _ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
+          runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None,
+          candidates: Sequence[str] = (), validation_episodes: int | None = None) -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
 
     `candidates` (files of the run, e.g. best.pt and checkpoint.pt) are scored afresh on
@@ -279,15 +291,18 @@ def warm_start_chain(init: str | None, max_links: int = 16) -> list[dict]:
 
 
 @contextmanager
-def _exclusive(shipped_dir: Path):
-    """An advisory lock held by one ship at a time, keyed by the shipped folder (POSIX; elsewhere none)."""
+def _exclusive(shipped_dir: Path, name: str = "shared-files"):
+    """An advisory lock keyed by the shipped folder and `name` (a policy, or the files all ships share).
+
+    POSIX only; elsewhere there is none.
+    """
     try:
         import fcntl
     except ImportError:  # Windows: shipping one run at a time is the user's to ensure
         yield
         return
     key = hashlib.sha1(str(shipped_dir.resolve()).encode()).hexdigest()[:12]
-    with open(Path(tempfile.gettempdir()) / f"vsearch-ship-{key}.lock", "w") as handle:
+    with open(Path(tempfile.gettempdir()) / f"vsearch-ship-{key}-{name}.lock", "w") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         try:
             yield
