@@ -70,8 +70,8 @@ def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
     again = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=[chosen], validation_episodes=3)
     assert again["shipped"] is False and "validation SPL" in again["reason"]
     # the CLI refuses what cannot be a candidate before any work starts
-    for bad, message in ((["--candidates", "nothing.pt"], "no nothing.pt"),
-                         (["--candidates", "../best.pt"], "file names in"),
+    for bad, message in ((["--candidates", "nothing.pt"], "not nothing.pt"),
+                         (["--candidates", "../best.pt"], "names of files in"),
                          (["--validation-episodes", "300"], "rescores --candidates")):
         assert main(["campaign", "ship", str(run), "--no-table", *bad]) == 2
         assert message in capsys.readouterr().err

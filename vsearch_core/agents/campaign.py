@@ -171,10 +171,10 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, **kwargs) -> d
     """
     status = run_status(run_dir)
     with _exclusive(shipped_dir, f"{status.env}_{status.agent}"):
-        return _ship(run_dir, shipped_dir=shipped_dir, **kwargs)
+        return _ship(status, shipped_dir=shipped_dir, **kwargs)
 
 
-def _ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
+def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
           runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None,
           candidates: Sequence[str] = (), validation_episodes: int | None = None) -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
@@ -191,8 +191,7 @@ def _ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool =
     from .checkpoint import export_policy, load_checkpoint
     from .policy import load_policy
 
-    status = run_status(run_dir)
-    run = Path(run_dir)
+    run = status.run_dir
     config = json.loads((run / "config.json").read_text())
     spec = make_spec(status.env)
     name = f"{status.env}_{status.agent}"
@@ -206,9 +205,10 @@ def _ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, force: bool =
     scores: dict[str, float] = {}
     if candidates:
         paths = [run / c for c in candidates]
-        missing = [str(p) for p in paths if not p.is_file() or p.parent.resolve() != run.resolve()]
-        if missing:
-            raise SpecError(f"candidates must be files in {run}: {', '.join(missing)}")
+        bad = [c for c, p in zip(candidates, paths) if not p.is_file() or p.parent.resolve() != run.resolve()]
+        if bad:
+            raise SpecError(f"--candidates takes names of files in {run}, e.g. best.pt checkpoint.pt; "
+                            f"not {', '.join(bad)}")
         scores = {p.name: validation_spl(p) for p in paths}
         chosen = run / max(scores, key=scores.__getitem__)
         chosen_spl = scores[chosen.name]

@@ -175,9 +175,6 @@ def cmd_campaign_ship(args: argparse.Namespace) -> int:
         raise CliError("--runs must be at least 1")
     if not args.candidates and not (Path(args.run_dir) / "best.pt").is_file():
         raise CliError(f"{args.run_dir} has no best.pt: train it with --validate-every N first")
-    for name in args.candidates or ():
-        if Path(name).name != name or not (Path(args.run_dir) / name).is_file():
-            raise CliError(f"--candidates takes file names in {args.run_dir}, e.g. best.pt checkpoint.pt; no {name} there")
     if args.validation_episodes is not None and not args.candidates:
         raise CliError("--validation-episodes rescores --candidates; give them too (e.g. --candidates best.pt checkpoint.pt)")
     # the bar counts the sampled test episodes, the bulk of the work (validation and argmax play come before and after)
