@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from vsearch_core.agents.campaign import plot_run, reference_curve, run_status, ship
 from vsearch_core.agents.checkpoint import load_checkpoint
 from vsearch_core.agents.ppo import PPOConfig, train
 from vsearch_core.cli import main
+from vsearch_core.envs.specs import SpecError
 
 
 def test_reference_curves_ship_with_the_package():
@@ -57,9 +60,16 @@ def test_status_plot_and_ship(tmp_path, capsys):
 def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
     run = tmp_path / "gaussian_spatial_s1"
     train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
-                    total_timesteps=64, seed=1, validate_every=32, validation_episodes=2), run)
+                    total_timesteps=64, seed=1, validate_every=32, validation_episodes=2, read_position=False), run)
     shipped = tmp_path / "shipped"
     shipped.mkdir()
+    # the position plane is an addition to the thesis's read: such a run never ships as the thesis's row
+    off = tmp_path / "gaussian_spatial_s9"
+    train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
+                    total_timesteps=32, seed=9, validate_every=32, validation_episodes=2, read_position=True), off)
+    with pytest.raises(SpecError, match="read_position true"):
+        ship(off, shipped_dir=shipped, episodes=2, runs=1)
+    assert not (shipped / "gaussian_spatial.pt").exists()
     first = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=["best.pt", "checkpoint.pt"], validation_episodes=3)
     scores = first["validation_candidates"]
     assert first["shipped"] and set(scores) == {"best.pt", "checkpoint.pt"}

@@ -193,6 +193,12 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
 
     run = status.run_dir
     config = json.loads((run / "config.json").read_text())
+    if status.agent == "spatial" and config.get("read_position", True):
+        # shipped/ holds the rows that stand for the thesis's agents, and the position plane is
+        # our addition to its read (docs/RULES.md §6), like the other off-thesis options
+        raise SpecError(f"{run} reads its map with the position plane (read_position true), which the thesis's "
+                        f"spatial agent does not: it cannot ship as that row. Score it with "
+                        f"vsearch evaluate --agent {run}/best.pt --split validation instead")
     spec = make_spec(status.env)
     name = f"{status.env}_{status.agent}"
     target = shipped_dir / f"{name}.pt"
