@@ -68,3 +68,30 @@ def test_bad_input_gets_a_clear_error_not_a_traceback(args, message):
     assert out.returncode == 2
     assert message in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_evaluate_lengths_reports_the_distribution_of_successful_episodes():
+    from vsearch_core.envs.specs import make_spec
+    from vsearch_core.evaluation import evaluate
+    from vsearch_core.policies import make_policy
+
+    out = run_cli("evaluate", "--env", "gaussian", "--agent", "random", "--episodes", "4", "--runs", "2",
+                  "--lengths", "--json")
+    assert out.returncode == 0, out.stderr
+    dist = json.loads(out.stdout)["length_distribution"]
+    spec = make_spec("gaussian")
+    result = evaluate(spec, make_policy("random", spec), episodes=4, runs=2)
+    won = sorted(e.steps for run in result.records for e in run if e.success)
+    assert dist["n"] == len(won) and dist["max"] == won[-1]
+    assert dist["p10"] <= dist["p50"] <= dist["p90"] <= dist["p99"] <= dist["max"]
+    assert dist["share_over_2x_median"] == sum(w > 2 * dist["p50"] for w in won) / len(won)
+    table = run_cli("evaluate", "--env", "gaussian", "--agent", "exhaustive", "--episodes", "3", "--runs", "1", "--lengths")
+    assert table.returncode == 0, table.stderr
+    assert "lengths of 3 successful episodes: p10" in table.stdout and "over twice the median" in table.stdout
+
+
+def test_length_distribution_without_a_success_says_so():
+    from vsearch_core.evaluation import Evaluation
+
+    empty = Evaluation("gaussian", (10, 10), "x", 0, 1, [], [[]]).length_distribution()
+    assert empty["n"] == 0 and empty["p50"] is None and empty["max"] is None

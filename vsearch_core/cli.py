@@ -36,7 +36,7 @@ def _fmt(stat: dict, digits: int) -> str:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .evaluation import evaluate
+    from .evaluation import LENGTH_PERCENTILES, evaluate
     from .policies import make_policy
 
     if args.episodes < 1 or args.runs < 1:
@@ -55,6 +55,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         summary["split"] = "validation"
     if spec.reference_camera_heights:
         summary["reference_camera_heights"] = True
+    if args.lengths:
+        summary["length_distribution"] = result.length_distribution()
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -65,6 +67,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"{'SPL':<10}{_fmt(summary['spl'], 3):>26}")
     print(f"{'success':<10}{_fmt(summary['success'], 3):>26}")
     print(f"{'length':<10}{_fmt(summary['length'], 2):>26}")
+    if args.lengths:
+        dist = summary["length_distribution"]
+        if dist["n"] == 0:
+            print("no successful episode: no length distribution")
+        else:
+            cells = " ".join(f"p{q} {dist[f'p{q}']:.0f}" for q in LENGTH_PERCENTILES)
+            print(f"lengths of {dist['n']} successful episodes: {cells} · max {dist['max']:.0f} · "
+                  f"{dist['share_over_2x_median']:.1%} over twice the median")
     return 0
 
 
@@ -145,6 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the first run; run r uses seed+r")
     p.add_argument("--deterministic", action="store_true", help="trained agents take the most likely action instead of sampling")
     p.add_argument("--device", default="cpu", help="torch device for trained agents")
+    p.add_argument("--lengths", action="store_true",
+                   help="also report percentiles of the successful episodes' lengths (is the mean a tail?)")
     add_json_option(p)
     add_quiet_option(p)
     add_reference_heights_arg(p)

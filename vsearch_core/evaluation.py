@@ -29,6 +29,7 @@ class Policy(Protocol):
 
 
 ProgressFn = Callable[[int], None]
+LENGTH_PERCENTILES = (10, 25, 50, 75, 90, 99)
 
 
 def play_episodes(
@@ -126,6 +127,25 @@ class Evaluation:
             "spl": stats["spl"],
             "success": stats["success"],
             "length": stats["length"],
+        }
+
+    def length_distribution(self) -> dict[str, float | int | None]:
+        """Percentiles of the successful episodes' lengths, pooled over runs.
+
+        The mean length can hide a tail: a policy shorter than a baseline on most levels
+        can still lose on the mean through a few episodes several times the median.
+        `share_over_2x_median` is the fraction of those episodes longer than twice it.
+        """
+        won = np.asarray([e.steps for run in self.records for e in run if e.success], dtype=np.float64)
+        if won.size == 0:
+            return {"n": 0, **{f"p{q}": None for q in LENGTH_PERCENTILES}, "max": None, "share_over_2x_median": None}
+        pct = np.percentile(won, LENGTH_PERCENTILES)
+        median = float(np.median(won))
+        return {
+            "n": int(won.size),
+            **{f"p{q}": float(v) for q, v in zip(LENGTH_PERCENTILES, pct)},
+            "max": float(won.max()),
+            "share_over_2x_median": float((won > 2 * median).mean()),
         }
 
     def level_uncertainty(self) -> dict[str, dict[str, float | int | None]]:
