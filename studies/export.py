@@ -16,6 +16,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from vsearch_core.behaviour import count_path
 from vsearch_core.engine import Action
 
 TABLES = ("participants", "episodes", "steps", "events", "trials")
@@ -318,15 +319,11 @@ def trial_rows(tables: Mapping[str, Iterable[Mapping[str, Any]]], questionnaire_
         grid_rows, grid_cols = _pair(e, "grid", "grid_rows", "grid_cols")
         start_row, start_col = _pair(e, "start", "start_row", "start_col")
         started, finished = _utc(e.get("created_at")), _utc(e.get("finished_at"))
-        false_alarms = revisits = 0
-        visited = {(int(start_row), int(start_col))} if start_row is not None and start_col is not None else set()
-        for s in steps:
-            if _action(s["action"]) == "INDICATE":
-                false_alarms += not int(s.get("found_now") or 0)
-            else:
-                cell = (int(s["row"]), int(s["col"]))
-                revisits += cell in visited
-                visited.add(cell)
+        path = count_path(
+            (int(start_row), int(start_col)) if start_row is not None and start_col is not None else None,
+            [Action[_action(s["action"])] for s in steps], [(int(s["row"]), int(s["col"])) for s in steps],
+            [bool(int(s.get("found_now") or 0)) for s in steps],
+        )
         client_times = [float(s["client_ts"]) for s in steps if s.get("client_ts") not in (None, "")]
         row: dict[str, Any] = {
             "participant_id": e.get("participant_id"), "pid": p.get("pid"), "panel_study": p.get("panel_study"),
@@ -342,7 +339,7 @@ def trial_rows(tables: Mapping[str, Iterable[Mapping[str, Any]]], questionnaire_
             "truncated": bool(e.get("truncated")), "shortest": _int(e.get("shortest")), "spl": _float(e.get("spl")),
             "duration_ms": _ms(started, finished),
             "first_step_ms": _ms(started, _utc(steps[0].get("server_ts"))) if steps else None,
-            "false_alarms": false_alarms, "revisits": revisits,
+            "false_alarms": path.wasted_presses, "revisits": path.revisits + path.blocked,
             "blur_ms": _away_ms(events_of.get(e["episode_id"], []), client_times[-1] if client_times else None),
             "started_at": iso(started), "finished_at": iso(finished),
         })

@@ -57,6 +57,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         summary["reference_camera_heights"] = True
     if args.lengths:
         summary["length_distribution"] = result.length_distribution()
+    if args.behaviour:
+        summary["behaviour"] = result.behaviour()
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -75,7 +77,31 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             cells = " ".join(f"p{q} {dist[f'p{q}']:.0f}" for q in LENGTH_PERCENTILES)
             print(f"lengths of {dist['n']} successful episodes: {cells} · max {dist['max']:.0f} · "
                   f"{dist['share_over_2x_median']:.1%} over twice the median")
+    if args.behaviour:
+        print_behaviour(summary["behaviour"])
     return 0
+
+
+BEHAVIOUR_ROWS = (  # (key, label, format) of `search_behaviour`'s figures, in the order printed
+    ("mean_steps", "steps per episode", "{:.1f}"),
+    ("revisit_share", "moves into a visited cell", "{:.1%}"),
+    ("blocked_share", "moves off the grid", "{:.1%}"),
+    ("cells_visited", "cells visited per episode", "{:.1f}"),
+    ("coverage", "share of the grid visited", "{:.1%}"),
+    ("passed_over_share", "target cells left unfound", "{:.1%}"),
+    ("episodes_passing_over", "episodes leaving a target", "{:.1%}"),
+    ("wasted_press_share", "INDICATEs that found nothing", "{:.1%}"),
+)
+
+
+def print_behaviour(groups: dict[str, dict]) -> None:
+    """The `--behaviour` table: one column per group of episodes."""
+    names = {"all": "all episodes", "over_2x_median": "over 2x median"}
+    heads = [f"{names.get(g, g)} ({b['episodes']})" for g, b in groups.items()]
+    print(f"{'search behaviour':<30}" + "".join(f"{h:>22}" for h in heads))
+    for key, label, form in BEHAVIOUR_ROWS:
+        cells = [form.format(b[key]) if b.get(key) is not None else "n/a" for b in groups.values()]
+        print(f"{label:<30}" + "".join(f"{c:>22}" for c in cells))
 
 
 def _grid(value: str) -> int | tuple[int, int]:
@@ -157,6 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="torch device for trained agents")
     p.add_argument("--lengths", action="store_true",
                    help="also report percentiles of the successful episodes' lengths (is the mean a tail?)")
+    p.add_argument("--behaviour", action="store_true",
+                   help="also report where the steps went: revisits, moves off the grid, cells visited, "
+                        "targets left unfound, wasted INDICATEs; over all episodes and over the tail")
     add_json_option(p)
     add_quiet_option(p)
     add_reference_heights_arg(p)

@@ -8,6 +8,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .behaviour import search_behaviour
 from .engine import ScenePool, SearchEngine, SearcherView
 from .envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, EnvSpec, test_levels
 from .metrics import RunMetrics, run_metrics, summarise
@@ -146,6 +147,18 @@ class Evaluation:
             **{f"p{q}": float(v) for q, v in zip(LENGTH_PERCENTILES, pct)},
             "max": float(won.max()),
             "share_over_2x_median": float((won > 2 * median).mean()),
+        }
+
+    def behaviour(self) -> dict[str, dict]:
+        """Where the steps went (`vsearch_core.behaviour`), pooled over runs: over every
+        episode, and over the successful ones longer than twice the median (the tail that
+        `length_distribution` shows), so the two can be told apart."""
+        episodes = [e for run in self.records for e in run]
+        won = [e.steps for e in episodes if e.success]
+        cut = 2 * float(np.median(won)) if won else np.inf
+        return {
+            "all": search_behaviour(episodes),
+            "over_2x_median": search_behaviour(e for e in episodes if e.success and e.steps > cut),
         }
 
     def level_uncertainty(self) -> dict[str, dict[str, float | int | None]]:
