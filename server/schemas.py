@@ -202,6 +202,24 @@ class EvaluationPublic(BaseModel):
 ReplayMetrics = EpisodeMetrics
 
 
+class ReplayBehaviour(BaseModel):
+    """Where an episode's steps went (vsearch_core.behaviour.EpisodeBehaviour, docs/RULES.md §4.4)."""
+
+    steps: int
+    moves: int
+    blocked: int
+    """moves off the grid's edge, which leave the player in place"""
+    revisits: int
+    """moves into a cell occupied earlier in the episode"""
+    cells_visited: int
+    presses: int
+    wasted_presses: int
+    """INDICATE presses that found no target"""
+    target_cells: int
+    passed_over: int
+    """target cells left while still unfound"""
+
+
 class ReplayPublic(BaseModel):
     id: str
     created_at: datetime
@@ -219,6 +237,8 @@ class ReplayPublic(BaseModel):
     timestamps: list[float] | None = None
     version: str
     metrics: ReplayMetrics
+    behaviour: ReplayBehaviour
+    """computed from the path when the replay is read, so replays stored before it have it too"""
     has_memory: bool
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import time
 import zipfile
+from dataclasses import asdict
 
 import pytest
 from fastapi.testclient import TestClient
@@ -12,6 +13,8 @@ from fastapi.testclient import TestClient
 from server.main import create_app
 from server.settings import Settings
 from server.testing import agent_episode
+from vsearch_core.behaviour import episode_behaviour
+from vsearch_core.replay import Replay
 
 ADMIN = {"Authorization": "Bearer test-admin"}
 LEVEL = 1_000_000_000
@@ -90,6 +93,12 @@ def test_episode_plays_to_the_end_and_reveals_targets(app, client):
     assert more.status_code == 409 and "over" in more.json()["detail"]
     replay = client.get(f"/api/replays/{done['replay_id']}").json()
     assert replay["player"] == "api" and len(replay["actions"]) == seq and len(replay["timestamps"]) == seq
+    # where the steps went, counted from the stored path when the replay is read
+    behaviour = replay["behaviour"]
+    assert behaviour == asdict(episode_behaviour(Replay.from_dict(replay)))
+    distinct = len(set(map(tuple, cells)))
+    assert behaviour["moves"] + behaviour["presses"] == behaviour["steps"] == seq
+    assert behaviour["presses"] - behaviour["wasted_presses"] == behaviour["target_cells"] == distinct
 
 
 def test_agent_plays_an_episode_server_side(client):

@@ -21,6 +21,7 @@ import viser
 from viser import transforms as vtf
 
 from server.testing import free_port
+from vsearch_core.behaviour import episode_behaviour
 from vsearch_core.engine import Action, SearchEngine
 from vsearch_core.envs.specs import TEST_LEVEL_START, make_spec
 from vsearch_core.evaluation import play_episodes
@@ -101,6 +102,9 @@ def test_gaussian_nodes_and_gui_exist(open_viewer, gaussian):
         assert handle is not None
     assert viewer.gui_step.max == gaussian[0].steps
     assert "| success | yes |" in viewer.gui_metrics.content
+    b = episode_behaviour(gaussian[0])
+    assert f"| revisits | {b.revisits} of {b.moves - b.blocked} moves |" in viewer.gui_metrics.content
+    assert f"| cells visited | {b.cells_visited} |" in viewer.gui_metrics.content
     assert not viewer.gui_memory.visible  # baselines have no memory
     assert {a for a, _ in viewer.gui_commands} == set(Action)
 

@@ -6,6 +6,7 @@ import contextlib
 import random
 import threading
 from collections import OrderedDict
+from dataclasses import asdict
 from typing import Annotated, Literal
 
 import numpy as np
@@ -14,8 +15,9 @@ from fastapi.responses import RedirectResponse
 from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
+from vsearch_core.behaviour import episode_behaviour
 from vsearch_core.envs.specs import STUDY_LEVEL_START, TEST_LEVEL_START, make_spec
-from vsearch_core.replay import memory_from_bytes
+from vsearch_core.replay import Replay, memory_from_bytes
 from vsearch_core.viz import encode_png, pca_colour_maps, upscale_map
 
 from .. import models
@@ -184,7 +186,8 @@ async def watch(request: Request, session: SessionDep, db: DbDep, settings: Sett
 @router.get("/{replay_id}", response_model=ReplayPublic)
 def read_replay(replay_id: str, request: Request, session: SessionDep) -> ReplayPublic:
     r = visible_replay(session, request, replay_id)
-    return ReplayPublic(id=r.id, created_at=r.created_at, **r.data)
+    behaviour = asdict(episode_behaviour(Replay.from_dict(r.data)))
+    return ReplayPublic(id=r.id, created_at=r.created_at, behaviour=behaviour, **r.data)
 
 
 @router.get("/{replay_id}/scene.png", response_class=Response, responses=PNG)

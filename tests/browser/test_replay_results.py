@@ -63,6 +63,9 @@ def test_replay_page_draws_the_path_step_by_step(page, live_server, screenshot):
     wait_drawn(page, steps)  # a single replay opens with the whole path drawn
     expect(page.get_by_test_id("viewer-command")).to_have_text(f"vsearch view --replay {replay['id']}")
     expect(page.get_by_test_id("replay-metrics")).to_contain_text(str(replay["metrics"]["steps"]))
+    b = replay["behaviour"]  # where the steps went, in the same table
+    expect(page.get_by_test_id("replay-metrics")).to_contain_text(
+        f"path{b['cells_visited']} cells · {b['revisits']} of {b['moves'] - b['blocked']} moves revisit")
     screenshot(page, "replay")
     page.evaluate(KEEP_CANVAS)
 

@@ -47,7 +47,8 @@ class ReplayPanel {
             row("found", `${m.found ?? r.found_steps.length} / ${r.target_cells.length}`),
             row("success", m.success === undefined ? "–" : m.success ? "yes" : "no"),
             row("shortest", m.shortest === undefined ? "–" : String(m.shortest)),
-            row("SPL", formatMetric(m.spl, 3)))),
+            row("SPL", formatMetric(m.spl, 3)),
+            ...behaviourRows(r.behaviour))),
           h("p", { class: "muted" }, "3D: ", h("code", { testid: "viewer-command" }, `vsearch view --replay ${this.id}`)),
           compare ? h("p", {}, h("a", { href: `/replays/${encodeURIComponent(this.id)}` }, "open this replay alone")) : null)));
   }
@@ -78,6 +79,14 @@ class ReplayPanel {
       this.caption.textContent = `step ${upto}`;
     }
   }
+}
+
+/** Where the steps went (docs/RULES.md §4.4), in one row so that the panel still fits a laptop
+ * screen; none for a replay served without `behaviour`. */
+function behaviourRows(b) {
+  if (!b) return [];
+  const passed = b.passed_over ? ` · ${b.passed_over} target cells passed over` : "";
+  return [row("path", `${b.cells_visited} cells · ${b.revisits} of ${b.moves - b.blocked} moves revisit${passed}`)];
 }
 
 function row(name, value) {

@@ -22,6 +22,7 @@ from typing import Protocol
 import numpy as np
 import viser
 
+from vsearch_core.behaviour import episode_behaviour
 from vsearch_core.engine import Action, SearchEngine
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.replay import Replay
@@ -439,12 +440,16 @@ def serve_until_interrupted(server: viser.ViserServer, viewer: ReplayViewer | Vi
 def metrics_markdown(replay: Replay) -> str:
     """The episode's metrics (docs/RULES.md §4 terms) as a markdown table."""
     m = replay.metrics()
+    b = episode_behaviour(replay)
     rows = [
         ("steps", m["steps"]),
         ("success", "yes" if m["success"] else "no"),
         ("found", f"{m['found']} / {len(replay.target_cells)}"),
         ("shortest", m["shortest"]),
         ("SPL term", f"{m['spl']:.3f}"),
+        ("revisits", f"{b.revisits} of {b.moves - b.blocked} moves"),
+        ("cells visited", b.cells_visited),
+        ("targets left unfound", f"{b.passed_over} of {b.target_cells}"),
         ("version", replay.version),
     ]
     if replay.seed is not None:
