@@ -16,7 +16,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from vsearch_core.behaviour import count_path
+from vsearch_core.behaviour import count_passed_over, count_path
 from vsearch_core.engine import Action
 
 TABLES = ("participants", "episodes", "steps", "events", "trials")
@@ -155,6 +155,9 @@ CODEBOOK: dict[str, tuple[Column, ...]] = {
         ("false_alarms", INT, "indications", "INDICATE steps that found no target (found_now = 0)"),
         ("revisits", INT, "moves", "moves ending on a cell visited before in the episode (start cell included; "
                                   "a move against the edge stays put and counts)"),
+        ("cells_visited", INT, "cells", "distinct cells occupied in the episode, the start cell included"),
+        ("passed_over", INT, "cells", "target cells the participant left while still unfound (walked past); empty "
+                                      "in an export without target cells"),
         ("blur_ms", INT, "ms", "time the page was out of focus or hidden (blur or hidden until focus or visible, "
                                "client clock); still away at the end counts until the last step"),
         ("started_at", TIME, "", "episode started (scene first shown)"),
@@ -227,6 +230,15 @@ def _ms(start: datetime | None, end: datetime | None) -> int | None:
     if start is None or end is None:
         return None
     return round((end - start).total_seconds() * 1000)
+
+
+def _cells(value: Any) -> list[tuple[int, int]] | None:
+    """Target cells as the raw tables hold them (a list) or the flat CSV rows (its JSON text)."""
+    if value in (None, ""):
+        return None
+    if isinstance(value, str):
+        value = json.loads(value)
+    return [(int(r), int(c)) for r, c in value]
 
 
 def _action(value: Any) -> str:
@@ -319,11 +331,13 @@ def trial_rows(tables: Mapping[str, Iterable[Mapping[str, Any]]], questionnaire_
         grid_rows, grid_cols = _pair(e, "grid", "grid_rows", "grid_cols")
         start_row, start_col = _pair(e, "start", "start_row", "start_col")
         started, finished = _utc(e.get("created_at")), _utc(e.get("finished_at"))
-        path = count_path(
-            (int(start_row), int(start_col)) if start_row is not None and start_col is not None else None,
-            [Action[_action(s["action"])] for s in steps], [(int(s["row"]), int(s["col"])) for s in steps],
-            [bool(int(s.get("found_now") or 0)) for s in steps],
-        )
+        start = (int(start_row), int(start_col)) if start_row is not None and start_col is not None else None
+        cells = [(int(s["row"]), int(s["col"])) for s in steps]
+        found = [bool(int(s.get("found_now") or 0)) for s in steps]
+        path = count_path(start, [Action[_action(s["action"])] for s in steps], cells, found)
+        targets = _cells(e.get("target_cells"))
+        passed_over = None if start is None or targets is None else count_passed_over(
+            [start, *cells], targets, [t + 1 for t, hit in enumerate(found) if hit])
         client_times = [float(s["client_ts"]) for s in steps if s.get("client_ts") not in (None, "")]
         row: dict[str, Any] = {
             "participant_id": e.get("participant_id"), "pid": p.get("pid"), "panel_study": p.get("panel_study"),
@@ -340,6 +354,7 @@ def trial_rows(tables: Mapping[str, Iterable[Mapping[str, Any]]], questionnaire_
             "duration_ms": _ms(started, finished),
             "first_step_ms": _ms(started, _utc(steps[0].get("server_ts"))) if steps else None,
             "false_alarms": path.wasted_presses, "revisits": path.revisits + path.blocked,
+            "cells_visited": path.cells_visited, "passed_over": passed_over,
             "blur_ms": _away_ms(events_of.get(e["episode_id"], []), client_times[-1] if client_times else None),
             "started_at": iso(started), "finished_at": iso(finished),
         })

@@ -125,7 +125,8 @@ def test_trials_table_loads_typed_with_pandas(played, tmp_path):
     assert len(trials) == 3 and trials["pid"].eq("P-done").all()  # trials only: practice and the joiner have none
     assert sorted(trials["trial_index"]) == [0, 1, 2]
     for name in ("trial_index", "level", "grid_rows", "grid_cols", "start_row", "start_col", "num_targets", "found",
-                 "steps", "shortest", "duration_ms", "first_step_ms", "false_alarms", "revisits", "blur_ms"):
+                 "steps", "shortest", "duration_ms", "first_step_ms", "false_alarms", "revisits", "cells_visited",
+                 "passed_over", "blur_ms"):
         assert pd.api.types.is_integer_dtype(trials[name]), (name, trials[name].dtype)
     for name in ("success", "truncated"):
         assert pd.api.types.is_bool_dtype(trials[name]), (name, trials[name].dtype)
@@ -143,7 +144,7 @@ def test_trials_table_loads_typed_with_pandas(played, tmp_path):
     steps = pd.read_csv(out / "demo-steps.csv", parse_dates=["server_ts", "client_time"])
     episodes = pd.read_csv(out / "demo-episodes.csv")
     trial_ids = episodes.loc[episodes["kind"] == "trial", ["episode_id", "index", "start_row", "start_col"]]
-    alarms, revisits = {}, {}
+    alarms, revisits, cells = {}, {}, {}
     for e in trial_ids.rename(columns={"index": "trial_index"}).itertuples():
         mine = steps[steps["episode_id"] == e.episode_id].sort_values("seq")
         alarms[e.trial_index] = int(((mine["action"] == "INDICATE") & (mine["found_now"] == 0)).sum())
@@ -152,8 +153,10 @@ def test_trials_table_loads_typed_with_pandas(played, tmp_path):
             n += (s.row, s.col) in seen
             seen.add((s.row, s.col))
         revisits[e.trial_index] = n
+        cells[e.trial_index] = len(seen)
     by_index = trials.set_index("trial_index")
     assert by_index["false_alarms"].to_dict() == alarms and by_index["revisits"].to_dict() == revisits
+    assert by_index["cells_visited"].to_dict() == cells
     detoured = by_index.loc[by_index["blur_ms"] > 0]
     assert list(detoured["blur_ms"]) == [500] and (detoured["revisits"] >= 1).all()
     assert isinstance(steps["client_time"].dtype, pd.DatetimeTZDtype)
@@ -241,6 +244,12 @@ def test_trial_rows_counts_on_a_hand_made_episode():
     }
     (row,) = trial_rows(tables, ["why", "missing"], include_level=False)
     assert (row["false_alarms"], row["revisits"]) == (3, 3)
+    assert (row["cells_visited"], row["passed_over"]) == (6, 0)  # the target at (2, 3) was found on arrival
+    tables["episodes"][1]["target_cells"] = [[2, 3], [1, 2]]  # as if (1, 2) had held one: left unfound at step 3
+    assert trial_rows(tables, [], include_level=False)[0]["passed_over"] == 1
+    tables["episodes"][1]["target_cells"] = None  # an export without target cells cannot tell
+    assert trial_rows(tables, [], include_level=False)[0]["passed_over"] is None
+    tables["episodes"][1]["target_cells"] = [[2, 3]]
     assert row["blur_ms"] == 1000 + 1000  # blur..visible, then blur..last step's client_ts
     assert row["duration_ms"] == 12250 and row["first_step_ms"] == 1000
     assert (row["grid_rows"], row["grid_cols"], row["start_row"], row["start_col"]) == (5, 6, 2, 2)

@@ -58,20 +58,30 @@ class EpisodeBehaviour(PathCounts):
     passed_over: int  # target cells the player left without having found them there
 
 
+def count_passed_over(positions: Sequence[tuple[int, int]], target_cells: Iterable[tuple[int, int]],
+                      found_steps: Iterable[int]) -> int:
+    """Distinct target cells the player left while they were still unfound. `positions` has
+    the start cell first, then the cell after each action; `found_steps` are the 1-based steps
+    that found a target (an INDICATE does not move, so it found the cell it was pressed on)."""
+    found_at: dict[tuple[int, int], int] = {}  # target cell -> index of the press that found it
+    for s in sorted(found_steps):
+        found_at.setdefault(tuple(positions[s - 1]), s - 1)
+    steps = len(positions) - 1
+    return sum(
+        any(positions[t] == cell and positions[t + 1] != cell for t in range(found_at.get(cell, steps)))
+        for cell in {tuple(c) for c in target_cells}
+    )
+
+
 def episode_behaviour(replay: Replay) -> EpisodeBehaviour:
     positions = [tuple(p) for p in replay.positions]
-    found_steps = set(replay.found_steps)  # 1-based: the press at index s - 1
+    found_steps = set(replay.found_steps)
     found = [t + 1 in found_steps for t in range(replay.steps)]
     counts = count_path(positions[0], replay.actions, positions[1:], found)
-    found_at = {}  # target cell -> index of the press that found it
-    for s in sorted(found_steps):
-        found_at.setdefault(positions[s - 1], s - 1)
-    targets = {tuple(c) for c in replay.target_cells}
-    passed = sum(
-        any(positions[t] == cell and positions[t + 1] != cell for t in range(found_at.get(cell, replay.steps)))
-        for cell in targets
+    return EpisodeBehaviour(
+        **asdict(counts), steps=replay.steps, target_cells=len({tuple(c) for c in replay.target_cells}),
+        passed_over=count_passed_over(positions, replay.target_cells, found_steps),
     )
-    return EpisodeBehaviour(**asdict(counts), steps=replay.steps, target_cells=len(targets), passed_over=passed)
 
 
 def _share(part: int, whole: int) -> float | None:
