@@ -172,4 +172,5 @@ class JobRunner:
             return
         summary = result.summary()
         summary["agent"] = agent
+        summary["behaviour"] = result.behaviour()
         self._set(job_id, status="done", done=episodes * runs, metrics=summary, finished_at=models.utcnow())

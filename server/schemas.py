@@ -181,6 +181,9 @@ class MetricsSummary(BaseModel):
     spl: Stat
     success: Stat
     length: Stat
+    behaviour: dict[str, dict[str, float | int | None]] | None = None
+    """where the steps went (`vsearch evaluate --behaviour`, docs/RULES.md §4.4): over all episodes and
+    over the successful ones past twice the median; null for jobs finished before it existed"""
 
 
 class EvaluationPublic(BaseModel):

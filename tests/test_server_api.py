@@ -164,6 +164,8 @@ def test_evaluation_job_reports_progress_metrics_and_replays(client):
     m = job["metrics"]
     assert m["env"] == "gaussian" and m["agent"] == "greedy" and m["runs"] == 2 and m["episodes"] == 4
     assert set(m["spl"]) == {"mean", "std"} and 0 < m["spl"]["mean"] <= 1
+    assert set(m["behaviour"]) == {"all", "over_2x_median"} and m["behaviour"]["all"]["episodes"] == 8
+    assert m["behaviour"]["all"]["passed_over_share"] == 0  # greedy's oracle detector never walks past a target
     refs = client.get(f"/api/evaluations/{job_id}/replays").json()
     assert len(refs) == 8
     assert client.get("/api/replays", headers=ADMIN, params={"evaluation": job_id}).json()[0]["player"] == "agent"
