@@ -39,12 +39,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluation import LENGTH_PERCENTILES, evaluate
     from .policies import make_policy
 
-    if args.episodes < 1 or args.runs < 1:
-        raise CliError("--episodes and --runs must be at least 1")
+    levels = protocol_levels(args)
     spec = make_spec(args.env, args.grid, reference_camera_heights=args.reference_camera_heights)
     policy = make_policy(args.agent, spec, deterministic=args.deterministic, device=args.device)
-    # the validation range picks checkpoints; the test range is only for the final table
-    levels = validation_levels(args.episodes) if args.split == "validation" else None
     total = args.episodes * args.runs
     with tqdm(total=total, desc=f"{spec.name}/{args.agent}", unit="ep", file=sys.stderr, disable=args.quiet) as bar:
         result = evaluate(spec, policy, episodes=args.episodes, runs=args.runs, levels=levels, seed=args.seed,
@@ -102,6 +99,26 @@ def print_behaviour(groups: dict[str, dict]) -> None:
     for key, label, form in BEHAVIOUR_ROWS:
         cells = [form.format(b[key]) if b.get(key) is not None else "n/a" for b in groups.values()]
         print(f"{label:<30}" + "".join(f"{c:>22}" for c in cells))
+
+
+def protocol_levels(args: argparse.Namespace) -> list[int] | None:
+    """The levels `add_protocol_args` chose: the validation range's first N, or None for the test levels."""
+    if args.episodes < 1 or args.runs < 1:
+        raise CliError("--episodes and --runs must be at least 1")
+    # the validation range picks checkpoints; the test range is only for the final table
+    return validation_levels(args.episodes) if args.split == "validation" else None
+
+
+def add_protocol_args(p: argparse.ArgumentParser) -> None:
+    """The Table-4.1 protocol's knobs (docs/RULES.md §4), the same for every command that plays agents."""
+    p.add_argument("--episodes", type=int, default=NUM_TEST_LEVELS, help="number of levels (the first N of the chosen split)")
+    p.add_argument("--split", choices=("test", "validation"), default="test",
+                   help="test: the held-out levels of Table 4.1; validation: the range that picks checkpoints "
+                        f"(up to {TEST_LEVEL_START - VALIDATION_LEVEL_START:,} levels, never trained on)")
+    p.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="runs that differ only in the policy's random seed")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first run; run r uses seed+r")
+    p.add_argument("--deterministic", action="store_true", help="trained agents take the most likely action instead of sampling")
+    p.add_argument("--device", default="cpu", help="torch device for trained agents")
 
 
 def _grid(value: str) -> int | tuple[int, int]:
@@ -173,14 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="score an agent on the fixed held-out test levels (Table 4.1 protocol)")
     add_env_args(p)
     p.add_argument("--agent", required=True, help="baseline (random, greedy, exhaustive, handcrafted), temporal, spatial, or a checkpoint .pt")
-    p.add_argument("--episodes", type=int, default=NUM_TEST_LEVELS, help="number of levels (the first N of the chosen split)")
-    p.add_argument("--split", choices=("test", "validation"), default="test",
-                   help="test: the held-out levels of Table 4.1; validation: the range that picks checkpoints "
-                        f"(up to {TEST_LEVEL_START - VALIDATION_LEVEL_START:,} levels, never trained on)")
-    p.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="runs that differ only in the policy's random seed")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first run; run r uses seed+r")
-    p.add_argument("--deterministic", action="store_true", help="trained agents take the most likely action instead of sampling")
-    p.add_argument("--device", default="cpu", help="torch device for trained agents")
+    add_protocol_args(p)
     p.add_argument("--lengths", action="store_true",
                    help="also report percentiles of the successful episodes' lengths (is the mean a tail?)")
     p.add_argument("--behaviour", action="store_true",

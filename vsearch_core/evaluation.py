@@ -161,6 +161,15 @@ class Evaluation:
             "over_2x_median": search_behaviour(e for e in episodes if e.success and e.steps > cut),
         }
 
+    def per_level_lengths(self) -> np.ndarray:
+        """Each level's length, averaged over the runs that solved it (NaN where none did)."""
+        out = np.full(self.episodes, np.nan)
+        for i in range(self.episodes):
+            won = [run[i].steps for run in self.records if run[i].success]
+            if won:
+                out[i] = float(np.mean(won))
+        return out
+
     def level_uncertainty(self) -> dict[str, dict[str, float | int | None]]:
         """The standard error over levels of each metric (docs/RULES.md §4.3).
 
@@ -174,9 +183,8 @@ class Evaluation:
             eps = [run[i] for run in self.records]
             per_level["spl"].append(float(np.mean([e.spl for e in eps])))
             per_level["success"].append(float(np.mean([e.success for e in eps])))
-            won = [e.steps for e in eps if e.success]
-            if won:
-                per_level["length"].append(float(np.mean(won)))
+        lengths = self.per_level_lengths()
+        per_level["length"] = [float(v) for v in lengths[~np.isnan(lengths)]]
         out = {}
         for metric, values in per_level.items():
             v = np.asarray(values, dtype=np.float64)

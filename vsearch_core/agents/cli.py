@@ -9,10 +9,10 @@ import json
 import sys
 import time
 import typing
-from dataclasses import MISSING, fields
+from dataclasses import MISSING, asdict, fields
 from pathlib import Path
 
-from ..cli import CliError, add_env_args, add_json_option, add_quiet_option
+from ..cli import CliError, add_env_args, add_json_option, add_protocol_args, add_quiet_option, protocol_levels
 from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS
 from .config import PPOConfig
 from .kinds import AGENT_KINDS
@@ -131,6 +131,45 @@ def cmd_plot_curves(args: argparse.Namespace) -> int:
     from .curves import plot_curves
 
     path = plot_curves([Path(d) for d in args.run_dirs], Path(args.out), metric=args.metric, points=args.points, smooth=args.smooth)
+    print(path)
+    return 0
+
+
+def cmd_plot_lengths(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..engine import ScenePool
+    from ..envs.specs import make_spec
+    from ..evaluation import evaluate
+    from ..experiments.lengths import compare_lengths, plot_lengths
+    from ..policies import make_policy
+
+    levels = protocol_levels(args)
+    spec = make_spec(args.env, args.grid)
+    policies = [make_policy(a, spec, deterministic=args.deterministic, device=args.device) for a in args.agents]
+    pool = ScenePool(spec, args.episodes + 1)  # each scene built once for all agents
+    results = []
+    for agent, policy in zip(args.agents, policies):
+        with tqdm(total=args.episodes * args.runs, desc=f"{spec.name}/{agent}", unit="ep", file=sys.stderr,
+                  disable=args.quiet) as bar:
+            result = evaluate(spec, policy, episodes=args.episodes, runs=args.runs, levels=levels, seed=args.seed,
+                              on_episode_done=bar.update, pool=pool)
+        result.agent = agent
+        results.append(result)
+    rows = compare_lengths(results)
+    title = (f"{spec.name} {spec.grid[0]}x{spec.grid[1]} · {args.episodes} {args.split} levels × {args.runs} runs"
+             f"{' · argmax' if args.deterministic else ''}")
+    path = plot_lengths(results, Path(args.out), title=title)
+    if args.json:
+        print(json.dumps({"figure": str(path), "rows": [asdict(r) for r in rows]}))
+        return 0
+    fmt = lambda v, spec_: "-" if v is None else format(v, spec_)  # noqa: E731
+    print(title)
+    print(f"{'agent':<34}{'success':>8}{'mean':>8}{'median':>8}{'p90':>7}{'>2x med':>9}  vs {args.agents[0]}")
+    for r in rows:
+        versus = "" if r is rows[0] else f"shorter on {fmt(r.shorter_share, '.0%')}, longer on {fmt(r.longer_share, '.0%')}"
+        print(f"{r.agent:<34}{r.success:>8.3f}{fmt(r.mean, '.1f'):>8}{fmt(r.median, '.1f'):>8}{fmt(r.p90, '.0f'):>7}"
+              f"{fmt(r.share_over_2x_median, '.1%'):>9}  {versus}")
     print(path)
     return 0
 
@@ -265,3 +304,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--points", type=int, default=100, help="steps on the common x grid")
     c.add_argument("--smooth", type=int, default=10, help="trailing mean over this many iterations of each run (1: raw)")
     c.set_defaults(func=cmd_plot_curves)
+    ln = plot_sub.add_parser("lengths", help="episode lengths' spread, agent beside agent on the same levels "
+                                             "(is a mean a tail?)")
+    add_env_args(ln)
+    ln.add_argument("--agents", nargs="+", required=True,
+                    help="baselines, shipped policies or checkpoints; the first is the one the others are set against")
+    add_protocol_args(ln)
+    ln.add_argument("--out", required=True, help="PNG path to write")
+    add_json_option(ln)
+    add_quiet_option(ln)
+    ln.set_defaults(func=cmd_plot_lengths)
