@@ -1,11 +1,10 @@
 """Search behaviour (`vsearch_core/behaviour.py`): counted by hand on a made-up episode, and
 held to invariants on episodes the engine played."""
 
-import json
 
 import pytest
 
-from tests.test_cli_evaluate import run_cli
+from tests.test_cli_evaluate import evaluate_both_ways, run_cli
 from vsearch_core.behaviour import episode_behaviour, search_behaviour
 from vsearch_core.engine import Action
 from vsearch_core.envs.specs import make_spec
@@ -70,13 +69,8 @@ def test_invariants_on_played_episodes(agent):
 
 
 def test_evaluate_behaviour_in_json_and_in_the_table():
-    out = run_cli("evaluate", "--env", "gaussian", "--agent", "random", "--episodes", "3", "--runs", "1",
-                  "--behaviour", "--json")
-    assert out.returncode == 0, out.stderr
-    groups = json.loads(out.stdout)["behaviour"]
-    spec = make_spec("gaussian")
-    expected = evaluate(spec, make_policy("random", spec), episodes=3, runs=1).behaviour()
-    assert groups == expected
+    data, result = evaluate_both_ways("--behaviour", "random", 3, 1)
+    assert data["behaviour"] == result.behaviour()
     table = run_cli("evaluate", "--env", "gaussian", "--agent", "exhaustive", "--episodes", "3", "--runs", "1",
                     "--behaviour")
     assert table.returncode == 0, table.stderr

@@ -70,17 +70,22 @@ def test_bad_input_gets_a_clear_error_not_a_traceback(args, message):
     assert "Traceback" not in out.stderr
 
 
-def test_evaluate_lengths_reports_the_distribution_of_successful_episodes():
+def evaluate_both_ways(flag, agent, episodes, runs):
+    """`vsearch evaluate --env gaussian ... FLAG --json`'s object, and the same evaluation called directly."""
     from vsearch_core.envs.specs import make_spec
     from vsearch_core.evaluation import evaluate
     from vsearch_core.policies import make_policy
 
-    out = run_cli("evaluate", "--env", "gaussian", "--agent", "random", "--episodes", "4", "--runs", "2",
-                  "--lengths", "--json")
+    out = run_cli("evaluate", "--env", "gaussian", "--agent", agent, "--episodes", str(episodes), "--runs", str(runs),
+                  flag, "--json")
     assert out.returncode == 0, out.stderr
-    dist = json.loads(out.stdout)["length_distribution"]
     spec = make_spec("gaussian")
-    result = evaluate(spec, make_policy("random", spec), episodes=4, runs=2)
+    return json.loads(out.stdout), evaluate(spec, make_policy(agent, spec), episodes=episodes, runs=runs)
+
+
+def test_evaluate_lengths_reports_the_distribution_of_successful_episodes():
+    data, result = evaluate_both_ways("--lengths", "random", 4, 2)
+    dist = data["length_distribution"]
     won = sorted(e.steps for run in result.records for e in run if e.success)
     assert dist["n"] == len(won) and dist["max"] == won[-1]
     assert dist["p10"] <= dist["p50"] <= dist["p90"] <= dist["p99"] <= dist["max"]
