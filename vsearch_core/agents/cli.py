@@ -157,7 +157,8 @@ def cmd_plot_lengths(args: argparse.Namespace) -> int:
         result.agent = agent
         results.append(result)
     rows = compare_lengths(results)
-    title = (f"{spec.name} {spec.grid[0]}x{spec.grid[1]} · {args.episodes} {args.split} levels × {args.runs} runs"
+    title = (f"{spec.name} {spec.grid[0]}x{spec.grid[1]} · {args.episodes} {args.split} levels × {args.runs} "
+             f"run{'s' if args.runs > 1 else ''}"
              f"{' · argmax' if args.deterministic else ''}")
     path = plot_lengths(results, Path(args.out), title=title)
     if args.json:

@@ -76,7 +76,10 @@ def plot_lengths(results: list[Evaluation], out: Path, *, title: str = "") -> Pa
                 label=f"{row.agent}: mean {row.mean:.1f}, median {row.median:.0f}, p90 {row.p90:.0f}"
                       f" (success {row.success:.2f})")
         ax.axvline(row.mean, color=colour, linestyle=":", linewidth=1)
-    ax.set_xlabel("steps of a successful episode")
+    tails = [np.percentile(w, 99) for w in map(won_lengths, results) if w.size]
+    if tails:  # the body of every distribution, not one agent's longest episodes, sets the scale
+        ax.set_xlim(0, 1.05 * max(tails))
+    ax.set_xlabel("steps of a successful episode (up to the largest p99)")
     ax.set_ylabel("share of successful episodes (CDF)")
     ax.set_ylim(0, 1.01)
     ax.grid(alpha=0.3)
