@@ -182,3 +182,27 @@ def test_ships_at_once_take_turns_on_the_shared_files(tmp_path):
         assert not same.wait(0.3)
     other.join(5)
     assert same.is_set()
+
+
+def _fake_run(path, steps, **config):
+    """A run directory with just what `run_status` reads."""
+    path.mkdir()
+    (path / "config.json").write_text(json.dumps({"env": "terrain", "agent": "spatial", "seed": 1, **config}))
+    rows = "".join(f"{s},{i + 1},{10.0 * (i + 1)},5,0.0,{600 - i},0.9\n" for i, s in enumerate(steps))
+    (path / "progress.csv").write_text("global_step,iteration,wall_s,episodes,episode_return,episode_length,success\n" + rows)
+    return path
+
+
+def test_status_sets_a_run_from_scratch_beside_the_reference_at_the_same_steps(tmp_path):
+    import numpy as np
+
+    ref = reference_curve("terrain", "spatial")
+    steps = [300_000, 500_000, 700_000]
+    status = run_status(_fake_run(tmp_path / "scratch", steps))
+    assert status.reference_length == pytest.approx(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
+    assert ref["length_mean"][2] < status.reference_length < ref["length_mean"][0]
+    warm = run_status(_fake_run(tmp_path / "warm", steps, init_from="campaign/x/best.pt"))
+    assert warm.reference_length is None  # its counter starts at 0 on weights trained elsewhere
+    early = run_status(_fake_run(tmp_path / "early", [16_384, 300_000]))
+    assert early.reference_length is None  # before the reference's first point
+    assert main(["campaign", "status", str(tmp_path / "scratch"), str(tmp_path / "warm")]) == 0

@@ -86,6 +86,9 @@ class RunStatus:
     train_length: float  # mean of the last 50 iterations' finished episodes, failures at max_steps
     validation: dict[str, float]  # the latest validation row
     best: dict[str, float]  # the validation row of best.pt
+    reference_length: float | None = None
+    """The reference run's training length (mean of its seeds) averaged over the same steps as
+    `train_length`; None for a warm-started run, whose step counter does not start at 0."""
 
     def as_dict(self) -> dict:
         return {k: (str(v) if isinstance(v, Path) else v) for k, v in self.__dict__.items()}
@@ -99,8 +102,8 @@ def run_status(run_dir: str | Path) -> RunStatus:
     config = json.loads(config_path.read_text())
     progress = _rows(run / "progress.csv")
     validation = _rows(run / "validation.csv")
-    lengths = [_float(r["episode_length"]) for r in progress[-50:]]
-    lengths = [v for v in lengths if not math.isnan(v)]
+    recent = [r for r in progress[-50:] if not math.isnan(_float(r["episode_length"]))]
+    lengths = [_float(r["episode_length"]) for r in recent]
     best = max(validation, key=lambda r: _float(r["sampled_spl"]), default={})
     return RunStatus(
         run_dir=run, env=config["env"], agent=config["agent"], seed=int(config["seed"]),
@@ -109,7 +112,18 @@ def run_status(run_dir: str | Path) -> RunStatus:
         train_length=float(np.mean(lengths)) if lengths else math.nan,
         validation={k: _float(v) for k, v in (validation[-1] if validation else {}).items()},
         best={k: _float(v) for k, v in best.items()},
+        reference_length=None if config.get("init_from") or not recent else reference_length_over(
+            config["env"], config["agent"], [_float(r["global_step"]) for r in recent]),
     )
+
+
+def reference_length_over(env: str, agent: str, steps: list[float]) -> float | None:
+    """The reference run's mean training length at each of `steps` (linear between its points), averaged;
+    None where the reference has no curve or a step lies outside it."""
+    ref = reference_curve(env, agent)
+    if not ref["step"].size or min(steps) < ref["step"][0] or max(steps) > ref["step"][-1]:
+        return None
+    return float(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
 
 
 def plot_run(run_dir: str | Path, out: str | Path) -> Path:

@@ -182,8 +182,9 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([s.as_dict() for s in statuses]))
         return 0
-    print(f"{'run':<28}{'steps':>10}{'hours':>7}{'train len':>10}{'val len (succ)':>16}{'argmax len (succ)':>19}"
-          f"{'best SPL':>9}  bar")
+    # ref len: the reference run at the same steps (runs from scratch only), beside train len
+    print(f"{'run':<28}{'steps':>10}{'hours':>7}{'train len':>10}{'ref len':>8}{'val len (succ)':>16}"
+          f"{'argmax len (succ)':>19}{'best SPL':>9}  bar")
     for s in statuses:
         v = s.validation
         val = "-" if not v else f"{v['sampled_length']:.1f} ({v['sampled_success']:.2f})"
@@ -191,7 +192,8 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
         baseline, bar, success = bar_for(s.env, s.agent)
         bar_text = f"length < {baseline} {bar:.1f}, success >= {success}" if bar is not None else f"beat {baseline}"
         best = f"{s.best['sampled_spl']:.3f}" if s.best else "-"
-        print(f"{s.run_dir.name:<28}{s.global_step:>10,}{s.wall_hours:>7.2f}{s.train_length:>10.1f}{val:>16}{arg:>19}"
+        ref = "-" if s.reference_length is None else f"{s.reference_length:.1f}"
+        print(f"{s.run_dir.name:<28}{s.global_step:>10,}{s.wall_hours:>7.2f}{s.train_length:>10.1f}{ref:>8}{val:>16}{arg:>19}"
               f"{best:>9}  {bar_text}")
     return 0
 
