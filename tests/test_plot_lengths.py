@@ -54,8 +54,9 @@ def test_plot_lengths_cli_writes_the_figure_and_the_rows(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--agents", "nobody"], "unknown agent"),
     (["--agents", "random", "--episodes", "0"], "at least 1"),
+    (["--agents", "random", "--out", "lengths.txt"], "must end in .png"),
 ])
 def test_plot_lengths_bad_input_is_one_clear_line(tmp_path, args, message):
-    r = run_cli("plot", "lengths", "--env", "gaussian", "--out", str(tmp_path / "x.png"), *args)
+    r = run_cli("plot", "lengths", "--env", "gaussian", "--out", str(tmp_path / "x.png"), *args)  # a later --out wins
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "x.png").exists()

@@ -142,9 +142,13 @@ def cmd_plot_lengths(args: argparse.Namespace) -> int:
     from ..envs.specs import make_spec
     from ..evaluation import evaluate
     from ..experiments.lengths import compare_lengths, plot_lengths
+    from ..extras import pyplot
     from ..policies import make_policy
 
     levels = protocol_levels(args)
+    if Path(args.out).suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise CliError(f"--out must end in .png, .svg or .pdf, got {args.out!r}")
+    pyplot()  # a missing matplotlib says so now, not after the evaluations
     spec = make_spec(args.env, args.grid)
     policies = [make_policy(a, spec, deterministic=args.deterministic, device=args.device) for a in args.agents]
     pool = ScenePool(spec, args.episodes + 1)  # each scene built once for all agents
