@@ -383,6 +383,11 @@ def test_results_lists_the_shipped_policies(client):
         assert (row["argmax"] is None) == ("test_argmax" not in m)
         if row["curve"]:
             assert client.get(row["curve"]).content[:4] == b"\x89PNG"
+        assert (row["lengths"] is not None) == (SHIPPED_DIR / f"lengths_{row['name']}.png").is_file()
+        if row["lengths"]:
+            assert client.get(row["lengths"]).content[:4] == b"\x89PNG"
+    assert any(row["lengths"] for row in rows)  # the campaign drew terrain spatial's
+    assert client.get("/api/results/policies/gaussian_temporal/lengths.png").status_code == 404
     assert client.get("/api/results/policies/..__x.png").status_code == 404
     assert client.get("/api/results/policies/nope.png").status_code == 404
 

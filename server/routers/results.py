@@ -179,13 +179,16 @@ class PolicyRow(BaseModel):
     chosen_on: str | None
     curve: str | None
     """the training and validation curves beside the thesis's reference run, a PNG URL"""
+    lengths: str | None = None
+    """its episode lengths beside the baselines' on validation levels (`vsearch plot lengths`), a PNG
+    URL, where the campaign drew one"""
 
 
-def _policy_curve(name: str) -> Path | None:
+def _policy_figure(name: str, kind: Literal["curves", "lengths"] = "curves") -> Path | None:
     from vsearch_core.agents.campaign import SHIPPED_DIR
 
-    path = SHIPPED_DIR / f"curves_{name}.png"
-    return path if path.is_file() else None
+    path = SHIPPED_DIR / f"{kind}_{name}.png"
+    return path if CURVE_NAME.fullmatch(name) and path.is_file() else None
 
 
 @router.get("/policies", response_model=list[PolicyRow])
@@ -210,7 +213,8 @@ def policies() -> list[PolicyRow]:
             wall_hours=None if wall is None else round(float(wall) / 3600, 2),
             sampled=stats(m["test"]), argmax=stats(m["test_argmax"]) if "test_argmax" in m else None,
             thesis_length=m["thesis"]["length"], chosen_on=m.get("chosen_on"),
-            curve=f"/api/results/policies/{name}.png" if _policy_curve(name) else None,
+            curve=f"/api/results/policies/{name}.png" if _policy_figure(name) else None,
+            lengths=f"/api/results/policies/{name}/lengths.png" if _policy_figure(name, "lengths") else None,
         ))
     return rows
 
@@ -219,7 +223,17 @@ def policies() -> list[PolicyRow]:
             responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
 def policy_curve(name: str):
     """A shipped policy's curves beside the reference run, listed by GET /api/results/policies."""
-    path = _policy_curve(name) if CURVE_NAME.fullmatch(name) else None
+    path = _policy_figure(name)
     if path is None:
         raise HTTPException(404, "no such policy curve")
+    return FileResponse(path, media_type="image/png")
+
+
+@router.get("/policies/{name}/lengths.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
+def policy_lengths(name: str):
+    """A shipped policy's episode lengths beside the baselines', listed by GET /api/results/policies."""
+    path = _policy_figure(name, "lengths")
+    if path is None:
+        raise HTTPException(404, "no lengths figure for this policy")
     return FileResponse(path, media_type="image/png")

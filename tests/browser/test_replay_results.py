@@ -157,6 +157,9 @@ def test_results_table_and_home_page(page, live_server, screenshot):
     policies = page.get_by_test_id("policies-table")
     expect(policies).to_contain_text("gaussian_spatial")
     expect(policies.locator("tbody tr")).to_have_count(6)
+    lengths = page.locator("img[alt='episode lengths of terrain_spatial']")  # the tail behind its missed bar
+    lengths.scroll_into_view_if_needed()
+    page.wait_for_function("() => document.querySelector(\"img[alt='episode lengths of terrain_spatial']\")?.naturalWidth > 0")
     # issue 12: a row links to its agent's replay on a test level, and beside another agent there
     greedy = page.locator("tr[data-env=gaussian][data-agent=greedy]").first
     expect(greedy.get_by_test_id("watch-compare")).to_have_text("vs exhaustive")

@@ -129,6 +129,10 @@ function buildPolicies(rows) {
   const figures = rows.filter((p) => p.curve).map((p) =>
     h("figure", {}, h("img", { src: p.curve, alt: `training curves of ${p.name}`, loading: "lazy" }),
       h("figcaption", { class: "muted" }, p.name)));
+  for (const p of rows.filter((row) => row.lengths)) {
+    figures.push(h("figure", {}, h("img", { src: p.lengths, alt: `episode lengths of ${p.name}`, loading: "lazy" }),
+      h("figcaption", { class: "muted" }, `${p.name}: episode lengths beside the baselines' (validation levels)`)));
+  }
   return h("div", {}, h("table", { class: "results", testid: "policies-table" }, head, body),
     h("div", { class: "curves" }, ...figures));
 }
