@@ -22,9 +22,10 @@ run=campaign/$name
 args=(--env "$env" --agent "$agent" --seed "$seed" --out "$run" --steps 25000000 --learning-rate 2.5e-4
       --num-envs 64 --num-steps 16 --num-minibatches 4 --update-epochs 2 --gamma 0.99
       --bf16 true --threads 1 --checkpoint-every 100000 --checkpoint-minutes 5
-      --validate-every 100000 --validation-episodes 100 --eval-episodes 0)
+      --validation-episodes 100 --eval-episodes 0)
 [[ $agent == spatial ]] && args+=(--read-position false)
 [[ $env == camera ]] && args+=(--scene-reuse 0.9 --pool-capacity 128)
-[[ -f $run/checkpoint.pt ]] && args+=(--resume)
+# a resumed run keeps the validation cadence in its config.json (a later flag still overrides it)
+if [[ -f $run/checkpoint.pt ]]; then args+=(--resume); else args+=(--validate-every 100000); fi
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 exec vsearch train "${args[@]}" "${@:2}"
