@@ -205,4 +205,8 @@ def test_status_sets_a_run_from_scratch_beside_the_reference_at_the_same_steps(t
     assert warm.reference_length is None  # its counter starts at 0 on weights trained elsewhere
     early = run_status(_fake_run(tmp_path / "early", [16_384, 300_000]))
     assert early.reference_length is None  # before the reference's first point
+    assert status.hours_left is None  # no budget in its config
+    budget = run_status(_fake_run(tmp_path / "budget", steps, total_timesteps=1_100_000))
+    # 400k steps in the 20 wall-seconds between the first and last rows: 400k more take 20 s
+    assert budget.hours_left == pytest.approx(20 / 3600)
     assert main(["campaign", "status", str(tmp_path / "scratch"), str(tmp_path / "warm")]) == 0

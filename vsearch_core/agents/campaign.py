@@ -89,6 +89,9 @@ class RunStatus:
     reference_length: float | None = None
     """The reference run's training length (mean of its seeds) averaged over the same steps as
     `train_length`; None for a warm-started run, whose step counter does not start at 0."""
+    hours_left: float | None = None
+    """Training hours to the run's step budget at the rate of its last 50 iterations (validation
+    included); None without a budget or a measurable rate."""
 
     def as_dict(self) -> dict:
         return {k: (str(v) if isinstance(v, Path) else v) for k, v in self.__dict__.items()}
@@ -114,7 +117,20 @@ def run_status(run_dir: str | Path) -> RunStatus:
         best={k: _float(v) for k, v in best.items()},
         reference_length=None if config.get("init_from") or not recent else reference_length_over(
             config["env"], config["agent"], [_float(r["global_step"]) for r in recent]),
+        hours_left=hours_to_budget(progress[-50:], config.get("total_timesteps")),
     )
+
+
+def hours_to_budget(rows: list[dict[str, str]], total_steps: int | None) -> float | None:
+    """Hours of training left to `total_steps`, at the steps per wall-second over `rows` (progress.csv's
+    wall_s runs on across resumes, so a resume inside the window does not skew it)."""
+    if not total_steps or len(rows) < 2:
+        return None
+    steps = _float(rows[-1]["global_step"]) - _float(rows[0]["global_step"])
+    seconds = _float(rows[-1]["wall_s"]) - _float(rows[0]["wall_s"])
+    if not steps > 0 or not seconds > 0:
+        return None
+    return max(0.0, total_steps - _float(rows[-1]["global_step"])) / (steps / seconds) / 3600
 
 
 def reference_length_over(env: str, agent: str, steps: list[float]) -> float | None:

@@ -186,8 +186,9 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([s.as_dict() for s in statuses]))
         return 0
-    # ref len: the reference run at the same steps (runs from scratch only), beside train len
-    print(f"{'run':<28}{'steps':>10}{'hours':>7}{'train len':>10}{'ref len':>8}{'val len (succ)':>16}"
+    # ref len: the reference run at the same steps (runs from scratch only), beside train len;
+    # to go: hours to the step budget at the recent rate
+    print(f"{'run':<28}{'steps':>10}{'hours':>7}{'to go':>7}{'train len':>10}{'ref len':>8}{'val len (succ)':>16}"
           f"{'argmax len (succ)':>19}{'best SPL':>9}  bar")
     for s in statuses:
         v = s.validation
@@ -197,7 +198,8 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
         bar_text = f"length < {baseline} {bar:.1f}, success >= {success}" if bar is not None else f"beat {baseline}"
         best = f"{s.best['sampled_spl']:.3f}" if s.best else "-"
         ref = "-" if s.reference_length is None else f"{s.reference_length:.1f}"
-        print(f"{s.run_dir.name:<28}{s.global_step:>10,}{s.wall_hours:>7.2f}{s.train_length:>10.1f}{ref:>8}{val:>16}{arg:>19}"
+        to_go = "-" if s.hours_left is None else f"{s.hours_left:.1f}"
+        print(f"{s.run_dir.name:<28}{s.global_step:>10,}{s.wall_hours:>7.2f}{to_go:>7}{s.train_length:>10.1f}{ref:>8}{val:>16}{arg:>19}"
               f"{best:>9}  {bar_text}")
     return 0
 
@@ -269,7 +271,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     camp = subparsers.add_parser("campaign", help="the training campaign behind the shipped policies (scripts/campaign.sh)")
     camp_sub = camp.add_subparsers(dest="campaign_command", required=True, metavar="COMMAND")
-    st = camp_sub.add_parser("status", help="steps, hours, training and validation lengths of each run, and its bar")
+    st = camp_sub.add_parser("status", help="steps, hours (done and to go), training and validation lengths of each run, and its bar")
     st.add_argument("run_dirs", nargs="+", help="campaign run directories, e.g. campaign/*")
     add_json_option(st)
     st.set_defaults(func=cmd_campaign_status)
