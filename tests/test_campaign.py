@@ -45,6 +45,7 @@ def test_status_plot_and_ship(tmp_path, capsys):
     metrics = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
     assert metrics["test"]["episodes"] == 2 and metrics["test_argmax"]["runs"] == 1 and metrics["env_steps"] <= 64
     assert "validation levels" in metrics["chosen_on"]
+    assert 0 < metrics["wall_seconds"] and "warm_start" not in metrics  # its own training time, nothing behind it
     assert "gaussian_temporal" in (shipped / "README.md").read_text()
     assert (shipped / "curves_gaussian_temporal.png").is_file()
     # the row in Table 4.1 is replaced in place, with the standard error over levels and where it came from
@@ -144,6 +145,27 @@ def test_warm_start_chain_counts_every_run_behind_a_start(tmp_path):
                            config={"env": "terrain", "agent": "temporal", "seed": 9, "init_from": str(tmp_path / "loop.pt")})
     assert [link["env_steps"] for link in warm_start_chain(str(loop))] == [7]
     assert warm_start_chain(str(tmp_path / "missing.pt")) == [] and warm_start_chain(None) == []
+
+
+def test_a_warm_start_chain_counts_its_wall_time_from_each_runs_log(tmp_path):
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.campaign import wall_seconds_before, warm_start_chain
+    from vsearch_core.agents.checkpoint import save_checkpoint
+
+    agent = make_agent("temporal", (10, 10))
+    best = save_checkpoint(tmp_path / "terrain_temporal_s1" / "best.pt", agent, env="terrain", train_levels=None,
+                           global_step=300, config={"env": "terrain", "agent": "temporal", "seed": 1})
+    frozen = save_checkpoint(tmp_path / "terrain_temporal_s3" / "init.pt", agent, env="terrain", train_levels=None,
+                             global_step=50, config={"env": "terrain", "agent": "temporal", "seed": 2, "init_from": str(best)})
+    (tmp_path / "terrain_temporal_s2").mkdir()
+    (tmp_path / "terrain_temporal_s2" / "progress.csv").write_text("global_step,wall_s\n25,10.0\n50,20.5\n75,30.0\n")
+    chain = warm_start_chain(str(frozen))
+    assert [link["wall_seconds"] for link in chain] == [20.5, None]  # s1's log is missing
+    assert wall_seconds_before(chain) is None  # a partial sum would pass for the whole
+    (tmp_path / "terrain_temporal_s1" / "progress.csv").write_text("global_step,wall_s\n200,100.0\n400,200.0\n")
+    chain = warm_start_chain(str(frozen))
+    assert [link["wall_seconds"] for link in chain] == [20.5, 100.0]  # the last row at or before the link's step
+    assert wall_seconds_before(chain) == 120.5
 
 
 def test_campaign_ship_cli_refuses_a_run_without_best(tmp_path, capsys):

@@ -271,12 +271,16 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
     init = config.get("init_from")
     chain = warm_start_chain(init)
     before = sum(link["env_steps"] for link in chain)
+    # wall time, like env steps, counts every run behind the policy; None if one's log is missing
+    own_wall = _float(step_rows[-1]["wall_s"]) if step_rows else math.nan
+    wall_before = wall_seconds_before(chain) if before else 0.0
     entry = {
         "file": target.name, "env": status.env, "agent": status.agent, "seed": status.seed,
         "run": f"campaign/{run.name}",
         "env_steps": before + int(ckpt["global_step"]),
-        **({"warm_start": {"from": init, "env_steps_before": before, "chain": chain}} if before else {}),
-        "wall_seconds": round(_float(step_rows[-1]["wall_s"]) if step_rows else math.nan, 1),
+        **({"warm_start": {"from": init, "env_steps_before": before, "wall_seconds_before": wall_before,
+                           "chain": chain}} if before else {}),
+        "wall_seconds": None if wall_before is None or math.isnan(own_wall) else round(own_wall + wall_before, 1),
         "trained_steps_so_far": status.global_step,
         "chosen_on": chosen_on,
         **({"validation_candidates": scores} if scores else {}),
@@ -321,9 +325,25 @@ def warm_start_chain(init: str | None, max_links: int = 16) -> list[dict]:
         ckpt = load_checkpoint(init)
         cfg = ckpt.get("config") or {}
         run = f"{cfg.get('env')}_{cfg.get('agent')}_s{cfg.get('seed')}" if cfg else Path(init).parent.name
-        chain.append({"from": str(init), "run": run, "env_steps": int(ckpt.get("global_step", 0))})
+        steps = int(ckpt.get("global_step", 0))
+        chain.append({"from": str(init), "run": run, "env_steps": steps,
+                      "wall_seconds": wall_seconds_at(Path(init).parent.parent / run, steps)})
         init = cfg.get("init_from")
     return chain
+
+
+def wall_seconds_at(run_dir: Path, step: int) -> float | None:
+    """The run's training wall time when it reached `step` (its progress.csv; the last row at or before
+    the step), or None where the run's log is not there."""
+    rows = [r for r in _rows(run_dir / "progress.csv") if int(r["global_step"]) <= step]
+    wall = _float(rows[-1]["wall_s"]) if rows else math.nan
+    return None if math.isnan(wall) else round(wall, 1)
+
+
+def wall_seconds_before(chain: list[dict]) -> float | None:
+    """The wall time behind a warm start, every link of its chain counted; None if a link's is unknown."""
+    walls = [link.get("wall_seconds") for link in chain]
+    return None if any(w is None for w in walls) else round(sum(walls), 1)
 
 
 @contextmanager
@@ -375,7 +395,8 @@ def write_readme_table(shipped_dir: Path, metrics: dict) -> None:
             continue
         t, a = m["test"], m.get("test_argmax")
         argmax = "n/a" if a is None else f"{_fmt(a['length'], 1)} ({a['success']['mean']:.2f})"
-        rows.append(f"| {env}_{agent} | {m['env_steps']:,} | {m['wall_seconds'] / 3600:.1f} h | {_fmt(t['spl'], 2)} | "
+        wall = "n/a" if m.get("wall_seconds") is None else f"{m['wall_seconds'] / 3600:.1f} h"
+        rows.append(f"| {env}_{agent} | {m['env_steps']:,} | {wall} | {_fmt(t['spl'], 2)} | "
                     f"{_fmt(t['success'], 2)} | {_fmt(t['length'], 1)} | {argmax} | {m['thesis']['length']} |")
     readme = shipped_dir / "README.md"
     text = readme.read_text() if readme.is_file() else ""
