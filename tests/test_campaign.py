@@ -224,7 +224,7 @@ def test_status_sets_a_run_from_scratch_beside_the_reference_at_the_same_steps(t
     assert status.reference_length == pytest.approx(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
     assert ref["length_mean"][2] < status.reference_length < ref["length_mean"][0]
     warm = run_status(_fake_run(tmp_path / "warm", steps, init_from="campaign/x/best.pt"))
-    assert warm.reference_length is None  # its counter starts at 0 on weights trained elsewhere
+    assert warm.reference_length is None and warm.steps_before is None  # its start is gone: steps behind unknown
     early = run_status(_fake_run(tmp_path / "early", [16_384, 300_000]))
     assert early.reference_length is None  # before the reference's first point
     assert status.hours_left is None  # no budget in its config
@@ -232,3 +232,21 @@ def test_status_sets_a_run_from_scratch_beside_the_reference_at_the_same_steps(t
     # 400k steps in the 20 wall-seconds between the first and last rows: 400k more take 20 s
     assert budget.hours_left == pytest.approx(20 / 3600)
     assert main(["campaign", "status", str(tmp_path / "scratch"), str(tmp_path / "warm")]) == 0
+
+
+def test_status_and_plot_set_a_warm_start_beside_the_reference_after_its_chains_steps(tmp_path):
+    import numpy as np
+
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.checkpoint import save_checkpoint
+
+    ref = reference_curve("terrain", "spatial")
+    start = save_checkpoint(tmp_path / "terrain_spatial_s1" / "best.pt", make_agent("spatial", (10, 10)), env="terrain",
+                            train_levels=None, global_step=2_000_000, config={"env": "terrain", "agent": "spatial", "seed": 1})
+    steps = [300_000, 500_000, 700_000]
+    warm = run_status(_fake_run(tmp_path / "warm", steps, init_from=str(start)))
+    assert warm.steps_before == 2_000_000
+    # beside the reference at 2.3M-2.7M steps of experience, not at 0.3M-0.7M
+    assert warm.reference_length == pytest.approx(np.mean(np.interp([2_000_000 + s for s in steps], ref["step"], ref["length_mean"])))
+    assert run_status(_fake_run(tmp_path / "scratch", steps)).steps_before == 0
+    assert plot_run(tmp_path / "warm", tmp_path / "warm.png").stat().st_size > 10_000

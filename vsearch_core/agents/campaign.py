@@ -87,8 +87,11 @@ class RunStatus:
     validation: dict[str, float]  # the latest validation row
     best: dict[str, float]  # the validation row of best.pt
     reference_length: float | None = None
-    """The reference run's training length (mean of its seeds) averaged over the same steps as
-    `train_length`; None for a warm-started run, whose step counter does not start at 0."""
+    """The reference run's training length (mean of its seeds) averaged over the same steps of
+    experience as `train_length` (a warm start's counted from the start of its chain)."""
+    steps_before: int | None = 0
+    """Env steps behind a warm start (`--init-from`), every run of its chain counted; None where the
+    start's checkpoint is not there to read them from."""
     hours_left: float | None = None
     """Training hours to the run's step budget at the rate of its last 50 iterations (validation
     included); None without a budget or a measurable rate."""
@@ -108,6 +111,7 @@ def run_status(run_dir: str | Path) -> RunStatus:
     recent = [r for r in progress[-50:] if not math.isnan(_float(r["episode_length"]))]
     lengths = [_float(r["episode_length"]) for r in recent]
     best = max(validation, key=lambda r: _float(r["sampled_spl"]), default={})
+    before = steps_behind(config.get("init_from"))
     return RunStatus(
         run_dir=run, env=config["env"], agent=config["agent"], seed=int(config["seed"]),
         global_step=int(progress[-1]["global_step"]) if progress else 0,
@@ -115,10 +119,20 @@ def run_status(run_dir: str | Path) -> RunStatus:
         train_length=float(np.mean(lengths)) if lengths else math.nan,
         validation={k: _float(v) for k, v in (validation[-1] if validation else {}).items()},
         best={k: _float(v) for k, v in best.items()},
-        reference_length=None if config.get("init_from") or not recent else reference_length_over(
-            config["env"], config["agent"], [_float(r["global_step"]) for r in recent]),
+        reference_length=None if before is None or not recent else reference_length_over(
+            config["env"], config["agent"], [before + _float(r["global_step"]) for r in recent]),
+        steps_before=before,
         hours_left=hours_to_budget(progress[-50:], config.get("total_timesteps")),
     )
+
+
+def steps_behind(init_from: str | None) -> int | None:
+    """The env steps a run's start stands on: 0 from scratch, the sum over its warm-start chain,
+    or None where the chain cannot be read (its first checkpoint is gone)."""
+    if not init_from:
+        return 0
+    chain = warm_start_chain(init_from)
+    return sum(link["env_steps"] for link in chain) if chain else None
 
 
 def hours_to_budget(rows: list[dict[str, str]], total_steps: int | None) -> float | None:
@@ -156,7 +170,9 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     validation = _rows(run / "validation.csv")
     ref = reference_curve(status.env, status.agent)
     fig, (ax_len, ax_ok) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    steps = np.array([_float(r["global_step"]) for r in progress])
+    # a warm start's curve starts where its chain's experience ends, beside the reference at that point
+    offset = status.steps_before or 0
+    steps = offset + np.array([_float(r["global_step"]) for r in progress])
     for ax, key, ref_key in ((ax_len, "episode_length", "length_mean"), (ax_ok, "success", "success_mean")):
         values = np.array([_float(r[key]) for r in progress])
         ok = ~np.isnan(values)
@@ -167,7 +183,7 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
             if key == "episode_length":
                 ax.fill_between(ref["step"] / 1e6, ref["length_min"], ref["length_max"], color="tab:gray", alpha=0.2)
     if validation:
-        vsteps = np.array([_float(r["global_step"]) for r in validation]) / 1e6
+        vsteps = (offset + np.array([_float(r["global_step"]) for r in validation])) / 1e6
         for mode, color in (("sampled", "tab:orange"), ("argmax", "tab:green")):
             ax_len.plot(vsteps, [_float(r[f"{mode}_length"]) for r in validation], "o-", ms=3, color=color,
                         label=f"validation, {mode} (over successes)")
@@ -176,11 +192,12 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
     baseline, bar, _ = bar_for(status.env, status.agent)
     if bar is not None:
         ax_len.axhline(bar, color="tab:red", ls="--", lw=1, label=f"{baseline} (vsearch, test) {bar:.1f}")
+    warm = "" if not offset else f" after {offset / 1e6:.2f}M of warm start"
     ax_len.set(xlabel="env steps (M)", ylabel="episode length (steps)", yscale="log",
-               title=f"{status.env} {status.agent}, seed {status.seed}: {status.global_step / 1e6:.2f}M steps, "
+               title=f"{status.env} {status.agent}, seed {status.seed}: {status.global_step / 1e6:.2f}M steps{warm}, "
                      f"{status.wall_hours:.1f} h")
     ax_ok.set(xlabel="env steps (M)", ylabel="success rate", ylim=(0, 1.02), title="success")
-    limit = max(status.global_step / 1e6 * 1.5, 1.0)
+    limit = max((offset + status.global_step) / 1e6 * 1.5, 1.0)
     for ax in (ax_len, ax_ok):
         ax.set_xlim(0, limit)
         ax.grid(alpha=0.3)

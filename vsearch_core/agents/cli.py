@@ -186,7 +186,7 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([s.as_dict() for s in statuses]))
         return 0
-    # ref len: the reference run at the same steps (runs from scratch only), beside train len;
+    # ref len: the reference run at the same steps of experience (a warm start's chain counted), beside train len;
     # to go: hours to the step budget at the recent rate
     print(f"{'run':<28}{'steps':>10}{'hours':>7}{'to go':>7}{'train len':>10}{'ref len':>8}{'val len (succ)':>16}"
           f"{'argmax len (succ)':>19}{'best SPL':>9}  bar")
