@@ -249,4 +249,4 @@ def test_status_and_plot_set_a_warm_start_beside_the_reference_after_its_chains_
     # beside the reference at 2.3M-2.7M steps of experience, not at 0.3M-0.7M
     assert warm.reference_length == pytest.approx(np.mean(np.interp([2_000_000 + s for s in steps], ref["step"], ref["length_mean"])))
     assert run_status(_fake_run(tmp_path / "scratch", steps)).steps_before == 0
-    assert plot_run(tmp_path / "warm", tmp_path / "warm.png").stat().st_size > 10_000
+    assert plot_run(tmp_path / "warm", tmp_path / "warm.png", shipped_step=500_000).stat().st_size > 10_000

@@ -156,11 +156,12 @@ def reference_length_over(env: str, agent: str, steps: list[float]) -> float | N
     return float(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
 
 
-def plot_run(run_dir: str | Path, out: str | Path) -> Path:
+def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None = None) -> Path:
     """Two panels: episode length and success against env steps, beside the reference run.
 
     The training curve counts failures at the step limit, as the reference's does; the
     validation points (sampled and argmax play) are Table-4.1 lengths over successes.
+    `shipped_step` (the run's own step of the shipped weights) draws a line where they came from.
     """
     plt = pyplot()
 
@@ -189,6 +190,10 @@ def plot_run(run_dir: str | Path, out: str | Path) -> Path:
                         label=f"validation, {mode} (over successes)")
             ax_ok.plot(vsteps, [_float(r[f"{mode}_success"]) for r in validation], "o-", ms=3, color=color,
                        label=f"validation, {mode}")
+    if shipped_step is not None:
+        for ax in (ax_len, ax_ok):
+            ax.axvline((offset + shipped_step) / 1e6, color="tab:purple", ls=":", lw=1,
+                       label=f"shipped weights ({(offset + shipped_step) / 1e6:.2f}M)")
     baseline, bar, _ = bar_for(status.env, status.agent)
     if bar is not None:
         ax_len.axhline(bar, color="tab:red", ls="--", lw=1, label=f"{baseline} (vsearch, test) {bar:.1f}")
@@ -308,7 +313,7 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
         "test_argmax": {k: argmax[k] for k in ("episodes", "runs", "spl", "success", "length")},
         "thesis": dict(zip(("spl", "success", "length"), THESIS[(status.env, status.agent)])),
     }
-    plot_run(run, shipped_dir / f"curves_{name}.png")
+    plot_run(run, shipped_dir / f"curves_{name}.png", shipped_step=int(ckpt["global_step"]))
     # two runs shipped at once (one per core) share these files: read-modify-write them in turn
     with _exclusive(shipped_dir):
         metrics_path = shipped_dir / "metrics.json"
