@@ -89,3 +89,20 @@ def test_a_documented_command_is_current(doc, command, whole):
             assert word.split("=")[0] in known, f"{doc}: `{command}` uses {word}, which `{sub.prog}` lacks"
         elif REPO_PATH.match(word) and not any(ch in word for ch in "*?[") and rest[i - 1] not in OUTPUT_OPTIONS:
             assert (ROOT / word).exists(), f"{doc}: `{command}` names {word}, which is not in the repository"
+
+
+def test_the_readme_table_of_shipped_policies_matches_their_metrics():
+    """The README's figures for the shipped policies are the ones `vsearch campaign ship` measured."""
+    import json
+
+    metrics = json.loads((ROOT / "vsearch_core/agents/shipped/metrics.json").read_text())
+    text = (ROOT / "README.md").read_text()
+    header = "| policy | source | env steps | wall hours | SPL | success | length |"
+    rows = text[text.index(header):].split("\n\n")[0].splitlines()[2:]
+    assert len(rows) == len(metrics) == 6
+    for row in rows:
+        name, _, steps, hours, _, _, length = [c.strip() for c in row.strip("|").split("|")][:7]
+        m = metrics[name.replace(" ", "_")]
+        assert int(steps.replace(",", "")) == m["env_steps"], name
+        assert hours == f"{m['wall_seconds'] / 3600:.1f}", name
+        assert length.split(" ± ")[0] == f"{m['test']['length']['mean']:.1f}", name
