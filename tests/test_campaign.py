@@ -232,6 +232,10 @@ def test_status_sets_a_run_from_scratch_beside_the_reference_at_the_same_steps(t
     # 400k steps in the 20 wall-seconds between the first and last rows: 400k more take 20 s
     assert budget.hours_left == pytest.approx(20 / 3600)
     assert main(["campaign", "status", str(tmp_path / "scratch"), str(tmp_path / "warm")]) == 0
+    # `campaign/*` also matches the folder's README: passed over, unless nothing else is left
+    (tmp_path / "README.md").write_text("runs\n")
+    assert main(["campaign", "status", str(tmp_path / "scratch"), str(tmp_path / "README.md")]) == 0
+    assert main(["campaign", "status", str(tmp_path / "README.md")]) == 2
 
 
 def test_status_and_plot_set_a_warm_start_beside_the_reference_after_its_chains_steps(tmp_path):

@@ -179,10 +179,19 @@ def cmd_plot_lengths(args: argparse.Namespace) -> int:
     return 0
 
 
+def campaign_run_dirs(paths: list[str]) -> list[str]:
+    """The run folders among `paths`: a shell glob like `campaign/*` also matches the folder's
+    README, which is passed over; a folder that is not a run still fails with what to do."""
+    dirs = [p for p in paths if Path(p).is_dir()]
+    if not dirs:
+        raise CliError(f"no run directory among {' '.join(paths)}: pass campaign/NAME folders (or campaign/*)")
+    return dirs
+
+
 def cmd_campaign_status(args: argparse.Namespace) -> int:
     from .campaign import bar_for, run_status
 
-    statuses = [run_status(d) for d in args.run_dirs]
+    statuses = [run_status(d) for d in campaign_run_dirs(args.run_dirs)]
     if args.json:
         print(json.dumps([s.as_dict() for s in statuses]))
         return 0
@@ -208,8 +217,9 @@ def cmd_campaign_plot(args: argparse.Namespace) -> int:
     from .campaign import plot_run
 
     out = Path(args.out)
-    for run in args.run_dirs:
-        print(plot_run(run, out / f"{Path(run).name}.png" if len(args.run_dirs) > 1 or out.suffix != ".png" else out))
+    runs = campaign_run_dirs(args.run_dirs)
+    for run in runs:
+        print(plot_run(run, out / f"{Path(run).name}.png" if len(runs) > 1 or out.suffix != ".png" else out))
     return 0
 
 
