@@ -6,6 +6,7 @@
 # Each run lives in campaign/NAME/ (config.json, progress.csv, validation.csv, checkpoint.pt,
 # best.pt). Commit those at the end of a piece; the next piece, on any machine, resumes from
 # them. SIGTERM/SIGINT checkpoint before exiting. One process per core, one torch thread each.
+# A record kept without its checkpoint.pt is refused (vsearch train never starts over a run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 name=${1:?usage: scripts/campaign.sh ENV_AGENT_sSEED}

@@ -58,6 +58,14 @@ def test_train_cli_errors_are_one_line(tmp_path, capsys):
     assert code == 2 and "must divide" in capsys.readouterr().err
     code = main(["train", "--env", "gaussian", "--agent", "temporal", "--resume", "--out", str(tmp_path / "none")])
     assert code == 2 and "--resume" in capsys.readouterr().err
+    # a fresh start into a run that is already there (a record without its checkpoint, say) refuses
+    record = tmp_path / "record"
+    record.mkdir()
+    (record / "config.json").write_text("{}")
+    (record / "progress.csv").write_text("global_step\n16\n")
+    code = main(["train", "--env", "gaussian", "--agent", "temporal", "--out", str(record), "--quiet"])
+    assert code == 2 and "already holds a training run" in capsys.readouterr().err
+    assert (record / "progress.csv").read_text() == "global_step\n16\n" and (record / "config.json").read_text() == "{}"
 
 
 def _tiny(agent: str) -> PPOConfig:

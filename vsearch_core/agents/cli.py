@@ -89,6 +89,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         overrides = {k: v for k, v in given.items() if k in _RESUMABLE}
         config = PPOConfig.from_dict({**saved, **overrides})
     else:
+        # a fresh start rewrites config.json and progress.csv: never over a run that is already there
+        held = [name for name in ("config.json", "progress.csv", "checkpoint.pt") if (out / name).is_file()]
+        if held:
+            raise CliError(f"{out} already holds a training run ({', '.join(held)}); continue it with --resume "
+                           f"(from its checkpoint.pt), or give a new --out. Nothing was changed")
         config = PPOConfig(env=spec.name, grid=grid, agent=args.agent, **given)
     config.check()
 
