@@ -254,3 +254,14 @@ def test_status_and_plot_set_a_warm_start_beside_the_reference_after_its_chains_
     assert warm.reference_length == pytest.approx(np.mean(np.interp([2_000_000 + s for s in steps], ref["step"], ref["length_mean"])))
     assert run_status(_fake_run(tmp_path / "scratch", steps)).steps_before == 0
     assert plot_run(tmp_path / "warm", tmp_path / "warm.png", shipped_step=500_000).stat().st_size > 10_000
+    # the plot draws the start's own run too, cut where the warm start left it
+    from vsearch_core.agents.campaign import history
+
+    assert [len(seg.progress) for seg in history(tmp_path / "warm", str(start))] == [0, 3]  # s1's log not there yet
+    (tmp_path / "terrain_spatial_s1" / "progress.csv").write_text(
+        "global_step,wall_s,episode_length,success\n1000000,10,300,0.9\n2000000,20,200,0.95\n3000000,30,150,1\n")
+    segments = history(tmp_path / "warm", str(start))
+    assert [(seg.name, seg.offset, len(seg.progress)) for seg in segments] == [
+        ("terrain_spatial_s1", 0, 2), ("warm", 2_000_000, 3)]
+    assert history(tmp_path / "warm", str(tmp_path / "gone.pt")) == []  # an unreadable start places nothing
+    assert plot_run(tmp_path / "warm", tmp_path / "warm.png").stat().st_size > 10_000

@@ -156,9 +156,37 @@ def reference_length_over(env: str, agent: str, steps: list[float]) -> float | N
     return float(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
 
 
+@dataclass
+class Segment:
+    """One run's part of a policy's history: its rows, placed after the steps behind its start."""
+    name: str
+    offset: int
+    progress: list[dict[str, str]]
+    validation: list[dict[str, str]]
+
+
+def history(run_dir: Path, init_from: str | None) -> list[Segment]:
+    """The run and each run of its warm-start chain, oldest first, each cut at the step its
+    successor started from; a link whose log is gone has no rows (its steps still count)."""
+    chain = warm_start_chain(init_from)
+    segments, offset = [], 0
+    for link in reversed(chain):
+        folder = Path(link["from"]).parent.parent / link["run"]
+        progress, validation = (
+            [r for r in _rows(folder / name) if int(r["global_step"]) <= link["env_steps"]]
+            for name in ("progress.csv", "validation.csv"))
+        segments.append(Segment(link["run"], offset, progress, validation))
+        offset += link["env_steps"]
+    if init_from and not chain:
+        return []  # the start cannot be read: its steps are unknown, so the run cannot be placed
+    return segments + [Segment(run_dir.name, offset, _rows(run_dir / "progress.csv"), _rows(run_dir / "validation.csv"))]
+
+
 def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None = None) -> Path:
     """Two panels: episode length and success against env steps, beside the reference run.
 
+    A warm-started run is drawn after every run of its chain, each at its own steps of
+    experience, so the whole policy's history stands beside the reference at the same points.
     The training curve counts failures at the step limit, as the reference's does; the
     validation points (sampled and argmax play) are Table-4.1 lengths over successes.
     `shipped_step` (the run's own step of the shipped weights) draws a line where they came from.
@@ -167,29 +195,42 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
 
     status = run_status(run_dir)
     run = Path(run_dir)
-    progress = _rows(run / "progress.csv")
-    validation = _rows(run / "validation.csv")
+    config = json.loads((run / "config.json").read_text())
+    # a start that cannot be read: the run alone, from 0 (its own counter)
+    segments = history(run, config.get("init_from")) or [
+        Segment(run.name, 0, _rows(run / "progress.csv"), _rows(run / "validation.csv"))]
+    offset = segments[-1].offset
     ref = reference_curve(status.env, status.agent)
     fig, (ax_len, ax_ok) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
-    # a warm start's curve starts where its chain's experience ends, beside the reference at that point
-    offset = status.steps_before or 0
-    steps = offset + np.array([_float(r["global_step"]) for r in progress])
     for ax, key, ref_key in ((ax_len, "episode_length", "length_mean"), (ax_ok, "success", "success_mean")):
-        values = np.array([_float(r[key]) for r in progress])
-        ok = ~np.isnan(values)
-        if ok.any():
-            ax.plot(steps[ok] / 1e6, smoothed(values[ok], 50), color="tab:blue", label="vsearch, training")
         if ref["step"].size:
             ax.plot(ref["step"] / 1e6, ref[ref_key], color="tab:gray", label="reference run (mean of seeds)")
             if key == "episode_length":
                 ax.fill_between(ref["step"] / 1e6, ref["length_min"], ref["length_max"], color="tab:gray", alpha=0.2)
-    if validation:
-        vsteps = (offset + np.array([_float(r["global_step"]) for r in validation])) / 1e6
-        for mode, color in (("sampled", "tab:orange"), ("argmax", "tab:green")):
-            ax_len.plot(vsteps, [_float(r[f"{mode}_length"]) for r in validation], "o-", ms=3, color=color,
-                        label=f"validation, {mode} (over successes)")
-            ax_ok.plot(vsteps, [_float(r[f"{mode}_success"]) for r in validation], "o-", ms=3, color=color,
-                       label=f"validation, {mode}")
+    for i, seg in enumerate(segments):
+        first = i == 0  # label each kind of line once
+        steps = seg.offset + np.array([_float(r["global_step"]) for r in seg.progress])
+        for ax, key in ((ax_len, "episode_length"), (ax_ok, "success")):
+            values = np.array([_float(r[key]) for r in seg.progress])
+            ok = ~np.isnan(values)
+            # a start's first iterations finish only its shortest episodes: draw the trailing mean
+            # once it spans 10 iterations (or the whole of a shorter run)
+            settle = min(10, int(ok.sum())) - 1
+            if ok.any():
+                ax.plot(steps[ok][settle:] / 1e6, smoothed(values[ok], 50)[settle:], color="tab:blue",
+                        label="vsearch, training" if first else None)
+            if seg.offset:
+                ax.axvline(seg.offset / 1e6, color="tab:gray", ls="-", lw=0.5)
+        if seg.offset and len(segments) > 1:
+            ax_len.annotate(seg.name.rsplit("_", 1)[-1], (seg.offset / 1e6, 1), xycoords=("data", "axes fraction"),
+                            xytext=(2, -10), textcoords="offset points", fontsize=6, color="tab:gray")
+        if seg.validation:
+            vsteps = (seg.offset + np.array([_float(r["global_step"]) for r in seg.validation])) / 1e6
+            for mode, color in (("sampled", "tab:orange"), ("argmax", "tab:green")):
+                ax_len.plot(vsteps, [_float(r[f"{mode}_length"]) for r in seg.validation], "o-", ms=3, color=color,
+                            label=f"validation, {mode} (over successes)" if first else None)
+                ax_ok.plot(vsteps, [_float(r[f"{mode}_success"]) for r in seg.validation], "o-", ms=3, color=color,
+                           label=f"validation, {mode}" if first else None)
     if shipped_step is not None:
         for ax in (ax_len, ax_ok):
             ax.axvline((offset + shipped_step) / 1e6, color="tab:purple", ls=":", lw=1,
@@ -197,10 +238,14 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
     baseline, bar, _ = bar_for(status.env, status.agent)
     if bar is not None:
         ax_len.axhline(bar, color="tab:red", ls="--", lw=1, label=f"{baseline} (vsearch, test) {bar:.1f}")
-    warm = "" if not offset else f" after {offset / 1e6:.2f}M of warm start"
-    ax_len.set(xlabel="env steps (M)", ylabel="episode length (steps)", yscale="log",
-               title=f"{status.env} {status.agent}, seed {status.seed}: {status.global_step / 1e6:.2f}M steps{warm}, "
-                     f"{status.wall_hours:.1f} h")
+    title = f"{status.env} {status.agent} s{status.seed}: {status.global_step / 1e6:.2f}M steps, {status.wall_hours:.1f} h"
+    if offset:  # and with its warm start: each earlier segment's log ends where its successor started
+        before = ", ".join(seg.name.rsplit("_", 1)[-1] for seg in segments[:-1])
+        known = all(seg.progress for seg in segments)  # a partial sum would pass for the whole
+        wall = f", {sum(_float(seg.progress[-1]['wall_s']) for seg in segments) / 3600:.1f} h" if known else ""
+        title += f"; {(offset + status.global_step) / 1e6:.2f}M{wall} with {before}"
+    ax_len.set(xlabel="env steps (M)", ylabel="episode length (steps)", yscale="log", title=title)
+    ax_len.title.set_fontsize(9)
     ax_ok.set(xlabel="env steps (M)", ylabel="success rate", ylim=(0, 1.02), title="success")
     limit = max((offset + status.global_step) / 1e6 * 1.5, 1.0)
     for ax in (ax_len, ax_ok):
