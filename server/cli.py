@@ -276,7 +276,8 @@ def cmd_study_create(args: argparse.Namespace) -> int:
                 raise CliError(f"a study with slug {protocol.slug!r} already exists in {shown}") from None
     finally:
         db.dispose()
-    print(f"created study {protocol.slug!r}: {len(protocol.practice_levels)} practice, {len(protocol.trial_levels)} trials; "
+    # n_trials: a `count` of private trials is drawn by create_study, after the protocol was read
+    print(f"created study {protocol.slug!r}: {len(protocol.practice_levels)} practice, {protocol.n_trials} trials; "
           f"play it at /play/{protocol.slug}?pid=<participant id>")
     return 0
 

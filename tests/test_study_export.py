@@ -324,7 +324,12 @@ def test_cli_export_of_a_study_without_participants_warns(tmp_path, capsys):
     protocol = tmp_path / "empty.toml"
     protocol.write_text(MINIMAL)
     assert vsearch(["study", "create", str(protocol), "--db", url]) == 0
-    capsys.readouterr()
+    assert capsys.readouterr().out.startswith("created study 'empty': 0 practice, 4 trials;")
+    # a protocol that asks for a count of private trials reports the count drawn, not the 0 it listed
+    from studies import PROTOCOLS_DIR
+
+    assert vsearch(["study", "create", str(PROTOCOLS_DIR / "terrain-baseline.toml"), "--db", url]) == 0
+    assert capsys.readouterr().out.startswith("created study 'terrain-baseline': 2 practice, 20 trials;")
     assert vsearch(["study", "export", "empty", "--db", url, "--out", str(tmp_path / "out")]) == 0
     out, err = capsys.readouterr()
     assert f"warning: study 'empty' has no participants yet in {url}" in err

@@ -191,3 +191,20 @@ def test_the_instructions_show_what_a_view_with_a_target_and_without_looks_like(
         return n; })""")
     assert reds[0] > 20 and reds[1] == reds[0] and reds[2] == 0, reds
     screenshot(page, "instructions-example-views")
+
+
+def test_the_camera_baseline_speaks_of_cubes_and_the_centre_of_the_view(page, live_server):
+    """The shipped terrain and camera protocols load, and the generic rules follow the study's env."""
+    from studies import PROTOCOLS_DIR
+
+    for name in ("terrain-baseline", "camera-baseline"):
+        response = live_server.admin.post("/api/studies", json={"protocol": (PROTOCOLS_DIR / f"{name}.toml").read_text()})
+        assert response.status_code == 201, response.text
+    page.goto("/play/camera-baseline?PROLIFIC_PID=P-camera")
+    page.get_by_test_id("consent-accept").click()
+    rules = page.get_by_test_id("instruction-rules")
+    expect(rules).to_contain_text("a small red cube")
+    expect(rules).to_contain_text("as close to the centre of the view as the camera can bring it")
+    expect(rules).to_contain_text("turns the camera one step")
+    expect(page.get_by_test_id("example-views")).to_contain_text("A view with no target")
+    expect(page.get_by_test_id("example-views")).not_to_contain_text("blue")  # the Gaussian's cue, not the camera's

@@ -9,6 +9,20 @@ import { api, ApiError, h, clear, withRetry as retrying } from "/static/common.j
 import { EpisodeScreen } from "/static/play_episode.js";
 
 const root = document.getElementById("app");
+/**
+ * How the instructions name a target, a step and the example of an empty view, per env: the
+ * camera's targets are cubes and its steps turn the camera; only the Gaussian's empty example
+ * (its bluest cell without a target) is a likely-looking place.
+ */
+const ENV_WORDS = {
+  gaussian: { target: "a small red square", step: "moves you one cell", when: "while it is in view",
+    empty: "No target here, though it is blue" },
+  terrain: { target: "a small red square", step: "moves you one cell", when: "while it is in view",
+    empty: "A view with no target" },
+  // a cube counts only in the view whose centre ray is closest to it (docs/RULES.md §2.3)
+  camera: { target: "a small red cube", step: "turns the camera one step",
+    when: "when it is as close to the centre of the view as the camera can bring it", empty: "A view with no target" },
+};
 const slug = decodeURIComponent(location.pathname.split("/").filter(Boolean)[1] || "");
 const params = new URLSearchParams(location.search);
 
@@ -286,6 +300,7 @@ class PlayPage {
 
   instructions(session) {
     const s = this.study;
+    const words = ENV_WORDS[s.env] || ENV_WORDS.gaussian;
     const examples = [];
     for (let k = 0; k < (s.n_examples || 0); k++) {
       examples.push(h("figure", {},
@@ -312,12 +327,12 @@ class PlayPage {
           h("kbd", {}, "W"), h("kbd", {}, "A"), h("kbd", {}, "S"), h("kbd", {}, "D"),
           ", and press ", h("kbd", {}, "Space"), " when a target is in your view. Find every target in as few steps as you can."),
       h("ul", { class: "rules", testid: "instruction-rules" },
-        h("li", {}, "One key press is one step: holding a key down still moves you one cell."),
-        h("li", {}, "A target is a small red square in your view. Press ", h("kbd", {}, "Space"),
-          " while it is in view; the counter goes up and the view is marked “✓ found here”."),
+        h("li", {}, `One key press is one step: holding a key down still ${words.step}.`),
+        h("li", {}, `A target is ${words.target} in your view. Press `, h("kbd", {}, "Space"),
+          ` ${words.when}; the counter goes up and the view is marked “✓ found here”.`),
         h("li", {}, "Two targets can share one cell: one press of ", h("kbd", {}, "Space"), " there finds both."),
         h("li", {}, "A press of ", h("kbd", {}, "Space"), " where no target is costs a step, like a move.")),
-      this.exampleViews()),
+      this.exampleViews(words)),
       examples.length ? h("div", {}, h("h2", {}, "Example scenes (targets marked)"), h("div", { class: "examples" }, examples)) : null),
       h("p", { class: "muted" },
         `${s.n_practice || 0} practice search${s.n_practice === 1 ? "" : "es"} with feedback, then ${s.n_trials} search${s.n_trials === 1 ? "" : "es"}.`)));
@@ -361,8 +376,8 @@ class PlayPage {
     this.log.flush();
   }
 
-  /** What one view looks like: a target in it, the same once found, and a likely-looking cell with none. */
-  exampleViews() {
+  /** What one view looks like: a target in it, the same once found, and a view with none. */
+  exampleViews(words) {
     const src = (which) => `/api/studies/${encodeURIComponent(slug)}/example-views/${which}.png`;
     const view = (which, found) => h("div", { class: `view-frame mini${found ? " found-here" : ""}` },
       h("img", { class: "view", src: src(which), alt: "", width: 64, height: 64 }),
@@ -370,7 +385,7 @@ class PlayPage {
     return h("div", { class: "example-views", testid: "example-views" },
       h("figure", {}, view("target"), h("figcaption", {}, "A target in view: press ", h("kbd", {}, "Space"))),
       h("figure", {}, view("target", true), h("figcaption", {}, "Found: the view is marked")),
-      h("figure", {}, view("empty"), h("figcaption", {}, "No target here, though it is blue")));
+      h("figure", {}, view("empty"), h("figcaption", {}, words.empty)));
   }
 
   trialsBegin(session) {
