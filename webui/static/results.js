@@ -163,7 +163,9 @@ async function main() {
       " or POST /api/evaluations; finished evaluations appear here."));
   clear(curves);
   if (!data.curves || !data.curves.length) {
-    curves.append(h("p", { class: "muted" }, "No learning curves yet: they appear once training logs exist."));
+    curves.append(h("p", { class: "muted" }, "No learning curves yet: figures under the server's runs folder ",
+      "($VSEARCH_RUNS_DIR, default runs/) appear here, e.g. from ",
+      h("code", {}, "vsearch plot curves runs/RUN --out runs/curves.png"), "."));
   }
   for (const src of data.curves || []) {
     const name = decodeURIComponent(src.split("/").pop().replace(/\.png$/, ""));
