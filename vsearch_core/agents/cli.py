@@ -200,9 +200,9 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([s.as_dict() for s in statuses]))
         return 0
-    # ref len: the reference run at the same steps of experience (a warm start's chain counted), beside train len;
-    # to go: hours to the step budget at the recent rate
-    print(f"{'run':<28}{'steps':>10}{'hours':>7}{'to go':>7}{'train len':>10}{'ref len':>8}{'val len (succ)':>16}"
+    # exp.: steps of experience, a warm start's chain counted; ref len: the reference run at the
+    # same steps of experience, beside train len; to go: hours to the step budget at the recent rate
+    print(f"{'run':<28}{'steps':>10}{'exp.':>8}{'hours':>7}{'to go':>7}{'train len':>10}{'ref len':>8}{'val len (succ)':>16}"
           f"{'argmax len (succ)':>19}{'best SPL':>9}  bar")
     for s in statuses:
         v = s.validation
@@ -213,7 +213,8 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
         best = f"{s.best['sampled_spl']:.3f}" if s.best else "-"
         ref = "-" if s.reference_length is None else f"{s.reference_length:.1f}"
         to_go = "-" if s.hours_left is None else f"{s.hours_left:.1f}"
-        print(f"{s.run_dir.name:<28}{s.global_step:>10,}{s.wall_hours:>7.2f}{to_go:>7}{s.train_length:>10.1f}{ref:>8}{val:>16}{arg:>19}"
+        experience = "?" if s.steps_before is None else f"{(s.steps_before + s.global_step) / 1e6:.2f}M"
+        print(f"{s.run_dir.name:<28}{s.global_step:>10,}{experience:>8}{s.wall_hours:>7.2f}{to_go:>7}{s.train_length:>10.1f}{ref:>8}{val:>16}{arg:>19}"
               f"{best:>9}  {bar_text}")
     return 0
 
