@@ -165,3 +165,29 @@ def test_old_stored_protocols_still_load():
         old.pop(key)
     p = type(parse_protocol(MINIMAL)).from_dict(old)
     assert p.n_trials == 4 and p.withdraw == "delete" and not p.preview and p.conditions == []
+
+
+@pytest.mark.parametrize("env", ["gaussian", "terrain"])
+def test_the_empty_example_view_is_a_likely_looking_place(env):
+    """The instructions' view without a target shows the env's cue: the bluest cell, or the most wooded."""
+    import cv2
+    import numpy as np
+
+    from server.routers.studies import _example_views
+    from studies.protocol import DEFAULT_EXAMPLE_START
+    from vsearch_core.envs.specs import make_spec
+    from vsearch_core.scenes.terrain import TREE_RGB
+
+    spec = make_spec(env, None)
+    views = {k: cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)[..., ::-1]
+             for k, png in _example_views(env, spec.grid, DEFAULT_EXAMPLE_START).items()}
+    red = lambda img: int(((img[..., 0] > 180) & (img[..., 1] < 80) & (img[..., 2] < 80)).sum())  # noqa: E731
+    assert red(views["target"]) > 20 and red(views["empty"]) == 0
+    scene = spec.generate(DEFAULT_EXAMPLE_START)
+    cells = [scene.views[r, c] for r in range(spec.grid[0]) for c in range(spec.grid[1])
+             if (r, c) not in {tuple(int(v) for v in t) for t in scene.target_cells}]
+    if env == "terrain":
+        trees = lambda img: int(np.all(img == TREE_RGB, axis=-1).sum())  # noqa: E731
+        assert trees(views["empty"]) == max(trees(v) for v in cells) > 0
+    else:
+        assert views["empty"].mean() == min(v.mean() for v in cells)

@@ -9,6 +9,7 @@ import secrets
 from datetime import timedelta
 from typing import Annotated, Literal
 
+import numpy as np
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response
 from fastapi.responses import PlainTextResponse
 from sqlalchemy import func, select
@@ -18,6 +19,7 @@ from studies.assignment import new_order_seed
 from studies.export import TABLES, codebook_markdown, export_view, to_csv, to_json
 from studies.protocol import DEFAULT_EXAMPLE_START
 from vsearch_core.envs.specs import make_spec
+from vsearch_core.scenes.terrain import TREE_RGB
 from vsearch_core.viz import draw_path, encode_png
 
 from .. import models
@@ -84,9 +86,13 @@ def _example_views(env: str, grid: tuple[int, int], level: int) -> dict[str, byt
     views = engine.pool.views[int(engine.slot[0])]
     targets = {tuple(int(v) for v in c) for c in engine.targets[0]}
     with_target = sorted(targets)[0]
-    # the most coloured cell without a target: a likely-looking place can still be empty
-    empty = max(((r, c) for r in range(grid[0]) for c in range(grid[1]) if (r, c) not in targets),
-                key=lambda cell: -float(views[cell].mean()))
+    # a likely-looking cell without a target, to show that one can still be empty: on terrain the
+    # one with the most trees (targets stand on the tree line), elsewhere the most coloured (bluest)
+    def likely(cell: tuple[int, int]) -> float:
+        view = views[cell]
+        return float(np.all(view == TREE_RGB, axis=-1).sum()) if env == "terrain" else -float(view.mean())
+
+    empty = max(((r, c) for r in range(grid[0]) for c in range(grid[1]) if (r, c) not in targets), key=likely)
     return {"target": encode_png(views[with_target]), "empty": encode_png(views[empty])}
 
 

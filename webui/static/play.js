@@ -11,14 +11,15 @@ import { EpisodeScreen } from "/static/play_episode.js";
 const root = document.getElementById("app");
 /**
  * How the instructions name a target, a step and the example of an empty view, per env: the
- * camera's targets are cubes and its steps turn the camera; only the Gaussian's empty example
- * (its bluest cell without a target) is a likely-looking place.
+ * camera's targets are cubes and its steps turn the camera. The empty example looks likely where
+ * the env has a simple cue (the Gaussian's bluest cell, terrain's most wooded); the camera's is
+ * its darkest view, no cue.
  */
 const ENV_WORDS = {
   gaussian: { target: "a small red square", step: "moves you one cell", when: "while it is in view",
     empty: "No target here, though it is blue" },
   terrain: { target: "a small red square", step: "moves you one cell", when: "while it is in view",
-    empty: "A view with no target" },
+    empty: "No target here, though trees grow here" },
   // a cube counts only in the view whose centre ray is closest to it (docs/RULES.md §2.3)
   camera: { target: "a small red cube", step: "turns the camera one step",
     when: "when it is as close to the centre of the view as the camera can bring it", empty: "A view with no target" },
