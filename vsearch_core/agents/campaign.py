@@ -16,6 +16,7 @@ import tempfile
 from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -380,8 +381,6 @@ def warm_start_chain(init: str | None, max_links: int = 16) -> list[dict]:
     run (e.g. a frozen copy of its checkpoint) still counts all the experience behind it.
     A missing file ends the chain; so does a loop.
     """
-    from .checkpoint import load_checkpoint
-
     chain: list[dict] = []
     seen: set[str] = set()
     while init and Path(init).is_file() and len(chain) < max_links:
@@ -389,14 +388,22 @@ def warm_start_chain(init: str | None, max_links: int = 16) -> list[dict]:
         if key in seen:
             break
         seen.add(key)
-        ckpt = load_checkpoint(init)
-        cfg = ckpt.get("config") or {}
+        cfg, steps = _start_facts(key, Path(key).stat().st_mtime_ns)
         run = f"{cfg.get('env')}_{cfg.get('agent')}_s{cfg.get('seed')}" if cfg else Path(init).parent.name
-        steps = int(ckpt.get("global_step", 0))
         chain.append({"from": str(init), "run": run, "env_steps": steps,
                       "wall_seconds": wall_seconds_at(Path(init).parent.parent / run, steps)})
         init = cfg.get("init_from")
     return chain
+
+
+@lru_cache(maxsize=256)
+def _start_facts(path: str, mtime_ns: int) -> tuple[dict, int]:
+    """(config, global_step) of a checkpoint, read once per version of the file: runs of one
+    campaign share the links of their chains."""
+    from .checkpoint import load_checkpoint
+
+    ckpt = load_checkpoint(path)
+    return ckpt.get("config") or {}, int(ckpt.get("global_step", 0))
 
 
 def wall_seconds_at(run_dir: Path, step: int) -> float | None:
