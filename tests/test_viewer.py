@@ -265,6 +265,26 @@ def test_researcher_plays_with_the_keyboard_actions(open_viewer, gaussian):
     assert not any(b.visible for b in viewer.layer.targets)  # the latest step is not the end
 
 
+def test_quick_key_presses_step_in_the_order_they_arrived(open_viewer, gaussian):
+    """viser hands a plain callback to a thread pool, where quick presses could swap (CI saw it)."""
+    import asyncio
+
+    viewer = open_viewer(gaussian)
+    viewer.start_playing_yourself()
+    presses = [Action.DOWN, Action.UP, Action.RIGHT, Action.LEFT, Action.INDICATE] * 8
+    handlers = {a: viewer._key_handler(a) for a in set(presses)}
+
+    async def press_all() -> None:  # as viser's event loop calls the async handlers, one press after another
+        for action in presses:
+            await handlers[action](None)
+
+    asyncio.run(press_all())
+    deadline = time.time() + 10
+    while viewer.replay.steps < len(presses) and time.time() < deadline:
+        time.sleep(0.01)
+    assert viewer.replay.actions == [int(a) for a in presses]
+
+
 class FakePicker:
     def __init__(self, replays: dict[str, Replay]):
         self.replays = replays

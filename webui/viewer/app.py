@@ -15,6 +15,7 @@ import dataclasses
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -46,6 +47,13 @@ PLAY_KEYS = {
     Action.RIGHT: ("arrowright", "L"),
     Action.INDICATE: ("space",),
 }
+
+
+def _report_key_error(done: Future) -> None:
+    if not done.cancelled() and done.exception() is not None:
+        import traceback
+
+        traceback.print_exception(done.exception())
 
 
 @dataclass
@@ -99,6 +107,9 @@ class ReplayViewer:
         self.picker = picker
         self._lock = threading.RLock()
         self._stop = threading.Event()
+        # Key presses step the episode in the order they arrived: viser runs plain callbacks on
+        # a 32-thread pool, where two quick presses can race for the lock and swap.
+        self._keys = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vsearch-viewer-keys")
         self._playing = False
         self._engine: SearchEngine | None = None  # set while a researcher plays
         self._scenes: dict[tuple, Scene] = {}
@@ -167,7 +178,7 @@ class ReplayViewer:
         for action, keys in PLAY_KEYS.items():
             for key in keys:
                 command = gui.add_command(f"Play: {action.name.lower()} ({key})", hotkey=key)
-                command.on_trigger(lambda _, a=action: self.act(a))
+                command.on_trigger(self._key_handler(action))
                 self.gui_commands[action, key] = command
 
         @self.gui_step.on_update
@@ -191,6 +202,13 @@ class ReplayViewer:
         @self.gui_new_episode.on_click
         def _(_) -> None:
             self.start_playing_yourself()
+
+    def _key_handler(self, action: Action) -> Callable:
+        async def on_key(_) -> None:
+            # async, so viser calls it on its event loop in arrival order; the one worker keeps that order
+            self._keys.submit(self.act, action).add_done_callback(_report_key_error)
+
+        return on_key
 
     def _picker_action(self, action: Callable[[], None]) -> None:
         """Run a picker action from the GUI; a failure (server gone, bad replay) is shown, not raised."""
@@ -379,6 +397,7 @@ class ReplayViewer:
         """Stop the playback clock (the caller stops the server)."""
         self._stop.set()
         self._clock.join(timeout=2.0)
+        self._keys.shutdown(wait=False, cancel_futures=True)
 
 
 class ViewerHub:
