@@ -268,11 +268,13 @@ def test_researcher_plays_with_the_keyboard_actions(open_viewer, gaussian):
 def test_quick_key_presses_step_in_the_order_they_arrived(open_viewer, gaussian):
     """viser hands a plain callback to a thread pool, where quick presses could swap (CI saw it)."""
     import asyncio
+    import inspect
 
     viewer = open_viewer(gaussian)
     viewer.start_playing_yourself()
     presses = [Action.DOWN, Action.UP, Action.RIGHT, Action.LEFT, Action.INDICATE] * 8
     handlers = {a: viewer._key_handler(a) for a in set(presses)}
+    assert all(inspect.iscoroutinefunction(h) for h in handlers.values())  # run on viser's loop, not its pool
 
     async def press_all() -> None:  # as viser's event loop calls the async handlers, one press after another
         for action in presses:
@@ -399,13 +401,15 @@ def test_keyboard_play_in_chromium(server, open_viewer, gaussian, request):
             time.sleep(0.05)
         assert viewer.live
         start = viewer.replay.positions[0]
-        for key in ("K", "ArrowUp", "L", "Space"):
+        presses = [("K", Action.DOWN), ("ArrowUp", Action.UP), ("L", Action.RIGHT), ("J", Action.LEFT)]
+        presses += [("I", Action.UP), ("ArrowRight", Action.RIGHT), ("ArrowLeft", Action.LEFT), ("Space", Action.INDICATE)]
+        for key, _ in presses:
             page.keyboard.press(key)
-        while viewer.replay.steps < 4 and time.time() < deadline:
+        while viewer.replay.steps < len(presses) and time.time() < deadline:
             time.sleep(0.05)
     finally:
         browser.close()
-    assert viewer.replay.actions == [Action.DOWN, Action.UP, Action.RIGHT, Action.INDICATE]
+    assert viewer.replay.actions == [int(a) for _, a in presses]  # in the order pressed
     moved = viewer.replay.positions[1]
     assert moved[0] == min(start[0] + 1, gaussian[0].grid[0] - 1)
 
