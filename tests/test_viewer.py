@@ -269,6 +269,7 @@ def test_quick_key_presses_step_in_the_order_they_arrived(open_viewer, gaussian)
     """viser hands a plain callback to a thread pool, where quick presses could swap (CI saw it)."""
     import asyncio
     import inspect
+    import threading
 
     viewer = open_viewer(gaussian)
     viewer.start_playing_yourself()
@@ -280,7 +281,10 @@ def test_quick_key_presses_step_in_the_order_they_arrived(open_viewer, gaussian)
         for action in presses:
             await handlers[action](None)
 
-    asyncio.run(press_all())
+    # on a thread of its own: a session's Playwright driver may already run a loop on this one
+    presser = threading.Thread(target=asyncio.run, args=(press_all(),))
+    presser.start()
+    presser.join(timeout=10)
     deadline = time.time() + 10
     while viewer.replay.steps < len(presses) and time.time() < deadline:
         time.sleep(0.01)
