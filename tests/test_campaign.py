@@ -74,8 +74,9 @@ def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
     first = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=["best.pt", "checkpoint.pt"], validation_episodes=3)
     scores = first["validation_candidates"]
     assert first["shipped"] and set(scores) == {"best.pt", "checkpoint.pt"}
-    chosen = max(scores, key=scores.__getitem__)
-    assert first["chosen_on"].startswith(f"validation levels 999000000..999000002, sampled SPL {scores[chosen]:.3f} ({chosen}")
+    chosen = max(scores, key=lambda name: scores[name]["spl"])
+    assert first["chosen_by"] == "spl" and set(scores[chosen]) == {"spl", "success", "length"}
+    assert first["chosen_on"].startswith(f"validation levels 999000000..999000002, sampled SPL {scores[chosen]['spl']:.3f} ({chosen}")
     assert first["env_steps"] == load_checkpoint(run / chosen)["global_step"]
     # the shipped weights are scored on the same levels, so they do not beat themselves
     again = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=[chosen], validation_episodes=3)
@@ -83,12 +84,47 @@ def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
     # the CLI refuses what cannot be a candidate before any work starts
     for bad, message in ((["--candidates", "nothing.pt"], "not nothing.pt"),
                          (["--candidates", "../best.pt"], "names of files in"),
-                         (["--validation-episodes", "300"], "rescores --candidates")):
+                         (["--validation-episodes", "300"], "rescores --candidates"),
+                         (["--by", "length"], "--by length scores files afresh")):
         assert main(["campaign", "ship", str(run), "--no-table", *bad]) == 2
         assert message in capsys.readouterr().err
     (run / "junk.pt").write_bytes(b"not a checkpoint")
     assert main(["campaign", "ship", str(run), "--no-table", "--candidates", "junk.pt"]) == 2
     assert "corrupt" in capsys.readouterr().err
+
+
+def test_ship_by_length_takes_the_shortest_weights_with_the_bars_success(tmp_path, monkeypatch):
+    import vsearch_core.agents.campaign as campaign
+
+    run = tmp_path / "gaussian_spatial_s1"
+    train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
+                    total_timesteps=64, seed=1, validate_every=32, validation_episodes=2, read_position=False), run)
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    # two minute-old policies are far from the bar: fix their validation scores, and the shipped
+    # file's (gaussian_spatial.pt) to those of the weights it was exported from, checkpoint.pt
+    fixed = {"best.pt": {"spl": 0.50, "success": 0.90, "length": 40.0},
+             "checkpoint.pt": {"spl": 0.10, "success": 0.99, "length": 70.0}}
+    fixed["gaussian_spatial.pt"] = fixed["checkpoint.pt"]
+    monkeypatch.setattr(campaign, "validation_score", lambda spec, path, levels: fixed[path.name])
+    # by SPL best.pt wins (0.50); by length it fails the success bar (0.90) and checkpoint.pt ships
+    first = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=["best.pt", "checkpoint.pt"],
+                 validation_episodes=3, by="length")
+    assert first["shipped"] and first["chosen_by"] == "length"
+    assert first["env_steps"] == load_checkpoint(run / "checkpoint.pt")["global_step"]
+    assert "sampled length 70.0 at success 0.990 (checkpoint.pt" in first["chosen_on"]
+    by_spl = tmp_path / "by_spl"
+    by_spl.mkdir()
+    assert "sampled SPL 0.500 (best.pt" in ship(run, shipped_dir=by_spl, episodes=2, runs=1,
+                                                 candidates=["best.pt", "checkpoint.pt"], validation_episodes=3)["chosen_on"]
+    # the shipped weights are set against the candidates by length too, so they do not beat themselves
+    again = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=["checkpoint.pt"], validation_episodes=3, by="length")
+    assert again["shipped"] is False and "validation length 70.0" in again["reason"]
+    # no candidate with the bar's success: nothing ships, and the reason says why
+    none = ship(run, shipped_dir=shipped, episodes=2, runs=1, candidates=["best.pt"], validation_episodes=3, by="length")
+    assert none["shipped"] is False and "no candidate reaches success 0.98" in none["reason"]
+    with pytest.raises(SpecError, match="--candidates"):
+        ship(run, shipped_dir=shipped, episodes=2, runs=1, by="length")
 
 
 def test_agents_export_writes_a_small_playing_copy(tmp_path, capsys):

@@ -260,6 +260,15 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
     return out
 
 
+def validation_score(spec, path: Path, levels: Sequence[int]) -> dict[str, float]:
+    """Sampled play of a checkpoint on validation levels, one run: mean SPL, success and length."""
+    from ..evaluation import evaluate
+    from .policy import load_policy
+
+    summary = evaluate(spec, load_policy(str(path), spec), levels=levels, runs=1).summary()
+    return {k: summary[k]["mean"] for k in ("spl", "success", "length")}
+
+
 def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, **kwargs) -> dict:
     """Ship a run's chosen weights (see `_ship`), one ship per policy at a time.
 
@@ -274,8 +283,12 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, **kwargs) -> d
 
 def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
           runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None,
-          candidates: Sequence[str] = (), validation_episodes: int | None = None) -> dict:
+          candidates: Sequence[str] = (), validation_episodes: int | None = None, by: str = "spl") -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
+
+    `by` is what "beats" means: "spl" (the thesis's measure, and what picks best.pt during
+    training) or "length" (the bar's: the shortest mean length among weights that reach the
+    bar's success, see BAR_BASELINE); "length" needs `candidates`.
 
     `candidates` (files of the run, e.g. best.pt and checkpoint.pt) are scored afresh on
     `validation_episodes` validation levels and the best of them stands instead: more
@@ -303,32 +316,52 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
     val_levels = validation_levels(validation_episodes or int(config.get("validation_episodes", 100)))
     levels_text = f"validation levels {val_levels[0]}..{val_levels[-1]}"
 
-    def validation_spl(path: Path) -> float:
-        return evaluate(spec, load_policy(str(path), spec), levels=val_levels, runs=1).summary()["spl"]["mean"]
+    need_success = BAR_BASELINE[(status.env, status.agent)][1]
 
-    scores: dict[str, float] = {}
+    def merit(score: dict[str, float]) -> float:
+        """Higher is better. By length, the bar's own measure: the mean length of the successful
+        episodes, among weights that reach the bar's success (issue 10); by SPL, the thesis's."""
+        if by == "spl":
+            return score["spl"]
+        ok = score["success"] >= need_success and not math.isnan(score["length"])
+        return -score["length"] if ok else -math.inf
+
+    def describe(score: dict[str, float]) -> str:
+        if by == "spl":
+            return f"SPL {score['spl']:.3f}"
+        return f"length {score['length']:.1f} at success {score['success']:.3f}"
+
+    scores: dict[str, dict[str, float]] = {}
     if candidates:
         paths = [run / c for c in candidates]
         bad = [c for c, p in zip(candidates, paths) if not p.is_file() or p.parent.resolve() != run.resolve()]
         if bad:
             raise SpecError(f"--candidates takes names of files in {run}, e.g. best.pt checkpoint.pt; "
                             f"not {', '.join(bad)}")
-        scores = {p.name: validation_spl(p) for p in paths}
-        chosen = run / max(scores, key=scores.__getitem__)
-        chosen_spl = scores[chosen.name]
-        chosen_on = (f"{levels_text}, sampled SPL {chosen_spl:.3f} ({chosen.name}, best of "
-                     + ", ".join(f"{k} {v:.3f}" for k, v in scores.items()) + ")")
+        scores = {p.name: validation_score(spec, p, val_levels) for p in paths}
+        chosen = run / max(scores, key=lambda name: merit(scores[name]))
+        chosen_score = scores[chosen.name]
+        chosen_on = (f"{levels_text}, sampled {describe(chosen_score)} ({chosen.name}, best of "
+                     + ", ".join(f"{k} {describe(v)}" for k, v in scores.items()) + ")")
+    elif by != "spl":
+        raise SpecError(f"choosing by {by} scores files afresh on the validation levels: name them with "
+                        f"--candidates (e.g. best.pt checkpoint.pt); best.pt alone was chosen by SPL")
     else:
         chosen = run / "best.pt"
         if not chosen.is_file() or not status.best:
             raise SpecError(f"{run} has no best.pt yet: train with --validate-every N first")
-        chosen_spl = status.best["sampled_spl"]
-        chosen_on = f"{levels_text}, sampled SPL {chosen_spl:.3f}"
+        chosen_score = {"spl": status.best["sampled_spl"], "success": status.best["sampled_success"],
+                        "length": status.best["sampled_length"]}
+        chosen_on = f"{levels_text}, sampled {describe(chosen_score)}"
+    extra = {"chosen_by": by, **({"validation_candidates": scores} if scores else {})}
+    if merit(chosen_score) == -math.inf:
+        return {"shipped": False, "reason": f"no candidate reaches success {need_success} on {levels_text}: "
+                f"{chosen.name} has sampled {describe(chosen_score)}", **extra}
     if target.is_file() and not force:
-        current = validation_spl(target)
-        if current >= chosen_spl:
-            return {"shipped": False, "reason": f"the shipped {name} scores validation SPL {current:.3f}, "
-                    f"{chosen.name} {chosen_spl:.3f}", **({"validation_candidates": scores} if scores else {})}
+        current = validation_score(spec, target, val_levels)
+        if merit(current) >= merit(chosen_score):
+            return {"shipped": False, "reason": f"the shipped {name} scores validation {describe(current)}, "
+                    f"{chosen.name} {describe(chosen_score)}", **extra}
     export_policy(chosen, target)
     ckpt = load_checkpoint(target)
     sampled = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs,
@@ -351,7 +384,7 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
         "wall_seconds": None if wall_before is None or math.isnan(own_wall) else round(own_wall + wall_before, 1),
         "trained_steps_so_far": status.global_step,
         "chosen_on": chosen_on,
-        **({"validation_candidates": scores} if scores else {}),
+        **extra,
         "hyper_parameters": {k: config.get(k) for k in (
             "num_envs", "num_steps", "num_minibatches", "update_epochs", "gamma", "learning_rate", "anneal_lr", "ent_coef",
             "bf16", "scene_reuse", "map_channels", "read_position")},

@@ -241,12 +241,15 @@ def cmd_campaign_ship(args: argparse.Namespace) -> int:
         raise CliError(f"{args.run_dir} has no best.pt: train it with --validate-every N first")
     if args.validation_episodes is not None and not args.candidates:
         raise CliError("--validation-episodes rescores --candidates; give them too (e.g. --candidates best.pt checkpoint.pt)")
+    if args.by == "length" and not args.candidates:
+        raise CliError("--by length scores files afresh on the validation levels; name them with --candidates "
+                       "(e.g. --candidates best.pt checkpoint.pt): best.pt was chosen by SPL")
     # the bar counts the sampled test episodes, the bulk of the work (validation and argmax play come before and after)
     with tqdm(total=NUM_TEST_LEVELS * args.runs, desc=f"ship {Path(args.run_dir).name}", unit="ep", file=sys.stderr,
               disable=args.quiet) as bar:
         result = ship(args.run_dir, force=args.force, runs=args.runs, progress=bar.update,
                       table_json=None if args.no_table else SHIPPED_TABLE,
-                      candidates=args.candidates or (), validation_episodes=args.validation_episodes)
+                      candidates=args.candidates or (), validation_episodes=args.validation_episodes, by=args.by)
     print(json.dumps(result))
     return 0 if result["shipped"] else 1
 
@@ -308,6 +311,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sh.add_argument("--validation-episodes", type=int, default=None,
                     help="validation levels for --candidates and the shipped policy (default: the run's "
                          "validation_episodes); more levels pick with less luck")
+    sh.add_argument("--by", choices=["spl", "length"], default="spl",
+                    help="what beats on validation: spl (the thesis's measure, and how training picks best.pt; the "
+                         "default) or length (the issue's bar: the shortest mean length among weights with the bar's "
+                         "success, e.g. 0.98; needs --candidates)")
     add_quiet_option(sh)
     sh.set_defaults(func=cmd_campaign_ship)
 
