@@ -58,12 +58,18 @@ def test_status_plot_and_ship(tmp_path, capsys):
     assert again["shipped"] is False and "validation SPL" in again["reason"]
 
 
-def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
+def _tiny_spatial_run(tmp_path):
+    """A 64-step gaussian spatial run with the thesis's read, and an empty shipped folder."""
     run = tmp_path / "gaussian_spatial_s1"
     train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
                     total_timesteps=64, seed=1, validate_every=32, validation_episodes=2, read_position=False), run)
     shipped = tmp_path / "shipped"
     shipped.mkdir()
+    return run, shipped
+
+
+def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
+    run, shipped = _tiny_spatial_run(tmp_path)
     # the position plane is an addition to the thesis's read: such a run never ships as the thesis's row
     off = tmp_path / "gaussian_spatial_s9"
     train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
@@ -96,11 +102,7 @@ def test_ship_rescores_candidates_on_more_validation_levels(tmp_path, capsys):
 def test_ship_by_length_takes_the_shortest_weights_with_the_bars_success(tmp_path, monkeypatch):
     import vsearch_core.agents.campaign as campaign
 
-    run = tmp_path / "gaussian_spatial_s1"
-    train(PPOConfig(env="gaussian", agent="spatial", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
-                    total_timesteps=64, seed=1, validate_every=32, validation_episodes=2, read_position=False), run)
-    shipped = tmp_path / "shipped"
-    shipped.mkdir()
+    run, shipped = _tiny_spatial_run(tmp_path)
     # two minute-old policies are far from the bar: fix their validation scores, and the shipped
     # file's (gaussian_spatial.pt) to those of the weights it was exported from, checkpoint.pt
     fixed = {"best.pt": {"spl": 0.50, "success": 0.90, "length": 40.0},
