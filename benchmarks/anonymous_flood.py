@@ -49,7 +49,7 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 from serve_load import RawConnection, pct  # noqa: E402
 
-from server.settings import Settings  # noqa: E402
+from server.core.settings import Settings  # noqa: E402
 from server.testing import ServerProcess, child_pids, rss_bytes  # noqa: E402
 
 ADMIN_TOKEN = "flood-admin-token-of-24-chars-or-more"

@@ -113,7 +113,7 @@ def bodies(server: ServerProcess) -> dict[str, float]:
 
 
 def writer_lock(tmp: Path, hold: float) -> dict[str, float]:
-    from server.db import Database
+    from server.core.db import Database
 
     url = f"sqlite:///{tmp / 'lock.db'}"
     first, second = Database(url), Database(url)

@@ -2,9 +2,8 @@
 
 import sys
 
+from server.cli import register
 from vsearch_core.cli import CliError, Parser
-
-from .cli import register
 
 
 def main(argv: list[str] | None = None) -> int:

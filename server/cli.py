@@ -8,7 +8,7 @@ from pathlib import Path
 
 
 def _settings(db: str | None):
-    from .settings import Settings
+    from server.core.settings import Settings
 
     return Settings(database_url=db) if db else Settings()
 
@@ -74,10 +74,9 @@ def _init_database(settings):
     """main.init_database, with a database newer than this vsearch as a one-line error."""
     from sqlalchemy.exc import OperationalError
 
+    from server.api.main import init_database
+    from server.core.migrate import DatabaseTooNew
     from vsearch_core.cli import CliError
-
-    from .main import init_database
-    from .migrate import DatabaseTooNew
 
     try:
         return init_database(settings)
@@ -111,7 +110,7 @@ def _raise_fd_limit() -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from .db import release
+    from server.core.db import release
 
     held: list[int | None] = []
     try:
@@ -128,20 +127,19 @@ def _serve(args: argparse.Namespace, held: list[int | None]) -> int:
     from sqlalchemy.exc import OperationalError
     from uvicorn.supervisors import Multiprocess
 
+    from server.api.main import announce_token, create_app
+    from server.core.db import hold_database
+    from server.core.migrate import DatabaseTooNew
+    from server.services.episodes import recover_plays
+    from server.services.jobs import JobRunner
     from vsearch_core.cli import CliError
-
-    from .db import hold_database
-    from .jobs import JobRunner
-    from .main import announce_token, create_app
-    from .migrate import DatabaseTooNew
-    from .services.episodes import recover_plays
 
     if not 1 <= args.workers <= 64:
         raise CliError("--workers must be between 1 and 64")
     if min(args.limit_concurrency, args.keep_alive, args.max_pending) < 1 or args.header_timeout <= 0:
         raise CliError("--limit-concurrency, --keep-alive, --max-pending and --header-timeout must be positive")
     settings = _settings(args.db)
-    from .admin_auth import short_token_error
+    from server.core.admin_auth import short_token_error
 
     if (short := short_token_error(settings.admin_token)) is not None:
         raise CliError(short)
@@ -152,7 +150,7 @@ def _serve(args: argparse.Namespace, held: list[int | None]) -> int:
     _check_url(settings.database_url)
     _check_port(args.host, args.port)
     files = _raise_fd_limit()
-    from .protocol import HeaderDeadlineH11Protocol, ServeConfig
+    from server.core.protocol import HeaderDeadlineH11Protocol, ServeConfig
 
     serve = dict(host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
                  timeout_keep_alive=args.keep_alive, backlog=args.backlog, h11_max_incomplete_event_size=args.max_header_bytes,
@@ -200,7 +198,7 @@ def _serve(args: argparse.Namespace, held: list[int | None]) -> int:
 
 
 def cmd_admin_token(args: argparse.Namespace) -> int:
-    from .main import reset_admin_token, token_file
+    from server.api.main import reset_admin_token, token_file
 
     settings, db = _open_db(args)
     if settings.admin_token:
@@ -246,10 +244,9 @@ def _open_existing_db(args: argparse.Namespace):
     from sqlalchemy.engine import make_url
     from sqlalchemy.exc import DBAPIError
 
+    from server.core import migrate
+    from server.core.db import Database
     from vsearch_core.cli import CliError
-
-    from . import migrate
-    from .db import Database
 
     settings, shown = _study_database(args)
     parsed = make_url(settings.database_url)
@@ -282,10 +279,9 @@ def _open_existing_db(args: argparse.Namespace):
 
 
 def cmd_study_create(args: argparse.Namespace) -> int:
+    from server.services.study_store import StudyExists, create_study
     from studies.protocol import load_protocol
     from vsearch_core.cli import CliError
-
-    from .study_store import StudyExists, create_study
 
     protocol, text = load_protocol(args.file)
     settings, shown = _study_database(args)
@@ -307,8 +303,8 @@ def cmd_study_create(args: argparse.Namespace) -> int:
 def cmd_study_list(args: argparse.Namespace) -> int:
     from sqlalchemy import select
 
-    from . import models
-    from .study_store import study_counts
+    from server.core import models
+    from server.services.study_store import study_counts
 
     db, shown = _open_existing_db(args)
     try:
@@ -328,11 +324,10 @@ def cmd_study_list(args: argparse.Namespace) -> int:
 def cmd_study_export(args: argparse.Namespace) -> int:
     from sqlalchemy import select
 
+    from server.core import models
+    from server.services.study_store import export_tables, protocol_of
     from studies.export import design_markdown, export_view, to_json, write_export
     from vsearch_core.cli import CliError
-
-    from . import models
-    from .study_store import export_tables, protocol_of
 
     db, shown = _open_existing_db(args)
     try:
@@ -376,11 +371,10 @@ def _db_url(args: argparse.Namespace, *, must_exist: bool) -> str:
 
 
 def cmd_db_upgrade(args: argparse.Namespace) -> int:
+    from server.api.main import private_sqlite_file
+    from server.core.db import Database, DatabaseInUse, claim_database, release
+    from server.core.migrate import DatabaseTooNew
     from vsearch_core.cli import CliError
-
-    from .db import Database, DatabaseInUse, claim_database, release
-    from .main import private_sqlite_file
-    from .migrate import DatabaseTooNew
 
     url = _db_url(args, must_exist=False)
     private_sqlite_file(url)
@@ -404,8 +398,8 @@ def cmd_db_upgrade(args: argparse.Namespace) -> int:
 
 
 def cmd_db_current(args: argparse.Namespace) -> int:
-    from . import migrate
-    from .db import Database
+    from server.core import migrate
+    from server.core.db import Database
 
     url = _db_url(args, must_exist=True)
     db = Database(url, read_only=True)
@@ -427,7 +421,7 @@ def cmd_db_current(args: argparse.Namespace) -> int:
 
 
 def cmd_db_history(args: argparse.Namespace) -> int:
-    from . import migrate
+    from server.core import migrate
 
     head = migrate.head()
     for revision, down, message in migrate.history():
@@ -436,7 +430,7 @@ def cmd_db_history(args: argparse.Namespace) -> int:
 
 
 def cmd_db_revision(args: argparse.Namespace) -> int:
-    from . import migrate
+    from server.core import migrate
 
     path = migrate.new_revision(args.message)
     print(f"{path}: read it, edit what autogenerate cannot know (renames, data), and add a test")
@@ -459,7 +453,7 @@ def cmd_db_backup(args: argparse.Namespace) -> int:
     if out.exists():
         raise CliError(f"{out} exists; give a new file name")
     if parsed.get_backend_name() == "sqlite":
-        from .db import read_only_uri
+        from server.core.db import read_only_uri
 
         # SQLite's online backup: a consistent snapshot while servers keep writing. The source is opened
         # read-only, so that closing it can never checkpoint or delete the WAL of a running server

@@ -174,8 +174,8 @@ def test_nothing_in_the_database_makes_a_valid_cookie(server):
 def test_a_database_token_is_kept_salted_and_slow_and_an_old_unsalted_hash_is_upgraded(tmp_path):
     """A database an older server wrote holds the token's bare SHA-256: it keeps working, and after the
     upgrade nothing unsalted is left."""
-    from server import migrate
-    from server.db import Database
+    from server.core import migrate
+    from server.core.db import Database
 
     path = tmp_path / "old.db"
     db = Database(f"sqlite:///{path}")

@@ -17,9 +17,9 @@ from types import SimpleNamespace
 import httpx
 import pytest
 
-from server.compute import AgentPool
-from server.live import LiveEpisodes, engine_nbytes, new_engine
-from server.settings import Settings
+from server.core.live import LiveEpisodes, engine_nbytes, new_engine
+from server.core.settings import Settings
+from server.services.compute import AgentPool
 from server.testing import ServerProcess
 from vsearch_core.envs.specs import make_spec
 
@@ -136,7 +136,7 @@ def test_the_agent_pool_is_replaced_after_its_jobs_or_above_the_memory_mark(monk
     pool._retire_if_worn(executor, job=True)  # the 4th job of 2 processes x 2
     assert pool._executor is None and pool.recycled == 1
 
-    import server.compute as compute
+    import server.services.compute as compute
 
     pool = _pool(agent_jobs_per_process=0, agent_max_rss=100 * 2**20)
     executor = pool._executor

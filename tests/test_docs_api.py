@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 
 ROOT = Path(__file__).resolve().parents[1]
 API_DOC = ROOT / "docs/API.md"

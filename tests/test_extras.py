@@ -13,8 +13,8 @@ from vsearch_core.extras import MissingExtra, require
 def test_the_server_and_evaluation_import_no_training_extras(tmp_path):
     code = (
         "import sys\n"
-        "from server.main import create_app\n"
-        "from server.settings import Settings\n"
+        "from server.api.main import create_app\n"
+        "from server.core.settings import Settings\n"
         f"create_app(Settings(database_url='sqlite:///{tmp_path}/x.db', data_dir='{tmp_path}'))\n"
         "from vsearch_core.cli import main\n"
         "main(['evaluate', '--env', 'gaussian', '--agent', 'greedy', '--episodes', '2', '--runs', '1', '--json', '--quiet'])\n"

@@ -108,8 +108,8 @@ def test_results_api_carries_standard_errors_and_verdicts(tmp_path):
     """/api/results: the shipped rows keep their standard errors over levels and a verdict per metric."""
     from fastapi.testclient import TestClient
 
-    from server.main import create_app
-    from server.settings import Settings
+    from server.api.main import create_app
+    from server.core.settings import Settings
     from vsearch_core.thesis import shipped_table
 
     app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'r.db'}", admin_token="test-admin", runs_dir=tmp_path / "runs"))

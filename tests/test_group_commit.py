@@ -1,4 +1,4 @@
-"""The async step path's group commit (server.commits): steps that arrive together share one
+"""The async step path's group commit (server.core.commits): steps that arrive together share one
 transaction, store exactly what the one-by-one path stores, and fall back safely when stale."""
 
 import asyncio
@@ -8,14 +8,14 @@ import pytest
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 from sqlalchemy import select, update
 
-from server import models
-from server.commits import StepCommits
-from server.db import Database
-from server.errors import Conflict
-from server.live import LiveEpisodes
-from server.migrate import upgrade
+from server.core import models
+from server.core.commits import StepCommits
+from server.core.db import Database
+from server.core.errors import Conflict
+from server.core.live import LiveEpisodes
+from server.core.migrate import upgrade
 from server.services.episodes import start_episode
-from server.steps import apply_step, step_async
+from server.services.steps import apply_step, step_async
 from vsearch_core.envs.specs import make_spec
 
 LEVEL = 1_000_000_000

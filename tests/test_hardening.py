@@ -365,7 +365,7 @@ def test_admin_token_is_not_stored_or_logged_and_query_tokens_are_redacted(tmp_p
 
 
 def test_policy_cache_loads_a_checkpoint_once():
-    from server.players import POLICIES, load_agent
+    from server.services.players import POLICIES, load_agent
     from vsearch_core.envs.specs import make_spec
 
     spec = make_spec("gaussian")
@@ -389,8 +389,8 @@ def test_one_client_is_held_to_a_request_rate(tmp_path):
     """Beyond `requests_per_second` (bursts of twice that) a client gets 429 before any work; admin is exempt."""
     from fastapi.testclient import TestClient
 
-    from server.main import create_app
-    from server.settings import Settings
+    from server.api.main import create_app
+    from server.core.settings import Settings
 
     app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'rate.db'}", admin_token=ADMIN_TOKEN,
                               requests_per_second=5, create_demo=False))
@@ -408,9 +408,9 @@ def test_worker_processes_get_their_settings_and_limits_through_the_pickled_conf
     import functools
     import pickle
 
-    from server.main import create_app
-    from server.protocol import HeaderDeadlineH11Protocol, ServeConfig
-    from server.settings import Settings
+    from server.api.main import create_app
+    from server.core.protocol import HeaderDeadlineH11Protocol, ServeConfig
+    from server.core.settings import Settings
 
     settings = Settings(database_url=f"sqlite:///{tmp_path / 'w.db'}", max_requests=33, jobs_recovered=True)
     config = ServeConfig(functools.partial(create_app, settings), factory=True, workers=2,

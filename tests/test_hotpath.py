@@ -1,4 +1,4 @@
-"""`server.hotpath.DirectRoutes`: key presses go straight to their endpoint and are answered as the router would."""
+"""`server.api.hotpath.DirectRoutes`: key presses go straight to their endpoint and are answered as the router would."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from fastapi import FastAPI, HTTPException, Request
 from fastapi.responses import JSONResponse
 from fastapi.testclient import TestClient
 
-from server.hotpath import DirectRoutes, json_answer
+from server.api.hotpath import DirectRoutes, json_answer
 
 
 class Teapot(Exception):
@@ -97,8 +97,8 @@ def test_an_endpoint_that_declines_leaves_the_request_to_the_router(client_and_c
 
 def test_the_served_app_answers_key_presses_on_the_direct_path(tmp_path):
     """In the real app: steps work, errors read as before, and a token FastAPI would refuse still gets its 422."""
-    from server.main import create_app
-    from server.settings import Settings
+    from server.api.main import create_app
+    from server.core.settings import Settings
 
     app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'v.db'}", admin_token="test-admin", runs_dir=tmp_path / "runs"))
     direct = [m for m in app.user_middleware if m.cls is DirectRoutes]

@@ -18,11 +18,11 @@ from fastapi.testclient import TestClient
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 from sqlalchemy import Column, MetaData, String, Table, text
 
-from server import migrate
-from server.db import Database
-from server.main import create_app
-from server.models import Base
-from server.settings import Settings
+from server.api.main import create_app
+from server.core import migrate
+from server.core.db import Database
+from server.core.models import Base
+from server.core.settings import Settings
 from vsearch_core.cli import main as vsearch
 
 RELEASE_SQL = Path(__file__).parent / "data" / "release-32e42b9.sql"

@@ -12,11 +12,11 @@ import pytest
 from alembic import command
 from fastapi.testclient import TestClient
 
-from server import migrate
-from server.db import Database
-from server.logs import redact
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core import migrate
+from server.core.db import Database
+from server.core.logs import redact
+from server.core.settings import Settings
 from server.testing import ServerProcess
 
 TOKEN = "panel-secrets-admin-token-0123"  # a served token has at least 24 characters

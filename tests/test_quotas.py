@@ -1,13 +1,13 @@
 """Quotas across worker processes, and balanced assignment that stays atomic on PostgreSQL.
 
-- `server.quotas.SharedBuckets` on a real SQLite file, spent from 4 processes at once, allows
+- `server.core.quotas.SharedBuckets` on a real SQLite file, spent from 4 processes at once, allows
   exactly its rate; its stale rows are pruned;
 - against a real `vsearch serve --workers 2` on SQLite, one address gets the configured number
   of joins and of episodes (before: 10 -> 13 joins and 84 -> 115 big episodes going from 1
   worker to 2), each refusal a 429 with Retry-After;
 - against `vsearch serve --workers 2` on a throwaway PostgreSQL server: the same quota holds, and
   40 simultaneous consents to a study of two conditions give 20 and 20 (the study row is locked
-  with SELECT ... FOR UPDATE at consent: server/places.py).
+  with SELECT ... FOR UPDATE at consent: server/services/places.py).
 
 Each client is an address of its own (uvicorn trusts X-Forwarded-For from the loopback).
 """
@@ -25,8 +25,8 @@ import pytest
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 from sqlalchemy import select
 
-from server.db import Database
-from server.quotas import SharedBuckets
+from server.core.db import Database
+from server.core.quotas import SharedBuckets
 from server.testing import ServerProcess
 
 TOKEN = "quotas-admin-token-of-24-chars-or-more"
@@ -149,9 +149,9 @@ def test_postgres_consent_is_atomic_under_40_threads_at_once(pg_url):
     """take_place itself, from 40 threads with a connection each (more at once than a server's request
     threads let through): conditions 20/20 and the pool's levels played evenly. Without the study row's
     FOR UPDATE, parallel consents read the same counts and pick the same condition and levels."""
-    from server import models
-    from server.places import take_place
-    from server.study_store import create_study
+    from server.core import models
+    from server.services.places import take_place
+    from server.services.study_store import create_study
     from studies.assignment import new_order_seed
 
     db = Database(pg_url)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from server.live import new_engine
-from server.players import play_agent
-from server.recording import agent_episode_rows, replay_steps
+from server.core.live import new_engine
 from server.services.episodes import start_episode
+from server.services.players import play_agent
+from server.services.recording import agent_episode_rows, replay_steps
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.policies import make_policy
 from vsearch_core.replay import Replay

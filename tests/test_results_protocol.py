@@ -7,9 +7,9 @@ import time
 import httpx
 from fastapi.testclient import TestClient
 
-from server import models
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core import models
+from server.core.settings import Settings
 from server.testing import ServerProcess
 from vsearch_core.envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS
 

@@ -10,8 +10,8 @@ from dataclasses import asdict
 import pytest
 from fastapi.testclient import TestClient
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 from server.testing import agent_episode
 from vsearch_core.behaviour import episode_behaviour
 from vsearch_core.replay import Replay
@@ -74,7 +74,7 @@ def test_episode_steps_are_idempotent_by_seq(client):
 
 def test_episode_plays_to_the_end_and_reveals_targets(app, client):
     e = new_episode(client)
-    cells = app.state.db.session().get(__import__("server.models").models.Episode, e["id"]).target_cells
+    cells = app.state.db.session().get(__import__("server.core.models").core.models.Episode, e["id"]).target_cells
     pos, seq, resp = e["position"], 0, None
     for r, c in cells:  # walk to each target and indicate, like an oracle player
         while pos != [r, c]:
@@ -225,12 +225,12 @@ def test_pages_are_served_or_clearly_missing(client, monkeypatch, tmp_path):
         r = client.get(path)
         assert r.status_code == 200 and "html" in r.headers["content-type"] and "<html" in r.text.lower(), path
     # a checkout without the web UI says so, instead of failing obscurely
-    from server.routers import pages
+    from server.api.routers import pages
 
     monkeypatch.setattr(pages, "WEBUI_DIR", tmp_path / "no-webui")
     r = client.get("/results")
     assert r.status_code == 503 and "not installed" in r.text
-    assert client.get("/static/../server/main.py").status_code == 404
+    assert client.get("/static/../server/api/main.py").status_code == 404
     assert client.get("/static/nope.js").status_code == 404
 
 
@@ -249,7 +249,7 @@ def test_results_lists_learning_curves(app, client, tmp_path):
 
 def _orphan_job(url: str, job_id: str) -> None:
     """A job row as a process killed mid-run leaves it: running, half done."""
-    from server import models
+    from server.core import models
 
     app = create_app(Settings(database_url=url, admin_token="x"))
     with app.state.db.session() as s:
@@ -282,7 +282,7 @@ def test_memory_maps_of_a_spatial_replay(app, client):
     """A replay with memory maps (as the spatial agent records) serves a PCA colour map per step."""
     import numpy as np
 
-    from server.recording import replay_row
+    from server.services.recording import replay_row
     from vsearch_core.replay import Replay, memory_to_bytes
 
     rng = np.random.default_rng(0)
@@ -353,7 +353,7 @@ def test_body_limit_without_content_length(client):
 
 def test_two_server_processes_share_an_episode(tmp_path):
     """Two apps on one database (as several workers): alternate steps stay consistent and exactly once."""
-    from server.live import rebuild
+    from server.core.live import rebuild
     from vsearch_core.envs.specs import make_spec
 
     url = f"sqlite:///{tmp_path / 'shared.db'}"
@@ -412,7 +412,7 @@ def test_favicon_and_a_cut_short_play_link(client):
 
 def test_a_fresh_server_has_a_replay_to_watch(client):
     """Issue 12: the home page's tile works on a fresh server; the replay is on a training level."""
-    from server.routers.replays import SHOWCASE
+    from server.api.routers.replays import SHOWCASE
 
     first = client.get("/api/replays/random?player=agent")
     assert first.status_code == 200, first.text
@@ -454,7 +454,7 @@ def test_results_rows_name_the_thesis_row_they_are_judged_against(client):
 
 
 def test_scene_cache_lives_on_the_app_and_is_bounded_by_the_settings(tmp_path):
-    from server.recording import replay_row
+    from server.services.recording import replay_row
     from vsearch_core.replay import Replay
 
     app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'c.db'}", scene_cache=2, create_demo=False))
@@ -501,7 +501,7 @@ def test_an_agent_episode_that_plays_on_is_answered_202_and_polled(tmp_path):
 
 
 def test_a_play_that_fails_says_why_and_a_restart_fails_the_plays_it_left(tmp_path):
-    from server import models
+    from server.core import models
 
     url = f"sqlite:///{tmp_path / 'f.db'}"
     app = create_app(Settings(database_url=url, agent_wait_s=0.0, create_demo=False, agent_workers=0))
@@ -525,7 +525,7 @@ def test_a_play_that_fails_says_why_and_a_restart_fails_the_plays_it_left(tmp_pa
 
 
 def test_the_step_endpoints_document_their_bodies_and_answers(client):
-    """The key-press endpoints read their bodies themselves (server/hotpath.py); /docs still shows both shapes."""
+    """The key-press endpoints read their bodies themselves (server/api/hotpath.py); /docs still shows both shapes."""
     paths = client.get("/openapi.json").json()["paths"]
     for path, answer in (("/api/episodes/{episode_id}/steps", "StepPublic"), ("/api/session/steps", "SessionStepPublic")):
         post = paths[path]["post"]

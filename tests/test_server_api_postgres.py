@@ -13,8 +13,8 @@ import pytest
 import test_server_api
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 
 for _name, _test in vars(test_server_api).items():
     if _name.startswith("test_") and callable(_test) and {"app", "client"} & set(inspect.signature(_test).parameters):

@@ -6,7 +6,7 @@ import httpx
 import numpy as np
 import pytest
 
-from server.live import rebuild
+from server.core.live import rebuild
 from server.testing import ServerProcess, agent_episode
 from vsearch_core.envs.specs import make_spec
 

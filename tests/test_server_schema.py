@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, settings
 from schemathesis import GenerationMode
 from schemathesis.checks import not_a_server_error
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 
 ADMIN_TOKEN = "schema-admin"
 PARTICIPANT_TOKEN = "schema-participant"
@@ -18,7 +18,7 @@ HEADERS = {"Authorization": f"Bearer {ADMIN_TOKEN}", "X-Participant-Token": PART
 
 def _add_participant(app) -> None:
     """A participant of the demo study already in its trials, so the session endpoints get past the token check."""
-    from server import models
+    from server.core import models
 
     with app.state.db.session() as s:
         study = s.query(models.Study).filter_by(slug="demo").one()

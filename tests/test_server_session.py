@@ -8,8 +8,8 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 from studies import PROTOCOLS_DIR
 from vsearch_core.envs.specs import STUDY_LEVEL_START
 
@@ -300,7 +300,7 @@ def test_reproduce_table_reads_human_rows_from_the_study_database(tmp_path):
 def test_a_key_press_steps_the_cached_engine_and_never_rebuilds_it(client, monkeypatch):
     """Each step's answer carries the new view; it comes from the live engine as it stands. (It once
     came from an engine rebuilt from scratch on every press, scene and all: tens of ms a key.)"""
-    import server.live as live
+    import server.core.live as live
 
     rebuilds = []
     real = live.rebuild

@@ -13,8 +13,8 @@ import test_server_session
 from fastapi.testclient import TestClient
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 
 for _name, _test in vars(test_server_session).items():
     if _name.startswith("test_") and callable(_test) and "client" in inspect.signature(_test).parameters:

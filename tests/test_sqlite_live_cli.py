@@ -110,7 +110,7 @@ def test_cli_beside_a_live_server_loses_no_acknowledged_step(tmp_path, workers, 
 def test_a_migration_beside_open_connections_keeps_their_locks(tmp_path):
     """The cause, without a server: a migration in a process whose connections are open (a server's,
     at its start) must not drop their locks, or the next process to close a connection deletes the WAL."""
-    from server.db import Database
+    from server.core.db import Database
 
     path = tmp_path / "x.db"
     db = Database(f"sqlite:///{path}")
@@ -127,8 +127,8 @@ def test_a_migration_beside_open_connections_keeps_their_locks(tmp_path):
 
 
 def test_upgrade_refuses_a_held_database_and_reading_commands_never_migrate(tmp_path, capsys):
-    from server import migrate
-    from server.db import Database, hold_database, release
+    from server.core import migrate
+    from server.core.db import Database, hold_database, release
     from vsearch_core.cli import main
 
     path = tmp_path / "old.db"
@@ -159,7 +159,7 @@ def test_upgrade_refuses_a_held_database_and_reading_commands_never_migrate(tmp_
 def test_a_server_starting_during_an_upgrade_waits_for_it(tmp_path):
     import threading
 
-    from server.db import claim_database, hold_database, release
+    from server.core.db import claim_database, hold_database, release
 
     url = f"sqlite:///{tmp_path / 'x.db'}"
     claim = claim_database(url)
@@ -185,7 +185,7 @@ def test_reading_commands_open_the_database_read_only(new_url, capsys):
     from sqlalchemy import text
     from sqlalchemy.exc import DBAPIError
 
-    from server.db import Database
+    from server.core.db import Database
     from vsearch_core.cli import main
 
     db = Database(new_url)

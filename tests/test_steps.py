@@ -1,4 +1,4 @@
-"""The careful step path (server.steps.apply_step): stale caches, retries and races are answered right."""
+"""The careful step path (server.services.steps.apply_step): stale caches, retries and races are answered right."""
 
 import threading
 import time
@@ -8,13 +8,13 @@ import pytest
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 from sqlalchemy import event, func, select
 
-from server import models
-from server.db import Database
-from server.errors import NotFound
-from server.live import LiveEpisodes, current_view, new_engine
-from server.migrate import upgrade
+from server.core import models
+from server.core.db import Database
+from server.core.errors import NotFound
+from server.core.live import LiveEpisodes, current_view, new_engine
+from server.core.migrate import upgrade
 from server.services.episodes import start_episode
-from server.steps import apply_step
+from server.services.steps import apply_step
 from vsearch_core.envs.specs import make_spec
 
 LEVEL = 1_000_000_000

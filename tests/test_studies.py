@@ -219,7 +219,7 @@ def test_the_empty_example_view_is_a_likely_looking_place(env):
     import cv2
     import numpy as np
 
-    from server.routers.studies import _example_views
+    from server.api.routers.studies import _example_views
     from studies.protocol import DEFAULT_EXAMPLE_START
     from vsearch_core.envs.specs import make_spec
     from vsearch_core.scenes.terrain import TREE_RGB

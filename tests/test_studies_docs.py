@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from server.routers.admin_pages import PROLIFIC_QUERY
-from server.settings import Settings
-from server.study_store import LEAVERS
+from server.api.routers.admin_pages import PROLIFIC_QUERY
+from server.core.settings import Settings
+from server.services.study_store import LEAVERS
 from studies.assignment import pool_levels
 from studies.export import COLUMNS
 from studies.protocol import DEFAULT_PLACE_TIMEOUT_MIN, MAX_POOL, POOL_FACTOR, REVEALS, parse_protocol

@@ -10,8 +10,8 @@ import pytest
 from fastapi.testclient import TestClient
 from test_server_session import ADMIN, Recorder
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 from vsearch_core.envs.specs import STUDY_LEVEL_START
 
 STEP_LIMIT = 4

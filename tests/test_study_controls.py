@@ -9,8 +9,8 @@ import pytest
 from fastapi.testclient import TestClient
 from test_server_session import ADMIN, Recorder, _walk, complete_demo, counted_study, oracle_play
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 from vsearch_core.envs.specs import STUDY_LEVEL_START
 
 BASE = """
@@ -113,7 +113,7 @@ def test_step_limit_truncates_a_trial(client):
 
 
 def test_time_limit_ends_a_trial(client, monkeypatch):
-    from server import models
+    from server.core import models
 
     make_study(client, "clock", trials="time_limit_s = 60")
     p = Recorder(client, "P-clock", slug="clock")

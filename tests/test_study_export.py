@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 from fastapi.testclient import TestClient
 
-from server.main import create_app
-from server.settings import Settings
+from server.api.main import create_app
+from server.core.settings import Settings
 from studies.export import CODEBOOK, TABLES, codebook, columns, to_csv, trial_rows
 from vsearch_core.cli import main as vsearch
 

@@ -55,8 +55,8 @@ def test_the_bar_section_shows_each_interval(reports):
 def test_api_results_lists_the_bars(reports, monkeypatch, tmp_path):
     from fastapi.testclient import TestClient
 
-    from server.main import create_app
-    from server.settings import Settings
+    from server.api.main import create_app
+    from server.core.settings import Settings
 
     monkeypatch.setattr(verdicts, "VERDICTS_DIR", reports)
     app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'test.db'}", admin_token="t" * 24, runs_dir=tmp_path / "runs"))

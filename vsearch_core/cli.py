@@ -183,7 +183,7 @@ def pin_evaluation_threads() -> None:
 
     A float sum split over more threads rounds differently, and a sampled action that sits
     on a probability boundary can flip, so the same file could score differently on a
-    machine with another core count. The server's agent workers do the same (server/compute.py).
+    machine with another core count. The server's agent workers do the same (server/services/compute.py).
     """
     try:
         import torch

@@ -1,5 +1,5 @@
 """The browser pages (plain HTML/JS/CSS, no build step) that the server serves.
 
 `pages/` holds one HTML file per page; `static/` holds the scripts and the stylesheet,
-served under `/static/` (server/routers/pages.py). The viser viewer lives in `webui.viewer`.
+served under `/static/` (server/api/routers/pages.py). The viser viewer lives in `webui.viewer`.
 """

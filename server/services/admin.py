@@ -5,15 +5,14 @@ from __future__ import annotations
 
 from sqlalchemy import select
 
-from vsearch_core.envs.specs import make_spec
-from vsearch_core.metrics import episode_success
-
-from .. import models
-from ..errors import Conflict, Invalid, NotFound
-from ..places import time_out_idle
-from ..players import check_agent
-from ..schemas import AdminEpisode, EvaluationAccepted, ParticipantAdmin, StudyAdmin
-from ..study_store import (
+from server.core import models
+from server.core.errors import Conflict, Invalid, NotFound
+from server.schemas import AdminEpisode, EvaluationAccepted, ParticipantAdmin, StudyAdmin
+from server.services.places import time_out_idle
+from server.services.players import check_agent
+from server.services.sessions import current_episode
+from server.services.studies import study_admin
+from server.services.study_store import (
     delete_participant_data,
     finished_trials,
     human_row,
@@ -23,8 +22,8 @@ from ..study_store import (
     set_status,
     study_by_slug,
 )
-from .sessions import current_episode
-from .studies import study_admin
+from vsearch_core.envs.specs import make_spec
+from vsearch_core.metrics import episode_success
 
 
 def participant_admin(p: models.Participant, slug: str, flags: list[str]) -> ParticipantAdmin:

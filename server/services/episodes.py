@@ -15,17 +15,16 @@ from fastapi import Request
 from sqlalchemy import insert, select, update
 from sqlalchemy.orm import Session
 
+from server.api.deps import is_admin
+from server.core import models
+from server.core.errors import Invalid, NotFound
+from server.core.limits import client_key
+from server.core.live import new_engine
+from server.core.models import EpisodeKind
+from server.schemas import AgentPlay, EpisodeMetrics, EpisodePublic
 from vsearch_core.engine import SearchEngine
 from vsearch_core.envs.specs import EnvSpec, make_spec
 from vsearch_core.metrics import shortest_search_length, spl_term
-
-from .. import models
-from ..deps import is_admin
-from ..errors import Invalid, NotFound
-from ..limits import client_key
-from ..live import new_engine
-from ..models import EpisodeKind
-from ..schemas import AgentPlay, EpisodeMetrics, EpisodePublic
 
 
 def new_episode_row(spec: EnvSpec, level: int, start, targets, *, kind: str, agent: str | None = None,

@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 from fastapi import Response
 
+from server.core import models
+from server.core.caches import Caches
 from vsearch_core.envs.specs import make_spec
 from vsearch_core.scenes.base import Scene
 from vsearch_core.viz import draw_path, encode_png
-
-from .. import models
-from ..caches import Caches
 
 
 def cached_scene(caches: Caches, env: str, grid: tuple[int, int], level: int) -> Scene:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from .. import models
+from server.core import models
 
 PLAY_PHASES = {"practice": "practice", "trials": "trial"}
 

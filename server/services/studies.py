@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from sqlalchemy import select
 
-from .. import models
-from ..schemas import StudyAdmin, StudyPublic
-from ..study_store import join_refusal, place_counts, protocol_of, study_counts
+from server.core import models
+from server.schemas import StudyAdmin, StudyPublic
+from server.services.study_store import join_refusal, place_counts, protocol_of, study_counts
 
 
 def study_public(study: models.Study, session=None) -> StudyPublic:

@@ -17,8 +17,8 @@ sys.path[:0] = [root, f"{root}/tests"]
 from fastapi.testclient import TestClient  # noqa: E402
 from test_server_session import Recorder, complete_demo, oracle_play  # noqa: E402  (the old release's helpers)
 
-from server.main import create_app  # noqa: E402
-from server.settings import Settings  # noqa: E402
+from server.api.main import create_app  # noqa: E402
+from server.core.settings import Settings  # noqa: E402
 
 app = create_app(Settings(database_url=f"sqlite:///{out}", admin_token="test-admin", data_dir=f"{out}.data"))
 with TestClient(app) as client:

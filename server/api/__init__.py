@@ -1,0 +1,1 @@
+"""HTTP: the app factory, routers, dependencies, security headers and the hand-written key-press routes."""
