@@ -9,8 +9,9 @@ from fastapi import Depends, Header, HTTPException, Path, Query, Request
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from server.api.security import admin_via, client_key, csrf_ok
 from server.core import models
-from server.core.admin_auth import CSRF_HEADER, SAFE_METHODS, admin_via, csrf_ok
+from server.core.admin_auth import CSRF_HEADER, SAFE_METHODS
 from server.core.caches import Caches
 from server.core.db import Database
 from server.core.live import LiveEpisodes
@@ -69,6 +70,12 @@ def is_admin(request: Request) -> bool:
     if via == "cookie" and request.method not in SAFE_METHODS:
         return csrf_ok(request, request.headers.get(CSRF_HEADER))
     return via is not None
+
+
+def limit_episodes(request: Request) -> None:
+    """Spend one of this client's episode quota (the admin has none); raises RateLimited (429)."""
+    if not is_admin(request):
+        request.app.state.episode_buckets.check(client_key(request), "episodes from this client")
 
 
 def require_admin(request: Request, authorization: Annotated[str | None, Header()] = None) -> None:

@@ -27,9 +27,9 @@ from server.core.admin_auth import AdminAuth, hash_token, revoke_all_sessions
 from server.core.caches import Caches
 from server.core.commits import StepCommits
 from server.core.db import Database
-from server.core.errors import DomainError
+from server.core.errors import DomainError, RateLimited, Refused
 from server.core.files import private_dir, private_sqlite_file, tighten, write_private
-from server.core.limits import Buckets, RateLimited, Refused
+from server.core.limits import Buckets
 from server.core.live import LiveEpisodes, tune_allocator
 from server.core.quotas import SharedBuckets
 from server.core.settings import Settings

@@ -3,6 +3,8 @@ status, so the code under the routers never speaks HTTP (the FastAPI template's 
 
 from __future__ import annotations
 
+import math
+
 
 class DomainError(Exception):
     """A refusal whose message says what to do; `status` is the HTTP answer it becomes."""
@@ -28,3 +30,23 @@ class Invalid(DomainError):
     """The request is well formed but asks for something this server does not allow."""
 
     status = 422
+
+
+class Refused(Exception):
+    """A quota (429) or capacity (503) refusal, answered as JSON with Retry-After in seconds (api/main.py)."""
+
+    def __init__(self, status: int, detail: str, retry_after: float | None):
+        super().__init__(detail)
+        self.status = status
+        self.detail = detail
+        self.retry_after = None if retry_after is None else max(1, math.ceil(retry_after))
+
+
+class RateLimited(Refused):
+    def __init__(self, detail: str, retry_after: float | None):
+        super().__init__(429, detail, retry_after)
+
+
+class Busy(Refused):
+    def __init__(self, detail: str, retry_after: float = 2.0):
+        super().__init__(503, detail, retry_after)

@@ -1,8 +1,5 @@
-"""Request quotas: token buckets per client, bounded in memory, and the 429/503 answers.
-
-A refused request gets `429 Too Many Requests` (this client's quota) or `503 Service
-Unavailable` (the server's shared capacity), both with `Retry-After` in seconds.
-"""
+"""Request quotas: token buckets per client, bounded in memory (`server.core.quotas` shares them
+across workers). A refusal is `server.core.errors.RateLimited`, answered 429 with Retry-After."""
 
 from __future__ import annotations
 
@@ -11,27 +8,7 @@ import threading
 import time
 from collections import OrderedDict
 
-from fastapi import Request
-
-
-class Refused(Exception):
-    """A quota or capacity refusal, answered as JSON with Retry-After (see main.py)."""
-
-    def __init__(self, status: int, detail: str, retry_after: float | None):
-        super().__init__(detail)
-        self.status = status
-        self.detail = detail
-        self.retry_after = None if retry_after is None else max(1, math.ceil(retry_after))
-
-
-class RateLimited(Refused):
-    def __init__(self, detail: str, retry_after: float | None):
-        super().__init__(429, detail, retry_after)
-
-
-class Busy(Refused):
-    def __init__(self, detail: str, retry_after: float = 2.0):
-        super().__init__(503, detail, retry_after)
+from server.core.errors import RateLimited
 
 
 class Buckets:
@@ -70,8 +47,3 @@ class Buckets:
         if wait is not None:
             raise RateLimited(f"too many {what}: at most {self.rate} per {self.period:.0f} s; retry in "
                               f"{math.ceil(wait)} s", wait)
-
-
-def client_key(request: Request) -> str:
-    """Who is asking: the client address (behind a proxy, uvicorn's --forwarded-allow-ips sets it)."""
-    return request.client.host if request.client else "unknown"

@@ -27,7 +27,7 @@ from sqlalchemy import inspect, text
 from sqlalchemy.engine import Connection, Engine
 from sqlalchemy.exc import IntegrityError, OperationalError
 
-from server.core.db import fcntl, sqlite_file, writer_lock_file
+from server.core.dblocks import fcntl, sqlite_file, writer_lock_file
 
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 BASELINE = "0001_baseline"

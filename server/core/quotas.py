@@ -27,7 +27,8 @@ from sqlalchemy.exc import IntegrityError, OperationalError
 
 from server.core import models
 from server.core.db import Database
-from server.core.limits import Buckets, RateLimited
+from server.core.errors import RateLimited
+from server.core.limits import Buckets
 
 log = logging.getLogger("vsearch.server")
 KEY_MAX = 160  # rate_buckets.key

@@ -28,7 +28,7 @@ from typing import Any
 
 from sqlalchemy.engine import make_url
 
-from server.core.limits import Busy
+from server.core.errors import Busy
 from server.core.settings import Settings
 
 log = logging.getLogger("vsearch.server")

@@ -4,21 +4,18 @@
 - `store_agent_episode`: an agent episode played whole, stored in one transaction;
 - plays: an agent episode that outlived its request (202), polled by id until stored;
 - `episode_path` / `visited_cells`: read-outs of the stored steps;
-- the API's public shape, which spec a request may play, and its episode quota.
+- the API's public shape, and which spec a request may play.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-from fastapi import Request
 from sqlalchemy import insert, select, update
 from sqlalchemy.orm import Session
 
-from server.api.deps import is_admin
 from server.core import models
 from server.core.errors import Invalid, NotFound
-from server.core.limits import client_key
 from server.core.live import new_engine
 from server.core.models import EpisodeKind
 from server.schemas import AgentPlay, EpisodeMetrics, EpisodePublic
@@ -165,15 +162,10 @@ def api_episode(session: Session, episode_id: str) -> models.Episode:
     return e
 
 
-def play_spec(body, request: Request, settings) -> EnvSpec:
+def play_spec(body, *, is_admin: bool, settings) -> EnvSpec:
     """The env spec a request asks for; grids with a side over `public_grid_max` need the admin token."""
     spec = make_spec(body.env, grid_arg(body.grid))
-    if max(spec.grid) > settings.public_grid_max and not is_admin(request):
+    if max(spec.grid) > settings.public_grid_max and not is_admin:
         raise Invalid(f"grid {spec.grid[0]}x{spec.grid[1]} is larger than {settings.public_grid_max} on a "
                       "side; larger grids need the admin token")
     return spec
-
-
-def limit_episodes(request: Request) -> None:
-    if not is_admin(request):
-        request.app.state.episode_buckets.check(client_key(request), "episodes from this client")

@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 
 from server.core import models
 from server.core.models import EpisodeKind
+from server.services.episodes import new_episode_row  # the episodes service builds every episode row
 from vsearch_core.envs.specs import EnvSpec
 from vsearch_core.replay import Replay, memory_to_bytes
 
@@ -113,8 +114,6 @@ def replay_of(session: Session, episode, pending: Iterable = ()) -> models.Repla
 def agent_episode_rows(spec: EnvSpec, replay: Replay, agent: str, *, evaluation_id: str | None = None,
                        run: int | None = None, with_episode: bool = True):
     """(episode, step rows, replay row) of an agent episode played whole; (None, [], replay) without the episode."""
-    from server.services.episodes import new_episode_row  # the episodes service builds every episode row
-
     replay.agent = agent
     memory = memory_to_bytes(replay.memory) if replay.memory is not None else None
     if not with_episode:

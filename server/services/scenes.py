@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from fastapi import Response
 
 from server.core import models
 from server.core.caches import Caches
@@ -22,11 +21,11 @@ def scene_image(caches: Caches, env: str, grid: tuple[int, int], level: int) -> 
     return cached_scene(caches, env, grid, level).image
 
 
-def scene_png(caches: Caches, r: models.Replay, upto: int | None = None) -> Response:
+def scene_png(caches: Caches, r: models.Replay, upto: int | None = None) -> bytes:
     """The replay's scene as PNG with its path up to step `upto`, found events and targets."""
     d = r.data
     spec = make_spec(r.env, (r.grid_h, r.grid_w))
     image = draw_path(scene_image(caches, r.env, spec.grid, r.level), d["positions"], spec.grid, upto=upto,
                       found_steps=[s for s in d["found_steps"] if upto is None or s <= upto],
                       target_cells=d["target_cells"], wrap_cols=spec.wrap_cols)
-    return Response(encode_png(image), media_type="image/png", headers={"Cache-Control": "public, max-age=3600"})
+    return encode_png(image)

@@ -24,10 +24,10 @@ from pydantic import ValidationError
 from sqlalchemy import select
 
 from server.api.deps import DbDep, SessionDep
+from server.api.security import admin_via, client_key, csrf_ok, same_origin
 from server.core import models
-from server.core.admin_auth import ADMIN_COOKIE, CSRF_FIELD, admin_via, csrf_ok, csrf_token, same_origin
-from server.core.errors import DomainError, NotFound
-from server.core.limits import RateLimited, client_key
+from server.core.admin_auth import ADMIN_COOKIE, CSRF_FIELD, csrf_token
+from server.core.errors import DomainError, NotFound, RateLimited
 from server.schemas import StudyEvaluationCreate, StudyState
 from server.services import admin as service
 from server.services.places import time_out_idle

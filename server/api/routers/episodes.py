@@ -11,11 +11,11 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from sqlalchemy import select
 
-from server.api.deps import ComputeDep, DbDep, LivesDep, SessionDep, SettingsDep, is_admin
+from server.api.deps import ComputeDep, DbDep, LivesDep, SessionDep, SettingsDep, is_admin, limit_episodes
 from server.api.hotpath import json_answer, openapi_body, read_json
+from server.api.security import client_key
 from server.core import models
-from server.core.errors import DomainError
-from server.core.limits import RateLimited, Refused, client_key
+from server.core.errors import DomainError, RateLimited, Refused
 from server.core.live import current_view, known_nbytes, spec_nbytes
 from server.schemas import AgentPlay, EpisodeCreate, EpisodePublic, StepCreate, StepPublic, StepRecord
 from server.services.episodes import (
@@ -26,7 +26,6 @@ from server.services.episodes import (
     episode_public,
     fail_play,
     get_play,
-    limit_episodes,
     play_public,
     play_spec,
     start_episode,
@@ -55,7 +54,7 @@ async def create_episode(body: EpisodeCreate, request: Request, db: DbDep, sessi
     An agent episode that ends within `agent_wait_s` (1 s) is answered 201 with the episode; one
     that plays on is answered 202 with a play whose `url` says `done` and gives the episode
     once it is stored."""
-    spec = play_spec(body, request, settings)
+    spec = play_spec(body, is_admin=is_admin(request), settings=settings)
     if body.level >= STUDY_LEVEL_START and not is_admin(request) and level_is_private(session, body.level):
         raise HTTPException(403, "levels from 2**62 up belong to human studies and are private; "
                                  "play a training level, or a test level (from 1000000000)")

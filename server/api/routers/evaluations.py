@@ -6,9 +6,9 @@ from fastapi import APIRouter, HTTPException, Request
 from sqlalchemy import func, select
 
 from server.api.deps import DbDep, JobsDep, SessionDep, SettingsDep, is_admin
+from server.api.security import client_key
 from server.core import models
-from server.core.errors import Invalid
-from server.core.limits import Busy, RateLimited, client_key
+from server.core.errors import Busy, Invalid, RateLimited
 from server.schemas import EvaluationAccepted, EvaluationCreate, EvaluationPublic, Progress, ReplayRef
 from server.services.episodes import play_spec
 from server.services.jobs import lane_of
@@ -64,7 +64,7 @@ def create_evaluation(body: EvaluationCreate, request: Request, db: DbDep, sessi
     `evaluation_queue` anonymous jobs wait (503); both refusals carry Retry-After: when, at the pace
     of the last finished jobs, one of the jobs in the way should be done.
     """
-    spec = play_spec(body, request, settings)
+    spec = play_spec(body, is_admin=is_admin(request), settings=settings)
     admin = is_admin(request)
     if not admin and body.episodes * body.runs > settings.evaluation_max_runs:
         raise Invalid(f"an evaluation without the admin token plays at most {settings.evaluation_max_runs} episodes "

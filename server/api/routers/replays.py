@@ -148,7 +148,8 @@ async def _replay_of(session, db, request: Request, settings, compute, spec, age
     """The newest replay of `agent` on `level`, played now (seed 0) when there is none yet."""
     from fastapi.concurrency import run_in_threadpool
 
-    from server.services.episodes import limit_episodes, store_agent_episode
+    from server.api.deps import limit_episodes
+    from server.services.episodes import store_agent_episode
     from server.services.players import check_agent
 
     found = session.scalar(select(models.Replay.id).where(
@@ -193,10 +194,9 @@ def replay_scene(replay_id: str, request: Request, session: SessionDep, caches: 
                  upto: Annotated[int | None, Query(ge=0, le=100_000, description="draw only the first t steps")] = None) -> Response:
     """The full scene with the path overlaid (up to step `upto`), found events and targets marked."""
     r = visible_replay(session, request, replay_id)
-    response = scene_png(caches, r, upto)
-    if r.level >= STUDY_LEVEL_START:  # never in a shared cache: it may be the admin's only
-        response.headers["Cache-Control"] = "private, no-store"
-    return response
+    # a study level's scene never goes in a shared cache: it may be the admin's only
+    cache = "private, no-store" if r.level >= STUDY_LEVEL_START else "public, max-age=3600"
+    return Response(scene_png(caches, r, upto), media_type="image/png", headers={"Cache-Control": cache})
 
 
 @router.get("/{replay_id}/memory/{t}.png", response_class=Response, responses=PNG)

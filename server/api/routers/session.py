@@ -29,7 +29,7 @@ from server.api.deps import (
 from server.api.hotpath import json_answer, openapi_body, read_json
 from server.core import models
 from server.core.db import Database
-from server.core.limits import RateLimited
+from server.core.errors import RateLimited
 from server.core.live import current_view, view_at
 from server.schemas import (
     ComprehensionCreate,
@@ -348,9 +348,8 @@ def scene(participant: PlayingImgDep, session: SessionDep, caches: CachesDep) ->
         raise HTTPException(409, "the full scene is shown only once the episode is over")
     if not shows_targets(_protocol(session, participant), e.kind):
         raise HTTPException(409, "this study does not show a search's targets after it")
-    response = scene_png(caches, session.get(models.Replay, e.replay_id))
-    response.headers["Cache-Control"] = "no-store"
-    return response
+    return Response(scene_png(caches, session.get(models.Replay, e.replay_id)), media_type="image/png",
+                    headers={"Cache-Control": "no-store"})
 
 
 @router.get("/trials/{index}/scene.png", response_class=Response,
@@ -367,9 +366,8 @@ def revealed_scene(index: Annotated[int, Path(ge=0, le=10_000)], participant: Pl
                                                     models.Episode.kind == "trial", models.Episode.index == index))
     if e is None or e.replay_id is None:
         raise HTTPException(404, f"no finished trial {index}")
-    response = scene_png(caches, session.get(models.Replay, e.replay_id))
-    response.headers["Cache-Control"] = "no-store"
-    return response
+    return Response(scene_png(caches, session.get(models.Replay, e.replay_id)), media_type="image/png",
+                    headers={"Cache-Control": "no-store"})
 
 
 @router.post("/steps", response_model=SessionStepPublic, openapi_extra=openapi_body(SessionStepCreate))

@@ -15,8 +15,8 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
 from server.api.deps import AdminDep, CachesDep, DbDep, SessionDep, Slug
+from server.api.security import client_key
 from server.core import models
-from server.core.limits import client_key
 from server.core.live import new_engine
 from server.schemas import ParticipantCreate, ParticipantJoined, StudyAdmin, StudyCreate, StudyPublic
 from server.services.places import earlier_participation, once_only_message
