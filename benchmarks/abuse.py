@@ -49,7 +49,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 from serve_load import RawConnection as _RawConnection  # noqa: E402
-from serve_load import pct  # noqa: E402
+from serve_load import pct, stop_attacker  # noqa: E402
 
 from server.testing import ServerProcess, bomb_checkpoint, child_pids, rss_bytes  # noqa: E402
 
@@ -318,17 +318,7 @@ def run_phase(name: str, server: ServerProcess, args, extra) -> dict:
     lat, errors = asyncio.run(players(server.url, args.players, args.seconds, args.think_ms / 1000))
     sampler.stop.set()
     sampler.join()
-    stop.set()
-    answers: Counter = Counter()
-    if proc is not None:
-        proc.join(30)
-        if proc.is_alive():
-            proc.terminate()
-        while True:
-            try:
-                answers[str(out.get(timeout=0.2))] += 1
-            except Exception:
-                break
+    answers = stop_attacker(proc, stop, out, join_s=30)
     health = time.perf_counter()
     httpx.get(server.url + "/api/health", timeout=30)
     return {"phase": name, "steps": len(lat), "p50_ms": 1e3 * pct(lat, 50), "p95_ms": 1e3 * pct(lat, 95),

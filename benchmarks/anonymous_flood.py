@@ -47,7 +47,7 @@ import httpx
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
-from serve_load import RawConnection, pct  # noqa: E402
+from serve_load import RawConnection, pct, stop_attacker  # noqa: E402
 
 from server.core.settings import Settings  # noqa: E402
 from server.testing import ServerProcess, child_pids, rss_bytes  # noqa: E402
@@ -205,17 +205,7 @@ def run_phase(name: str, server: ServerProcess, pids: list[int], args, rotating:
     lat, errors = asyncio.run(participants(server.url, args.players, args.seconds, args.think_ms / 1000, name))
     sampler.stop.set()
     sampler.join()
-    stop.set()
-    answers: Counter = Counter()
-    if proc is not None:
-        proc.join(60)
-        if proc.is_alive():
-            proc.terminate()
-        while True:
-            try:
-                answers[str(out.get(timeout=0.2))] += 1
-            except Exception:
-                break
+    answers = stop_attacker(proc, stop, out, join_s=60)
     time.sleep(args.settle)
     live = httpx.get(server.url + "/api/admin/stats", headers=ADMIN, timeout=60).json()["live"]
     return {"phase": name, "steps": len(lat), "p50_ms": 1e3 * pct(lat, 50), "p95_ms": 1e3 * pct(lat, 95),

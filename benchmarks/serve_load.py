@@ -28,12 +28,14 @@ import argparse
 import asyncio
 import contextlib
 import json
+import multiprocessing
 import os
 import random
 import statistics
 import sys
 import tempfile
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -52,6 +54,24 @@ def pct(xs: list[float], q: float) -> float:
         return float("nan")
     xs = sorted(xs)
     return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
+
+
+def stop_attacker(proc: multiprocessing.Process | None, stop, out, join_s: float) -> Counter:
+    """Tell an attacker process to stop (its `stop` event), give it `join_s` to finish, and count what
+    it put on its `out` queue (one item per answer it got) while it ran. The abuse benchmarks' one ending."""
+    stop.set()
+    answers: Counter = Counter()
+    if proc is None:
+        return answers
+    proc.join(join_s)
+    if proc.is_alive():
+        proc.terminate()
+    while True:
+        try:
+            answers[str(out.get(timeout=0.2))] += 1
+        except Exception:  # queue.Empty once it is drained (or a queue a killed process left broken)
+            break
+    return answers
 TEST_LEVEL_START = 1_000_000_000
 RETRIES = 5
 
