@@ -289,3 +289,24 @@ def test_config_takes_the_grid_in_every_shape_the_cli_gives():
     saved = json.loads(json.dumps(asdict(PPOConfig(grid=(4, 6)))))  # as config.json stores it
     again = PPOConfig.from_dict(saved)
     assert again.grid == (4, 6) and make_spec("gaussian", again.grid).grid == (4, 6)
+
+
+def test_gae_stops_at_a_termination_and_a_truncated_step_keeps_its_bootstrap():
+    """Two envs, three steps, gamma = lambda = 0.5 (so gamma * lambda = 0.25), worked by hand.
+
+    Env 0 terminates at step 1: step 0 looks one step ahead only, step 2 bootstraps from
+    next_value. Env 1 is truncated at step 0: its reward, 2, is 0 plus gamma * V(final obs) = 0.5 * 4,
+    as `Rollout.collect` writes it, and the fresh episode's values (step 1 on) do not flow back.
+    """
+    from vsearch_core.agents.ppo import compute_gae
+
+    rewards = torch.tensor([[1.0, 2.0], [0.0, 1.0], [2.0, 0.0]])
+    values = torch.tensor([[0.5, 1.0], [1.0, 2.0], [1.0, 2.0]])
+    dones = torch.tensor([[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]])
+    next_value = torch.tensor([2.0, 0.0])
+    advantages, returns = compute_gae(rewards, values, dones, next_value, gamma=0.5, gae_lambda=0.5)
+    # env 0: t2: 2 + 0.5*2 - 1 = 2; t1: 0 - 1 = -1 (done: nothing after it); t0: (1 + 0.5*1 - 0.5) + 0.25*(-1) = 0.75
+    # env 1: t2: 0 + 0 - 2 = -2; t1: (1 + 0.5*2 - 2) + 0.25*(-2) = -0.5; t0: 2 - 1 = 1 (done: the bootstrap alone)
+    torch.testing.assert_close(advantages, torch.tensor([[0.75, 1.0], [-1.0, -0.5], [2.0, -2.0]]))
+    torch.testing.assert_close(returns, advantages + values)
+    torch.testing.assert_close(returns[0], torch.tensor([1.25, 2.0]))

@@ -1,25 +1,21 @@
-"""Recurrent PPO on the batched search engine, in the CleanRL way: one file, top to bottom.
+"""Recurrent PPO on the batched search engine, in the CleanRL order.
 
-Order of one iteration, as in the paper:
-  1. storage tensors of shape (steps, envs), plus the recurrent state at the rollout start;
-  2. the rollout, stepping `SearchEngine` directly (no gym wrapper, no autoreset);
-  3. GAE in reverse, bootstrapping from V(final obs) on truncation, never on termination;
-  4. epochs over sequence minibatches split by environment: each minibatch replays its
+`train` is one loop; each iteration, as in the paper:
+  1. `Storage`: tensors of shape (steps, envs), plus the recurrent state at the rollout start;
+  2. `Rollout.collect`, stepping `SearchEngine` directly (no gym wrapper, no autoreset);
+  3. `compute_gae`, in reverse, bootstrapping from V(final obs) on truncation, never on termination;
+  4. `update`: epochs over sequence minibatches split by environment: each minibatch replays its
      envs' whole segment from the stored start state, so memories are rebuilt exactly.
-Defaults are Table 3.1 of the thesis (docs/RULES.md §6); the config lives in `config.py` so that the
-`vsearch` command can list its flags without importing torch.
+What is not PPO sits in `training_run.py`: the checkpoint (`Checkpointer`), the logs
+(`RunLogger`) and the stop signal (`StopFlag`). Defaults are Table 3.1 of the thesis
+(docs/RULES.md §6); the config lives in `config.py` so that the `vsearch` command can list its
+flags without importing torch.
 """
 
 from __future__ import annotations
 
-import csv
-import json
-import math
-import signal
-import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -28,10 +24,11 @@ import torch
 from torch import nn
 
 from ..engine import SearchEngine
-from ..envs.specs import SpecError, make_spec, validation_levels
+from ..envs.specs import EnvSpec, make_spec, validation_levels
 from .actor_critic import ActorCritic, State, make_agent
-from .checkpoint import agent_from_checkpoint, load_checkpoint, save_checkpoint
+from .checkpoint import load_checkpoint
 from .config import PPOConfig
+from .training_run import Checkpointer, RunLogger, RunState, StopFlag
 
 
 class RewardNormalizer:
@@ -63,17 +60,6 @@ class RewardNormalizer:
         self.mean, self.var, self.count = state["mean"], state["var"], state["count"]
 
 
-CSV_FIELDS = (
-    "global_step", "iteration", "wall_s", "episodes", "episode_return", "episode_length", "success", "sps", "rollout_sps",
-    "rollout_s", "update_s", "learning_rate", "value_loss", "policy_loss", "entropy", "approx_kl", "clipfrac",
-    "explained_variance",
-)
-VALIDATION_FIELDS = (
-    "global_step", "iteration", "wall_s", "sampled_spl", "sampled_success", "sampled_length",
-    "argmax_spl", "argmax_success", "argmax_length",
-)
-
-
 def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -90,18 +76,6 @@ def warm_start(agent: ActorCritic, path: str | Path) -> list[str]:
     return sorted(fitting)
 
 
-def _truncate_csv(path: Path, fields: tuple[str, ...], iteration: int) -> None:
-    """Drop rows written after the checkpoint: the resumed run writes them again, identically."""
-    if not path.is_file():
-        return
-    with path.open(newline="") as f:
-        rows = [r for r in csv.DictReader(f) if int(r["iteration"]) <= iteration]
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-
-
 def learning_rate_at(config: PPOConfig, iteration: int, schedule_iterations: int) -> float:
     """Constant, or linear to 0 over the iterations budgeted when the run started (never restarted)."""
     if not config.anneal_lr:
@@ -109,79 +83,10 @@ def learning_rate_at(config: PPOConfig, iteration: int, schedule_iterations: int
     return config.learning_rate * max(0.0, 1.0 - iteration / schedule_iterations)
 
 
-class _StopFlag:
-    """Set by SIGTERM/SIGINT; the loop finishes its iteration, checkpoints and returns."""
-
-    def __init__(self) -> None:
-        self.raised: int | None = None
-        self._old: dict[int, Any] = {}
-
-    def __enter__(self) -> _StopFlag:
-        if threading.current_thread() is threading.main_thread():  # signals reach the main thread only
-            for sig in (signal.SIGTERM, signal.SIGINT):
-                self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum: int, _frame: Any) -> None:
-        if self.raised is not None:  # a second press gives up at once
-            raise KeyboardInterrupt
-        self.raised = signum
-
-    def __exit__(self, *exc: Any) -> None:
-        for sig, handler in self._old.items():
-            signal.signal(sig, handler)
-
-
-def validate(agent: ActorCritic, spec, engine: SearchEngine, levels: list[int]) -> dict[str, float]:
-    """Score the agent on the validation levels: one sampled run and one argmax run."""
-    from ..evaluation import play_episodes
-    from ..metrics import run_metrics
-    from .policy import make_trained_policy
-
-    row: dict[str, float] = {}
-    for mode, deterministic in (("sampled", False), ("argmax", True)):
-        policy = make_trained_policy(agent, f"validation-{mode}", deterministic=deterministic, device=agent.actor.weight.device)
-        records = play_episodes(engine, policy, levels, seed=0)
-        m = run_metrics([r.success for r in records], [r.steps for r in records], [r.shortest for r in records])
-        row.update({f"{mode}_spl": m.spl, f"{mode}_success": m.success, f"{mode}_length": m.length})
-    agent.train()
-    return row
-
-
-class _NoTensorBoard:
-    """Stands in for SummaryWriter when TensorBoard is not installed: progress.csv has it all."""
-
-    def add_text(self, *_args: Any) -> None: ...
-
-    def add_scalar(self, *_args: Any) -> None: ...
-
-    def close(self) -> None: ...
-
-
-def _tensorboard(log_dir: Path):
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # an install without vsearch[train]: CSV logs only
-        import sys
-
-        print("vsearch train: TensorBoard is not installed (pip install 'vsearch[train]'); writing progress.csv only",
-              file=sys.stderr)
-        return _NoTensorBoard()
-    return SummaryWriter(str(log_dir))
-
-
 class TrainResult(NamedTuple):
     agent: ActorCritic
     stats: dict[str, float]
     interrupted: bool  # stopped by a signal; checkpoint.pt holds the state to --resume from
-
-
-def _select(state: State, index: torch.Tensor | slice) -> State:
-    return tuple(s[index] for s in state)
-
-
-def _tensor(array: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(np.array(array, copy=True))
 
 
 def train(
@@ -212,253 +117,228 @@ def train(
         spec, config.num_envs, train_levels=config.train_levels, seed=config.seed,
         pool_capacity=config.pool_capacity, scene_reuse=config.scene_reuse,
     )
-    n_envs, t_steps = config.num_envs, config.num_steps
-    checkpoint_path = out / "checkpoint.pt"
-    global_step, start_iteration, wall_before = 0, 0, 0.0
-    schedule_iterations = config.num_iterations  # fixed by the budget of the first part
-    best_spl, last_validated = -math.inf, 0
     if config.init_from and not resume:
         warm_start(agent, config.init_from)
-
-    carry = None
-    if resume:
-        ckpt = load_checkpoint(checkpoint_path, map_location="cpu")
-        if "training" not in ckpt:
-            raise SpecError(f"{checkpoint_path} holds no training state to resume from")
-        agent.load_state_dict(agent_from_checkpoint(ckpt, device).state_dict())
-        training = ckpt["training"]
-        optimizer.load_state_dict(training["optimizer"])
-        normalizer.load_state_dict(training["normalizer"])
-        torch.set_rng_state(training["torch_rng"])
-        global_step, start_iteration = int(ckpt["global_step"]), int(training["iteration"])
-        schedule_iterations = int(training.get("schedule_iterations", schedule_iterations))
-        wall_before = float(training.get("wall_s", 0.0))
-        best_spl = float(training.get("best_spl", -math.inf))
-        last_validated = int(training.get("last_validated", 0))
-        if "engine" in training:
-            engine.load_state_dict(training["engine"])
-            carry = training["carry"]
-        else:  # an old checkpoint: only the level RNG was kept, so episodes start afresh
-            engine.rng.bit_generator.state = training["engine_rng"]
-    (out / "config.json").write_text(json.dumps(asdict(config), indent=2))
-
-    writer = _tensorboard(out / "tb")
-    writer.add_text("config", "\n".join(f"|{k}|{v}|" for k, v in asdict(config).items()))
-
-    def open_csv(name: str, fields: tuple[str, ...]):
-        path = out / name
-        if resume:
-            _truncate_csv(path, fields, start_iteration)
-        f = path.open("a" if resume else "w", newline="")
-        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
-        if f.tell() == 0:
-            w.writeheader()
-        return f, w
-
-    csv_file, csv_writer = open_csv("progress.csv", CSV_FIELDS)
-    val_file, val_writer = open_csv("validation.csv", VALIDATION_FIELDS)
-    val_levels = validation_levels(config.validation_episodes) if config.validate_every > 0 else []
-    val_engine: SearchEngine | None = None
-
-    if carry is not None:
-        image, position = carry["image"].numpy().copy(), carry["position"].numpy().copy()
-        episode_start = carry["episode_start"].numpy().copy()
-        episode_return = carry["episode_return"].numpy().copy()
-        state = tuple(s.to(device) for s in carry["state"])
-    else:
-        image, position = engine.reset()
-        episode_start = np.ones(n_envs, dtype=bool)
-        episode_return = np.zeros(n_envs)
-        state = agent.initial_state(n_envs, device)
-
-    def save(iteration: int, wall_s: float) -> None:
-        training = {
-            "optimizer": optimizer.state_dict(),
-            "normalizer": normalizer.state_dict(),
-            "torch_rng": torch.get_rng_state(),
-            "engine": engine.state_dict(),
-            "carry": {
-                "image": _tensor(image), "position": _tensor(position),
-                "episode_start": _tensor(episode_start), "episode_return": _tensor(episode_return),
-                "state": [s.detach().cpu().clone() for s in state],
-            },
-            "iteration": iteration,
-            "schedule_iterations": schedule_iterations,
-            "wall_s": wall_s,
-            "best_spl": best_spl,
-            "last_validated": last_validated,
-        }
-        save_checkpoint(
-            checkpoint_path, agent, env=spec.name, train_levels=config.train_levels, config=asdict(config),
-            global_step=global_step, training=training,
-        )
-
-    # 1. storage, (steps, envs)
-    images = torch.zeros((t_steps, n_envs, 64, 64, 3), dtype=torch.uint8, device=device)
-    positions = torch.zeros((t_steps, n_envs, 2), dtype=torch.int64, device=device)
-    view_keys = torch.zeros((t_steps, n_envs), dtype=torch.int64, device=device)  # one id per distinct view
-    starts = torch.zeros((t_steps, n_envs), dtype=torch.bool, device=device)
-    actions = torch.zeros((t_steps, n_envs), dtype=torch.int64, device=device)
-    logprobs = torch.zeros((t_steps, n_envs), device=device)
-    rewards = torch.zeros((t_steps, n_envs), device=device)
-    dones = torch.zeros((t_steps, n_envs), device=device)
-    values = torch.zeros((t_steps, n_envs), device=device)
-    cells = spec.grid[0] * spec.grid[1]
+    checkpointer = Checkpointer(out, config, spec, agent, optimizer, normalizer, engine)
+    run, carry = checkpointer.load(device) if resume else (RunState(schedule_iterations=config.num_iterations), None)
+    rollout = Rollout(config, spec, engine, agent, normalizer, device, carry)
+    storage = Storage(config.num_steps, config.num_envs, device)  # 1. storage, (steps, envs)
+    validation = _Validation(config, spec)
 
     stats: dict[str, float] = {}
-    session_start = last_save = time.perf_counter()
     interrupted = False
-    iteration = start_iteration
-    with _StopFlag() as stop:
-        for iteration in range(start_iteration, config.num_iterations):
-            optimizer.param_groups[0]["lr"] = learning_rate_at(config, iteration, schedule_iterations)
-            rollout_state = tuple(s.clone() for s in state)
-            finished_returns, finished_lengths, finished_success = [], [], []
-
-            # 2. rollout
+    wall_before, session_start = run.wall_s, time.perf_counter()
+    with RunLogger(out, config, resume=resume, iterations_done=run.iteration) as logger, StopFlag() as stop:
+        for iteration in range(run.iteration, config.num_iterations):
+            optimizer.param_groups[0]["lr"] = learning_rate_at(config, iteration, run.schedule_iterations)
             t0 = time.perf_counter()
-            for step in range(t_steps):
-                global_step += n_envs
-                images[step] = torch.as_tensor(image, device=device)
-                positions[step] = torch.as_tensor(position, device=device)
-                view_keys[step] = torch.as_tensor(engine.level * cells + position[:, 0] * spec.grid[1] + position[:, 1], device=device)
-                starts[step] = torch.as_tensor(episode_start, device=device)
-                with torch.no_grad():
-                    logits, value, state = agent((images[step], positions[step]), state, starts[step])
-                    dist = torch.distributions.Categorical(logits=logits)
-                    action = dist.sample()
-                actions[step], logprobs[step], values[step] = action, dist.log_prob(action), value
-
-                result = engine.step(action.cpu().numpy())
-                done = result.terminated | result.truncated
-                reward = normalizer(result.reward, done) if config.norm_reward else result.reward.astype(np.float64)
-                if result.truncated.any():  # the episode was cut, not over: bootstrap from V(final obs)
-                    with torch.no_grad():
-                        final_obs = (torch.as_tensor(result.image, device=device), torch.as_tensor(result.position, device=device))
-                        _, final_value, _ = agent(final_obs, state, torch.zeros(n_envs, dtype=torch.bool, device=device))
-                    reward = reward + config.gamma * final_value.cpu().numpy() * result.truncated
-                rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
-                dones[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
-
-                episode_return += result.reward
-                if done.any():
-                    finished_returns += episode_return[done].tolist()
-                    finished_lengths += engine.steps[done].tolist()
-                    finished_success += result.terminated[done].tolist()
-                    episode_return[done] = 0.0
-                    image, position = engine.reset(mask=done)
-                else:
-                    image, position = result.image, result.position
-                episode_start = done
+            episodes = rollout.collect(storage)  # 2. the rollout
+            run.global_step += config.batch_size
             rollout_time = time.perf_counter() - t0
 
-            # 3. GAE, in reverse
             t1 = time.perf_counter()
-            with torch.no_grad():
-                next_obs = (torch.as_tensor(image, device=device), torch.as_tensor(position, device=device))
-                _, next_value, _ = agent(next_obs, state, torch.as_tensor(episode_start, device=device))
-                advantages = torch.zeros_like(rewards)
-                last_gae = torch.zeros(n_envs, device=device)
-                for t in reversed(range(t_steps)):
-                    next_nonterminal = 1.0 - dones[t]
-                    next_values = next_value if t == t_steps - 1 else values[t + 1]
-                    delta = rewards[t] + config.gamma * next_values * next_nonterminal - values[t]
-                    last_gae = delta + config.gamma * config.gae_lambda * next_nonterminal * last_gae
-                    advantages[t] = last_gae
-                returns = advantages + values
-
-            # 4. epochs over sequence minibatches split by environment
-            env_order = np.arange(n_envs)
-            clipfracs, approx_kl = [], torch.tensor(0.0)
-            pg_loss = v_loss = entropy_loss = torch.tensor(0.0)
-            for _epoch in range(config.update_epochs):
-                env_order = env_order[torch.randperm(n_envs).numpy()]
-                for first in range(0, n_envs, config.envs_per_minibatch):
-                    mb = torch.as_tensor(env_order[first : first + config.envs_per_minibatch], device=device)
-                    new_logits, new_value, _ = agent.forward_sequence(
-                        images[:, mb], positions[:, mb], starts[:, mb], _select(rollout_state, mb), view_keys=view_keys[:, mb]
-                    )
-                    loss, pg_loss, v_loss, entropy_loss, approx_kl, clipfrac = ppo_loss(
-                        config, new_logits, new_value, actions[:, mb], logprobs[:, mb], advantages[:, mb], returns[:, mb], values[:, mb]
-                    )
-                    clipfracs.append(clipfrac)
-                    optimizer.zero_grad()
-                    loss.backward()
-                    nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
-                    optimizer.step()
-                if config.target_kl is not None and approx_kl > config.target_kl:
-                    break
+            advantages, returns = compute_gae(  # 3. GAE, in reverse
+                storage.rewards, storage.values, storage.dones, rollout.next_value(), config.gamma, config.gae_lambda)
+            losses = update(config, agent, optimizer, storage, advantages, returns)  # 4. epochs over sequence minibatches
             update_time = time.perf_counter() - t1
 
-            wall_s = wall_before + time.perf_counter() - session_start
-            y_pred, y_true = values.flatten().cpu().numpy(), returns.flatten().cpu().numpy()
-            var_y = np.var(y_true)
-            explained_var = float("nan") if var_y == 0 else float(1 - np.var(y_true - y_pred) / var_y)
+            run.iteration, run.wall_s = iteration + 1, wall_before + time.perf_counter() - session_start
             stats = {
-                "global_step": global_step,
-                "iteration": iteration + 1,
-                "wall_s": round(wall_s, 2),
-                "episodes": len(finished_lengths),
-                "episode_return": float(np.mean(finished_returns)) if finished_returns else float("nan"),
-                "episode_length": float(np.mean(finished_lengths)) if finished_lengths else float("nan"),
-                "success": float(np.mean(finished_success)) if finished_success else float("nan"),
-                "sps": config.batch_size / (rollout_time + update_time),
-                "rollout_sps": config.batch_size / rollout_time,
-                "rollout_s": rollout_time,
-                "update_s": update_time,
-                "learning_rate": optimizer.param_groups[0]["lr"],
-                "value_loss": v_loss.item(),
-                "policy_loss": pg_loss.item(),
-                "entropy": entropy_loss.item(),
-                "approx_kl": approx_kl.item(),
-                "clipfrac": float(np.mean(clipfracs)) if clipfracs else 0.0,
-                "explained_variance": explained_var,
+                "global_step": run.global_step, "iteration": run.iteration, "wall_s": round(run.wall_s, 2),
+                **episodes.means(), "sps": config.batch_size / (rollout_time + update_time),
+                "rollout_sps": config.batch_size / rollout_time, "rollout_s": rollout_time, "update_s": update_time,
+                "learning_rate": optimizer.param_groups[0]["lr"], **losses._asdict(),
+                "explained_variance": explained_variance(storage.values, returns),
             }
-            csv_writer.writerow(stats)
-            csv_file.flush()
-            for key in ("episode_return", "episode_length", "success", "learning_rate"):
-                if not np.isnan(stats[key]):
-                    writer.add_scalar(f"charts/{key}", stats[key], global_step)
-            writer.add_scalar("charts/SPS", stats["sps"], global_step)
-            for key in ("rollout_sps", "rollout_s", "update_s"):
-                writer.add_scalar(f"time/{key}", stats[key], global_step)
-            for key in ("value_loss", "policy_loss", "entropy", "approx_kl", "clipfrac", "explained_variance"):
-                writer.add_scalar(f"losses/{key}", stats[key], global_step)
+            logger.iteration(stats)
 
-            last = iteration + 1 == config.num_iterations
-            if val_levels and (global_step - last_validated >= config.validate_every or last):
-                if val_engine is None:  # the pool keeps the validation scenes between scores
-                    val_engine = SearchEngine(spec, len(val_levels), pool_capacity=len(val_levels) + 1)
-                row = validate(agent, spec, val_engine, val_levels)
-                last_validated = global_step
-                val_writer.writerow({"global_step": global_step, "iteration": iteration + 1, "wall_s": round(wall_s, 2), **row})
-                val_file.flush()
-                for key, value in row.items():
-                    writer.add_scalar(f"validation/{key}", value, global_step)
-                if row["sampled_spl"] > best_spl:
-                    best_spl = row["sampled_spl"]
-                    save_checkpoint(out / "best.pt", agent, env=spec.name, train_levels=config.train_levels,
-                                    config=asdict(config), global_step=global_step)
+            last = run.iteration == config.num_iterations
+            if validation.due(run, last):
+                row = validation.score(agent)
+                run.last_validated = run.global_step
+                logger.validation(run, row)
+                if row["sampled_spl"] > run.best_spl:
+                    run.best_spl = row["sampled_spl"]
+                    checkpointer.save_weights("best.pt", run.global_step)
                 stats.update(row)
 
             stopping = stop.raised is not None
-            due = (iteration + 1) % config.checkpoint_every == 0 or time.perf_counter() - last_save >= 60 * config.checkpoint_minutes
-            if last or due or stopping:
-                save(iteration + 1, wall_s)
-                last_save = time.perf_counter()
+            if last or stopping or checkpointer.due(run):
+                checkpointer.save(run, rollout.state_dict())
             if on_iteration is not None:
                 on_iteration(stats)
             if stopping and not last:
                 interrupted = True
                 break
-
-    if not interrupted:
-        save_checkpoint(out / "agent.pt", agent, env=spec.name, train_levels=config.train_levels,
-                        config=asdict(config), global_step=global_step)
-    writer.close()
-    csv_file.close()
-    val_file.close()
+        if not interrupted:
+            checkpointer.save_weights("agent.pt", run.global_step)
     return TrainResult(agent, stats, interrupted)
+
+
+class Storage:
+    """One rollout's tensors, each of shape (steps, envs), and the recurrent state it started from."""
+
+    def __init__(self, t_steps: int, n_envs: int, device: torch.device):
+        shape = (t_steps, n_envs)
+        self.images = torch.zeros((*shape, 64, 64, 3), dtype=torch.uint8, device=device)
+        self.positions = torch.zeros((*shape, 2), dtype=torch.int64, device=device)
+        self.view_keys = torch.zeros(shape, dtype=torch.int64, device=device)  # one id per distinct view
+        self.starts = torch.zeros(shape, dtype=torch.bool, device=device)
+        self.actions = torch.zeros(shape, dtype=torch.int64, device=device)
+        self.logprobs = torch.zeros(shape, device=device)
+        self.rewards = torch.zeros(shape, device=device)
+        self.dones = torch.zeros(shape, device=device)
+        self.values = torch.zeros(shape, device=device)
+        self.start_state: State = ()
+
+
+class FinishedEpisodes(NamedTuple):
+    """The episodes that ended during one rollout."""
+
+    returns: list[float]
+    lengths: list[int]
+    success: list[bool]
+
+    def means(self) -> dict[str, float]:
+        mean = lambda values: float(np.mean(values)) if values else float("nan")  # noqa: E731
+        return {"episodes": len(self.lengths), "episode_return": mean(self.returns),
+                "episode_length": mean(self.lengths), "success": mean(self.success)}
+
+
+class Rollout:
+    """Steps `SearchEngine` directly (no gym wrapper, no autoreset); carries episodes in flight between iterations."""
+
+    def __init__(self, config: PPOConfig, spec: EnvSpec, engine: SearchEngine, agent: ActorCritic, normalizer: RewardNormalizer,
+                 device: torch.device, carry: dict[str, Any] | None = None):
+        self.config, self.spec, self.engine, self.agent, self.normalizer, self.device = config, spec, engine, agent, normalizer, device
+        if carry is not None:
+            self.image, self.position = carry["image"].numpy().copy(), carry["position"].numpy().copy()
+            self.episode_start = carry["episode_start"].numpy().copy()
+            self.episode_return = carry["episode_return"].numpy().copy()
+            self.state = tuple(s.to(device) for s in carry["state"])
+        else:
+            self.image, self.position = engine.reset()
+            self.episode_start = np.ones(config.num_envs, dtype=bool)
+            self.episode_return = np.zeros(config.num_envs)
+            self.state = agent.initial_state(config.num_envs, device)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The episodes in flight, as checkpoint.pt's "carry"."""
+        return {
+            "image": _tensor(self.image), "position": _tensor(self.position),
+            "episode_start": _tensor(self.episode_start), "episode_return": _tensor(self.episode_return),
+            "state": [s.detach().cpu().clone() for s in self.state],
+        }
+
+    def collect(self, storage: Storage) -> FinishedEpisodes:
+        """Fill storage with `num_steps` steps of every env; a truncated step's reward carries gamma * V(final obs)."""
+        config, engine, agent, device = self.config, self.engine, self.agent, self.device
+        n_envs, width = config.num_envs, self.spec.grid[1]
+        cells = self.spec.grid[0] * width
+        storage.start_state = tuple(s.clone() for s in self.state)
+        finished = FinishedEpisodes([], [], [])
+        for step in range(config.num_steps):
+            storage.images[step] = torch.as_tensor(self.image, device=device)
+            storage.positions[step] = torch.as_tensor(self.position, device=device)
+            storage.view_keys[step] = torch.as_tensor(engine.level * cells + self.position[:, 0] * width + self.position[:, 1], device=device)
+            storage.starts[step] = torch.as_tensor(self.episode_start, device=device)
+            with torch.no_grad():
+                logits, value, self.state = agent((storage.images[step], storage.positions[step]), self.state, storage.starts[step])
+                dist = torch.distributions.Categorical(logits=logits)
+                action = dist.sample()
+            storage.actions[step], storage.logprobs[step], storage.values[step] = action, dist.log_prob(action), value
+
+            result = engine.step(action.cpu().numpy())
+            done = result.terminated | result.truncated
+            reward = self.normalizer(result.reward, done) if config.norm_reward else result.reward.astype(np.float64)
+            if result.truncated.any():  # the episode was cut, not over: bootstrap from V(final obs)
+                with torch.no_grad():
+                    final_obs = (torch.as_tensor(result.image, device=device), torch.as_tensor(result.position, device=device))
+                    _, final_value, _ = agent(final_obs, self.state, torch.zeros(n_envs, dtype=torch.bool, device=device))
+                reward = reward + config.gamma * final_value.cpu().numpy() * result.truncated
+            storage.rewards[step] = torch.as_tensor(reward, dtype=torch.float32, device=device)
+            storage.dones[step] = torch.as_tensor(done, dtype=torch.float32, device=device)
+
+            self.episode_return += result.reward
+            if done.any():
+                finished.returns.extend(self.episode_return[done].tolist())
+                finished.lengths.extend(engine.steps[done].tolist())
+                finished.success.extend(result.terminated[done].tolist())
+                self.episode_return[done] = 0.0
+                self.image, self.position = engine.reset(mask=done)
+            else:
+                self.image, self.position = result.image, result.position
+            self.episode_start = done
+        return finished
+
+    def next_value(self) -> torch.Tensor:
+        """V of the observation after the rollout, which GAE bootstraps the last step from."""
+        with torch.no_grad():
+            next_obs = (torch.as_tensor(self.image, device=self.device), torch.as_tensor(self.position, device=self.device))
+            _, value, _ = self.agent(next_obs, self.state, torch.as_tensor(self.episode_start, device=self.device))
+        return value
+
+
+def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor, next_value: torch.Tensor,
+                gamma: float, gae_lambda: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimates and returns of (steps, envs) tensors, computed in reverse.
+
+    dones[t] = 1 ends the episode at step t: nothing flows back across it. A truncated step
+    is done too; its bootstrap, gamma * V(final obs), is already in its reward (`Rollout.collect`).
+    """
+    t_steps = rewards.shape[0]
+    advantages = torch.zeros_like(rewards)
+    last_gae = torch.zeros_like(rewards[0])
+    for t in reversed(range(t_steps)):
+        next_nonterminal = 1.0 - dones[t]
+        next_values = next_value if t == t_steps - 1 else values[t + 1]
+        delta = rewards[t] + gamma * next_values * next_nonterminal - values[t]
+        last_gae = delta + gamma * gae_lambda * next_nonterminal * last_gae
+        advantages[t] = last_gae
+    return advantages, advantages + values
+
+
+class LossStats(NamedTuple):
+    """The last minibatch's losses of an update, and the mean clip fraction over all of them."""
+
+    value_loss: float
+    policy_loss: float
+    entropy: float
+    approx_kl: float
+    clipfrac: float
+
+
+def update(config: PPOConfig, agent: ActorCritic, optimizer: torch.optim.Optimizer, storage: Storage,
+           advantages: torch.Tensor, returns: torch.Tensor) -> LossStats:
+    """Epochs over minibatches of whole env sequences, each replayed from the rollout's start state.
+
+    Replaying an env's whole segment rebuilds its memory exactly as the rollout had it.
+    """
+    n_envs, size = config.num_envs, config.envs_per_minibatch
+    env_order = np.arange(n_envs)
+    clipfracs, approx_kl = [], torch.tensor(0.0)
+    pg_loss = v_loss = entropy_loss = torch.tensor(0.0)
+    for _epoch in range(config.update_epochs):
+        env_order = env_order[torch.randperm(n_envs).numpy()]
+        for first in range(0, n_envs, size):
+            mb = torch.as_tensor(env_order[first : first + size], device=storage.actions.device)
+            new_logits, new_value, _ = agent.forward_sequence(
+                storage.images[:, mb], storage.positions[:, mb], storage.starts[:, mb], _select(storage.start_state, mb),
+                view_keys=storage.view_keys[:, mb],
+            )
+            loss, pg_loss, v_loss, entropy_loss, approx_kl, clipfrac = ppo_loss(
+                config, new_logits, new_value, storage.actions[:, mb], storage.logprobs[:, mb], advantages[:, mb],
+                returns[:, mb], storage.values[:, mb],
+            )
+            clipfracs.append(clipfrac)
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
+            optimizer.step()
+        if config.target_kl is not None and approx_kl > config.target_kl:
+            break
+    return LossStats(v_loss.item(), pg_loss.item(), entropy_loss.item(), approx_kl.item(),
+                     float(np.mean(clipfracs)) if clipfracs else 0.0)
 
 
 def ppo_loss(config: PPOConfig, logits, value, actions, old_logprobs, advantages, returns, old_values):
@@ -481,3 +361,51 @@ def ppo_loss(config: PPOConfig, logits, value, actions, old_logprobs, advantages
     entropy_loss = dist.entropy().mean()
     loss = pg_loss - config.ent_coef * entropy_loss + config.vf_coef * v_loss
     return loss, pg_loss, v_loss, entropy_loss, approx_kl, clipfrac
+
+
+def explained_variance(values: torch.Tensor, returns: torch.Tensor) -> float:
+    """1 - Var(returns - values) / Var(returns); NaN when the returns do not vary."""
+    y_pred, y_true = values.flatten().cpu().numpy(), returns.flatten().cpu().numpy()
+    var_y = np.var(y_true)
+    return float("nan") if var_y == 0 else float(1 - np.var(y_true - y_pred) / var_y)
+
+
+def validate(agent: ActorCritic, spec: EnvSpec, engine: SearchEngine, levels: list[int]) -> dict[str, float]:
+    """Score the agent on the validation levels: one sampled run and one argmax run."""
+    from ..evaluation import play_episodes
+    from ..metrics import run_metrics
+    from .policy import make_trained_policy
+
+    row: dict[str, float] = {}
+    for mode, deterministic in (("sampled", False), ("argmax", True)):
+        policy = make_trained_policy(agent, f"validation-{mode}", deterministic=deterministic, device=agent.actor.weight.device)
+        records = play_episodes(engine, policy, levels, seed=0)
+        m = run_metrics([r.success for r in records], [r.steps for r in records], [r.shortest for r in records])
+        row.update({f"{mode}_spl": m.spl, f"{mode}_success": m.success, f"{mode}_length": m.length})
+    agent.train()
+    return row
+
+
+class _Validation:
+    """Scores the agent on the validation levels every `validate_every` steps and after the last iteration."""
+
+    def __init__(self, config: PPOConfig, spec: EnvSpec):
+        self.every, self.spec = config.validate_every, spec
+        self.levels = validation_levels(config.validation_episodes) if config.validate_every > 0 else []
+        self._engine: SearchEngine | None = None
+
+    def due(self, run: RunState, last: bool) -> bool:
+        return bool(self.levels) and (run.global_step - run.last_validated >= self.every or last)
+
+    def score(self, agent: ActorCritic) -> dict[str, float]:
+        if self._engine is None:  # the pool keeps the validation scenes between scores
+            self._engine = SearchEngine(self.spec, len(self.levels), pool_capacity=len(self.levels) + 1)
+        return validate(agent, self.spec, self._engine, self.levels)
+
+
+def _select(state: State, index: torch.Tensor | slice) -> State:
+    return tuple(s[index] for s in state)
+
+
+def _tensor(array: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.array(array, copy=True))
