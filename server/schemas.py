@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PlainSerializer, WithJsonSchema
 
+from server.core.models import EpisodeKind, Phase
 from vsearch_core.envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS
 
 MAX_LEVEL = 2**63 - 1
@@ -395,7 +396,7 @@ class SessionEpisode(BaseModel):
     """A participant's episode: no level, and target cells only once it is done."""
 
     episode_id: str
-    kind: Literal["practice", "trial"]
+    kind: Literal[EpisodeKind.PRACTICE, EpisodeKind.TRIAL]
     index: int
     grid: Cell
     position: Cell
@@ -415,10 +416,6 @@ class SessionEpisode(BaseModel):
     """Seconds until the trial ends by the study's time limit (counted from when it was first shown)."""
     path: list[Cell] | None = None
     """The participant's own positions from the start, in order, so a reload keeps the path drawn at the end."""
-
-
-Phase = Literal["consent", "instructions", "comprehension", "practice", "trials", "questionnaire", "complete",
-                "declined", "withdrawn", "timed_out"]
 
 
 class RevealedTrial(BaseModel):

@@ -318,3 +318,36 @@ def test_a_key_press_steps_the_cached_engine_and_never_rebuilds_it(client, monke
         views.add(answer.json()["view"])
     assert rebuilds == [] and client.app.state.lives.get(episode["episode_id"]).engine is engine
     assert int(engine.steps[0]) == p.seq and len(views) > 1
+
+
+def test_a_key_press_reads_the_database_once_and_the_protocol_from_the_cache(client):
+    """The usual press: one SELECT (the participant and their episode together, no study row), its step
+    in the worker's group commit, the view from the cached engine, and the study's protocol parsed once."""
+    from sqlalchemy import event
+
+    p = Recorder(client, "one-trip")
+    p.call("POST", "/api/session/consent")
+    p.call("POST", "/api/session/instructions")
+    episode = p.call("POST", "/api/session/episode").json()
+    p.seq = episode["step"]
+    assert p.step("DOWN").status_code == 200  # warm: the participant's activity stamp is fresh now
+    protocols = client.app.state.caches.protocols
+    loads = protocols.loads
+    statements: list[str] = []
+    engine = client.app.state.db.engine
+    listen = lambda conn, cursor, sql, *rest: statements.append(" ".join(sql.split()))  # noqa: E731
+    event.listen(engine, "before_cursor_execute", listen)
+    commits = client.app.state.commits
+    committed = commits.committed
+    try:
+        for action in ("UP", "RIGHT", "LEFT", "DOWN"):
+            answer = p.step(action)
+            assert answer.status_code == 200, answer.text
+            assert answer.json()["view"].startswith("data:image/png;base64,")
+    finally:
+        event.remove(engine, "before_cursor_execute", listen)
+    assert len(statements) == 4, statements
+    assert all(sql.startswith("SELECT") and "FROM participants LEFT OUTER JOIN episodes" in sql
+               and "studies" not in sql for sql in statements), statements
+    assert commits.committed == committed + 4  # each step stored by the group commit, before its answer
+    assert protocols.loads == loads == 1  # parsed once for this app, by the first request that needed it

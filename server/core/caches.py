@@ -14,6 +14,8 @@ from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Any
 
+PROTOCOL_CACHE = 256  # studies whose parsed protocol a worker keeps (a few kB each)
+
 
 class LRU:
     def __init__(self, capacity: int):
@@ -54,7 +56,9 @@ class Caches:
 
     scenes: LRU  # level scenes drawn on replay and example pages
     example_views: LRU  # a study's "a view with a target / without" PNGs
+    protocols: LRU  # a study's parsed protocol by study id (a protocol never changes, a study is never deleted)
 
     @classmethod
     def from_settings(cls, settings) -> Caches:
-        return cls(scenes=LRU(settings.scene_cache), example_views=LRU(settings.example_view_cache))
+        return cls(scenes=LRU(settings.scene_cache), example_views=LRU(settings.example_view_cache),
+                   protocols=LRU(PROTOCOL_CACHE))

@@ -45,15 +45,28 @@ RETURNED = [c for c in _EPISODES.c if c.name not in {"target_cells", "created_at
 _STEP_COLUMNS = [c for c in _STEPS.c if c.name != "id"]
 
 
-def _guarded_update(kinds: tuple[str, ...]):
+@functools.cache
+def guarded_advance(n_kinds: int, returning: tuple = tuple(RETURNED)):
+    """The one guarded UPDATE that moves an episode row on by a step; every step path uses it.
+
+    It writes only if the row is still where the caller's engine stood (`step = expect`, not over)
+    and is of one of the caller's kinds (`kind_0` .. `kind_{n-1}`), and returns the row after it, so
+    "nothing written" reads as no row. `_pg_batch_sql` is the same guard written for a whole batch."""
     return (update(_EPISODES)
             .where(_EPISODES.c.id == bindparam("episode_id"), _EPISODES.c.step == bindparam("expect"),
                    _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False),
-                   or_(*(_EPISODES.c.kind == bindparam(f"kind_{i}") for i in range(len(kinds)))))
+                   or_(*(_EPISODES.c.kind == bindparam(f"kind_{i}") for i in range(n_kinds))))
             .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
                     found=bindparam("u_found"), terminated=bindparam("u_terminated"),
                     truncated=bindparam("u_truncated"))
-            .returning(*RETURNED))
+            .returning(*returning))
+
+
+def advance_params(episode_id: str, seq: int, step, kinds: tuple[str, ...]) -> dict:
+    """`guarded_advance`'s values for the step `seq` (a row snapshot with row, col, found, terminated, truncated)."""
+    return {"episode_id": episode_id, "expect": seq - 1, "u_step": seq, "u_row": step.row, "u_col": step.col,
+            "u_found": step.found, "u_terminated": step.terminated, "u_truncated": step.truncated,
+            **{f"kind_{i}": k for i, k in enumerate(kinds)}}
 
 
 _UPDATE_KEYS = ("expect", "u_step", "u_row", "u_col", "u_found", "u_terminated", "u_truncated")
@@ -143,16 +156,16 @@ class StepCommits:
         statements = self._compiled.get(kinds)
         if statements is None:
             step_binds = {c.name: bindparam(c.name) for c in _STEP_COLUMNS}
-            statements = self._compiled[kinds] = (Compiled(_guarded_update(kinds), self.dialect, RETURNED),
+            statements = self._compiled[kinds] = (Compiled(guarded_advance(len(kinds)), self.dialect, RETURNED),
                                                   Compiled(insert(_STEPS).values(step_binds), self.dialect))
         return statements
 
     async def advance(self, kinds: tuple[str, ...], advance: dict, values: dict) -> dict | None:
-        """Commit one step (`advance`: the guarded UPDATE's values; `values`: the step row).
+        """Commit one step (`advance`: `advance_params`' values for the guarded UPDATE; `values`: the step row).
 
         The episode row after it, or None when the row was not where the caller's engine stood
         (or the flush failed): nothing of this step was written then."""
-        params = dict(advance, **{f"kind_{i}": k for i, k in enumerate(kinds)})
+        params = advance
         future = asyncio.get_running_loop().create_future()
         self._pending.append((kinds, params | values, future))
         if not self._flushing:

@@ -16,6 +16,12 @@ class DomainError(Exception):
         return str(self)
 
 
+class Unauthorized(DomainError):
+    """No credential, or one nobody holds (a participant token that was never issued)."""
+
+    status = 401
+
+
 class NotFound(DomainError):
     status = 404
 

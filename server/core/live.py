@@ -104,7 +104,7 @@ def spec_nbytes(spec: EnvSpec) -> int:
     return size if size is not None else engine_nbytes(new_engine(spec, 0))
 
 
-PARTICIPANT_KINDS = ("practice", "trial")
+PARTICIPANT_KINDS = (models.EpisodeKind.PRACTICE, models.EpisodeKind.TRIAL)
 
 
 @dataclass
@@ -273,6 +273,20 @@ class LiveEpisodes:
         e.engine = engine
         with self._lock:
             self._evict_locked(keep=episode_id)
+
+    def cached_view(self, episode_id: str, level: int, row: int, col: int) -> np.ndarray | None:
+        """The view of one cell of the episode's level from its cached engine, without the database; None
+        when no engine of that level is cached or the entry is busy (then `view_at` draws it)."""
+        e = self.get(episode_id)
+        if e is None or not e.lock.acquire(blocking=False):
+            return None
+        try:
+            engine = e.engine
+            if engine is None or int(engine.level[0]) != level:
+                return None
+            return engine.pool.views[int(engine.slot[0]), row, col].copy()
+        finally:
+            e.lock.release()
 
     def __len__(self) -> int:
         return len(self._entries)

@@ -123,7 +123,7 @@ class Participant(Base):
     claimed_pid: Mapped[str | None] = mapped_column(String(128))  # set when someone joined under a taken pid
     events: Mapped[int] = mapped_column(default=0, server_default="0")  # browser events stored so far
     order_seed: Mapped[int] = mapped_column(BigInteger)  # fixes this person's practice and trial order
-    phase: Mapped[str] = mapped_column(String(16), default="consent")
+    phase: Mapped[str] = mapped_column(String(16), default=Phase.CONSENT.value)
     practice_index: Mapped[int] = mapped_column(default=0)
     trial_index: Mapped[int] = mapped_column(default=0)
     # the participant's trial levels from the study's pool, assigned at consent (NULL: the whole pool,
@@ -132,7 +132,7 @@ class Participant(Base):
     completion_code: Mapped[str | None] = mapped_column(String(64))
     answers: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     # active | complete | excluded | withdrawn | declined | preview; only complete ones of counting studies count
-    status: Mapped[str] = mapped_column(String(16), default="active", server_default="active")
+    status: Mapped[str] = mapped_column(String(16), default=Status.ACTIVE.value, server_default=Status.ACTIVE.value)
     status_reason: Mapped[str | None] = mapped_column(Text)  # why the admin excluded them
     condition: Mapped[str | None] = mapped_column(String(64))  # the between-subject condition, if any
     panel_study: Mapped[str | None] = mapped_column(String(128))  # Prolific STUDY_ID

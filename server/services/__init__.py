@@ -1,4 +1,5 @@
-"""What the routers share: plain functions over the database, the live engines and the scenes.
+"""The domain: plain functions over the database, the live engines and the scenes.
 
-Routers import deps, schemas and these; never each other (the FastAPI template's shape).
+They take plain values (a session, `is_admin: bool`, a client key) and raise the domain errors of
+`server.core.errors`, never HTTP; `server.api` calls them and answers (the FastAPI template's shape).
 """

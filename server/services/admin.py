@@ -84,7 +84,7 @@ def reset_participant(db, session, participant_id: str) -> ParticipantAdmin:
     study = session.get(models.Study, p.study_id)
     delete_participant_data(db, session, p)
     with db.transaction(session):
-        p.phase, p.practice_index, p.trial_index, p.comprehension_attempts = "consent", 0, 0, 0
+        p.phase, p.practice_index, p.trial_index, p.comprehension_attempts = models.Phase.CONSENT, 0, 0, 0
         p.consent_at = p.instructions_at = p.trials_done_at = p.completed_at = None
         p.declined_at = p.withdrawn_at = p.timed_out_at = None
         p.trial_levels, p.condition, p.seen_at = None, None, models.utcnow()  # assigned again at consent
@@ -177,7 +177,7 @@ def study_comparison(session, slug: str) -> dict:
             select(models.Episode.replay_id, models.Episode.participant_id, models.Episode.step,
                    models.Episode.found, models.Episode.num_targets)
             .join(models.Participant, models.Participant.id == models.Episode.participant_id)
-            .where(models.Participant.study_id == study.id, models.Episode.kind == "trial",
+            .where(models.Participant.study_id == study.id, models.Episode.kind == models.EpisodeKind.TRIAL,
                    models.Episode.level == level, models.Episode.replay_id.is_not(None))
             .order_by(models.Episode.created_at)).all()
         agents = session.execute(

@@ -203,16 +203,16 @@ class AgentPool:
         self._admit()  # first: a flood is refused before it costs a database lookup
         try:
             if check is not None:
-                from fastapi.concurrency import run_in_threadpool
+                from starlette.concurrency import run_in_threadpool
 
                 args = args[:3] + (await run_in_threadpool(check),) + args[4:]
             if self.in_process:
-                from fastapi.concurrency import run_in_threadpool
+                from starlette.concurrency import run_in_threadpool
 
                 return await run_in_threadpool(play_task, *args)
             executor = self._pool()
             try:
-                from fastapi.concurrency import run_in_threadpool
+                from starlette.concurrency import run_in_threadpool
 
                 # submitting may start a process: not on the event loop, which serves the steps
                 future = await run_in_threadpool(executor.submit, play_task, *args)

@@ -94,13 +94,17 @@ def take_place(db: Database, session: Session, participant: models.Participant, 
     return refusal
 
 
-def check_in(db: Database, session: Session, participant: models.Participant, study: models.Study | None = None) -> None:
+def check_in(db: Database, session: Session, participant: models.Participant, study: models.Study | None = None,
+             *, place_timeout_min: float | None = None) -> None:
     """A request with the participant's token: activity that keeps its place, unless it has been idle too long,
-    in which case it times out first (and `participant.phase` says so)."""
+    in which case it times out first (and `participant.phase` says so). The timeout is the protocol's
+    `place_timeout_min`, read from the study row unless the caller has it already."""
     if participant.consent_at is None or participant.phase not in IN_PROGRESS or participant.status not in CLOCKED:
         return
-    study = study or session.get(models.Study, participant.study_id)
-    timeout_s = 60.0 * float(study.protocol.get("place_timeout_min") or 60.0)
+    if place_timeout_min is None:
+        study = study or session.get(models.Study, participant.study_id)
+        place_timeout_min = study.protocol.get("place_timeout_min")
+    timeout_s = 60.0 * float(place_timeout_min or 60.0)
     now = models.utcnow()
     seen = as_utc(participant.seen_at or participant.consent_at)
     away = (now - seen).total_seconds()

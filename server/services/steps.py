@@ -16,7 +16,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from server.core import models
-from server.core.commits import StepCommits
+from server.core.commits import StepCommits, advance_params, guarded_advance
 from server.core.db import Database
 from server.core.errors import Conflict, NotFound
 from server.core.live import LiveEpisodes
@@ -29,21 +29,9 @@ _STEPS = models.Step.__table__
 # built once: the step path runs these on every key press, and building a statement costs more than running it
 _SELECT_EPISODE = select(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
 _INSERT_STEP = insert(_STEPS)
-_UPDATE_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
-                   .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
-                           found=bindparam("u_found"), terminated=bindparam("u_terminated"),
-                           truncated=bindparam("u_truncated")))
 _FINISH_EPISODE = (update(_EPISODES).where(_EPISODES.c.id == bindparam("episode_id"))
                    .values(finished_at=bindparam("u_finished_at"), replay_id=bindparam("u_replay_id")))
-# the step that ends an episode from the async path: committed only if the row is still where the
-# cached engine stood (the kind is checked on the returned row, and the transaction rolled back)
-_ADVANCE_EPISODE = (update(_EPISODES)
-                    .where(_EPISODES.c.id == bindparam("episode_id"), _EPISODES.c.step == bindparam("expect"),
-                           _EPISODES.c.terminated.is_(False), _EPISODES.c.truncated.is_(False))
-                    .values(step=bindparam("u_step"), row=bindparam("u_row"), col=bindparam("u_col"),
-                            found=bindparam("u_found"), terminated=bindparam("u_terminated"),
-                            truncated=bindparam("u_truncated"))
-                    .returning(*_EPISODES.c))
+_ALL_COLUMNS = tuple(_EPISODES.c)  # the step that ends an episode needs the whole row (its replay does)
 
 
 class _Stale(Exception):
@@ -103,16 +91,17 @@ def apply_step(db: Database, session: Session, lives: LiveEpisodes, episode_id: 
             episode.replay_id = replay.id
         try:
             with db.transaction(session):
+                moved = session.execute(guarded_advance(len(kinds), _ALL_COLUMNS),
+                                        advance_params(episode.id, seq, step, kinds)).first()
+                if moved is None:  # another process moved the row since it was read
+                    raise _Stale
                 session.execute(_INSERT_STEP, [values])
-                session.execute(_UPDATE_EPISODE, {
-                    "episode_id": episode.id, "u_step": seq, "u_row": step.row, "u_col": step.col, "u_found": step.found,
-                    "u_terminated": step.terminated, "u_truncated": step.truncated})
                 if replay is not None:
                     session.execute(_FINISH_EPISODE, {"episode_id": episode.id, "u_finished_at": episode.finished_at,
                                                       "u_replay_id": replay.id})
                     session.add(replay)
-        except IntegrityError:
-            # another process committed this seq first: answer as a retry of it
+        except (IntegrityError, _Stale):
+            # another process committed this seq first (or ended the episode): answer as a retry of it
             session.rollback()
             entry.engine = None
             episode = load_episode(session, episode_id)
@@ -150,7 +139,7 @@ async def step_async(db: Database, commits: StepCommits, lives: LiveEpisodes, ep
                 values, step = _engine_step(engine, episode_id, seq, code, client_ts)
             finally:
                 entry.lock.release()
-            advance = _advance_values(episode_id, seq, step)
+            advance = advance_params(episode_id, seq, step, kinds)
             if step.terminated or step.truncated:
                 episode = await db.run(lambda session: _finish_or_none(db, session, advance, values, step, kinds))
             else:
@@ -167,11 +156,6 @@ async def step_async(db: Database, commits: StepCommits, lives: LiveEpisodes, ep
             entry.inflight = None
             done.set_result(None)
     return await db.run(lambda session: apply_step(db, session, lives, episode_id, seq, action, client_ts, kinds=kinds))
-
-
-def _advance_values(episode_id: str, seq: int, step: RowSnapshot) -> dict:
-    return {"episode_id": episode_id, "expect": seq - 1, "u_step": seq, "u_row": step.row, "u_col": step.col,
-            "u_found": step.found, "u_terminated": step.terminated, "u_truncated": step.truncated}
 
 
 def _finish_or_none(db: Database, session: Session, advance: dict, values: dict, step: RowSnapshot,
@@ -196,8 +180,8 @@ def _advance_and_finish(db: Database, session: Session, advance: dict, values: d
                         kinds: tuple[str, ...]) -> EpisodeSnapshot:
     """The step that ends the episode: the same statements, and its replay, in one session transaction."""
     with db.transaction(session):
-        row = session.execute(_ADVANCE_EPISODE, advance).mappings().one_or_none()
-        if row is None or row["kind"] not in kinds:
+        row = session.execute(guarded_advance(len(kinds), _ALL_COLUMNS), advance).mappings().one_or_none()
+        if row is None:
             raise _Stale
         session.execute(_INSERT_STEP, values)
         episode = EpisodeSnapshot(**row)

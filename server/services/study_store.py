@@ -169,7 +169,7 @@ def finished_trials(session: Session, study: models.Study, *, counting_only: boo
                 models.Episode.shortest)
          .join(models.Participant, models.Participant.id == models.Episode.participant_id)
          .where(models.Participant.study_id == study.id, models.Participant.trials_done_at.is_not(None),
-                models.Episode.kind == "trial"))
+                models.Episode.kind == models.EpisodeKind.TRIAL))
     if counting_only:
         if not counts_toward_results(study):
             return []
@@ -224,7 +224,7 @@ def quality_flags(session: Session, study: models.Study) -> dict[str, list[str]]
     trials = list(session.execute(
         select(models.Episode.id, models.Episode.participant_id, models.Episode.index, models.Episode.terminated,
                models.Episode.step, models.Episode.shortest)
-        .where(models.Episode.participant_id.in_(list(people)), models.Episode.kind == "trial")))
+        .where(models.Episode.participant_id.in_(list(people)), models.Episode.kind == models.EpisodeKind.TRIAL)))
     stamps: dict[str, list] = {}
     owner = {eid: who for eid, who, *_ in trials}
     if owner:

@@ -403,9 +403,9 @@ def _participants_section(session, study) -> str:
                          f'{esc(kind)} {esc((index or 0) + 1)}{esc(_client_note(client))}</a>'
                          for kind, index, r, client in replays.get(p.participant_id, [])) or '<span class="muted">—</span>'
         actions = []
-        if p.status == "excluded":
+        if p.status == models.Status.EXCLUDED:
             actions.append(_post_button(f"{base}/restore", "Restore", {}, secondary=True, testid="restore"))
-        elif p.status not in ("withdrawn", "declined", "timed_out"):
+        elif p.status not in (models.Status.WITHDRAWN, models.Status.DECLINED, models.Status.TIMED_OUT):
             actions.append(f'<form method="post" action="{esc(base)}/exclude" class="inline exclude">'
                            '<input type="text" name="reason" placeholder="reason" required maxlength="2000" '
                            'aria-label="reason for the exclusion" data-testid="exclude-reason">'
@@ -642,7 +642,7 @@ def participant_action(participant_id: str, action: str, request: Request, db: D
         return _see(_study_url(slug, error=f"unknown action {action!r}"))
     pid = p.pid
     run = {
-        "exclude": lambda: service.change_status(db, session, participant_id, "excluded", reason),
+        "exclude": lambda: service.change_status(db, session, participant_id, models.Status.EXCLUDED, reason),
         "restore": lambda: service.change_status(db, session, participant_id, "restored", None),
         "reset": lambda: service.reset_participant(db, session, participant_id),
         "delete": lambda: service.withdraw_participant(db, session, participant_id),

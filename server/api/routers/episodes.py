@@ -111,7 +111,7 @@ def read_play(play_id: str, session: SessionDep) -> AgentPlay:
 
 
 def _start_api_episode(spec, level: int, db, session, lives) -> EpisodePublic:
-    episode, engine = start_episode(spec, level, kind="api")
+    episode, engine = start_episode(spec, level, kind=models.EpisodeKind.API)
     with db.transaction(session):
         session.add(episode)
     lives.put(episode.id, engine, episode.kind)

@@ -152,7 +152,7 @@ def join(slug: Slug, body: ParticipantCreate, request: Request, response: Respon
         pid = f"{body.pid[:119]}#{secrets.token_hex(4)}" if taken else body.pid
         participant = models.Participant(
             id=models.new_id(), study_id=study.id, pid=pid, token=secrets.token_urlsafe(24),
-            order_seed=new_order_seed(), phase="consent", created_at=models.utcnow(), seen_at=models.utcnow(),
+            order_seed=new_order_seed(), phase=models.Phase.CONSENT, created_at=models.utcnow(), seen_at=models.utcnow(),
             # the panel session id resumes this participant, so only its hash is kept (never exported)
             panel_session=_digest(body.panel_session) if body.panel_session else None, panel_study=body.panel_study,
             panel_assignment=body.assignment_id, panel_hit=body.hit_id,
