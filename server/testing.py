@@ -8,7 +8,9 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import httpx
@@ -147,6 +149,66 @@ def child_pids(pid: int) -> list[int]:
         except OSError:
             pass
     return sorted(out)
+
+
+def connection_owners(port: int, pids: list[int]) -> dict[int, int]:
+    """Client port -> the pid among `pids` that accepted its connection to `port` (Linux /proc: the
+    accepted socket's inode in /proc/net/tcp, found among that process's descriptors)."""
+    inode_pid = {}
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                with contextlib.suppress(OSError):
+                    link = os.readlink(f"/proc/{pid}/fd/{fd}")
+                    if link.startswith("socket:["):
+                        inode_pid[link[8:-1]] = pid
+    owners = {}
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        fields = line.split()
+        local_port, remote_port = (int(address.split(":")[1], 16) for address in fields[1:3])
+        if local_port == port and fields[9] in inode_pid:
+            owners[remote_port] = inode_pid[fields[9]]
+    return owners
+
+
+def clients_on_each_worker(server: ServerProcess, per_worker: int, timeout: float = 60.0) -> list[httpx.Client]:
+    """`per_worker` keep-alive clients on each worker of `vsearch serve --workers N`, so a test's requests
+    reach all of them. Connections opened one after another on an idle server all go to the worker that
+    wins the first, so they are opened in waves at once, until every worker holds its share (the last
+    may still be starting when the first answers). Each connection's first request comes from an
+    address of its own (10.255.x.y), so it spends no quota a test counts."""
+    wave, clients, by_worker = 2 * per_worker, [], {}
+    deadline = time.monotonic() + timeout
+
+    def connect(numbered: tuple[int, httpx.Client], barrier: threading.Barrier) -> int:
+        i, client = numbered
+        barrier.wait()
+        r = client.get("/api/health", headers={"X-Forwarded-For": f"10.255.{i // 250}.{i % 250 + 1}"})
+        return r.extensions["network_stream"].get_extra_info("client_addr")[1]
+
+    while True:
+        new = [httpx.Client(base_url=server.url, timeout=60, follow_redirects=False) for _ in range(wave)]
+        with ThreadPoolExecutor(wave) as pool:
+            ports = list(pool.map(connect, enumerate(new, start=len(clients)), [threading.Barrier(wave)] * wave))
+        clients += zip(ports, new)
+        owners = connection_owners(server.port, child_pids(server.pid))
+        by_worker = {}
+        for port, client in clients:
+            if port in owners:
+                by_worker.setdefault(owners[port], []).append(client)
+        if sum(len(mine) >= per_worker for mine in by_worker.values()) >= server.workers:
+            break
+        if time.monotonic() > deadline:
+            for _, client in clients:
+                client.close()
+            raise RuntimeError(f"connections per worker {[len(m) for m in by_worker.values()]}, wanted "
+                               f"{per_worker} on each of {server.workers}")
+        time.sleep(0.5)
+    kept = [client for mine in by_worker.values() if len(mine) >= per_worker for client in mine[:per_worker]]
+    for _, client in clients:
+        if client not in kept:
+            client.close()
+    return kept
 
 
 def bomb_checkpoint(tensor_bytes: int, *, compressed: bool = True, chunk: int = 1 << 20) -> bytes:

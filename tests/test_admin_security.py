@@ -18,11 +18,13 @@ import sqlite3
 import subprocess
 import sys
 import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
 
-from server.testing import REPO, ServerProcess
+from server.testing import REPO, ServerProcess, clients_on_each_worker
 
 TOKEN = "admin-security-token-0123456789abcdef"
 BEARER = {"Authorization": f"Bearer {TOKEN}"}
@@ -256,6 +258,44 @@ def test_wrong_tokens_from_many_addresses_meet_the_server_wide_limit(server):
     assert tried <= bound and codes.count(429) >= len(codes) - bound
     assert "too many attempts on this server" in server.log_path.read_text()
     assert httpx.get(server.url + "/api/admin/stats", headers=BEARER).status_code == 200
+
+
+def test_the_throttle_holds_as_configured_on_two_workers(tmp_path):
+    """Counted in the database, not in each worker: 300 wrong tokens from one address over connections to
+    both workers get the per-address budget (not twice it), and many addresses the server-wide one."""
+    per_client, server_wide = 30, 60
+    env = {"VSEARCH_ADMIN_LOGINS_PER_CLIENT_PER_MINUTE": str(per_client),
+           "VSEARCH_ADMIN_LOGINS_PER_MINUTE": str(server_wide), "VSEARCH_REQUESTS_PER_SECOND": "1000",
+           "VSEARCH_AGENT_WORKERS": "0", "VSEARCH_AGENT_PREWARM": "false"}
+    with ServerProcess(f"sqlite:///{tmp_path / 'admin2.db'}", admin_token=TOKEN, log_path=tmp_path / "server.log",
+                       workers=2, extra_env=env) as server:
+        clients = clients_on_each_worker(server, per_worker=4)
+
+        def attempts(addresses: list[str]) -> Counter:
+            def one(i: int) -> int:  # request i on connection i mod 8, so both workers take a share
+                http = clients[i % len(clients)]
+                r = http.post("/admin/login", data={"token": f"wrong-{i}"},
+                              headers={"Origin": server.url, "X-Forwarded-For": addresses[i]})
+                assert r.status_code != 429 or int(r.headers["Retry-After"]) >= 1, r.headers
+                return r.status_code
+
+            with ThreadPoolExecutor(len(clients)) as pool:
+                return Counter(pool.map(one, range(len(addresses))))
+
+        started = time.monotonic()
+        one_address = attempts(["10.6.0.1"] * 300)
+        bound = 1.1 * (per_client + (time.monotonic() - started) * per_client / 60)  # it refills as it goes
+        print(f"300 wrong tokens from one address on 2 workers: {dict(one_address)}; configured {bound / 1.1:.1f}")
+        assert set(one_address) == {401, 429} and per_client <= one_address[401] <= bound, one_address
+        many = attempts([f"10.7.0.{i // 10}" for i in range(200)])  # 20 addresses, 10 each: under their own
+        tried = one_address[401] + many[401]
+        bound = 1.1 * (server_wide + (time.monotonic() - started) * server_wide / 60)
+        print(f"then 200 from 20 addresses: {dict(many)}; {tried} tried in all, configured {bound / 1.1:.1f}")
+        assert set(many) == {401, 429} and server_wide <= tried <= bound, many
+        assert "too many attempts on this server" in server.log_path.read_text()
+        assert all(http.get("/api/admin/stats", headers=BEARER).status_code == 200 for http in clients)
+        for http in clients:
+            http.close()
 
 
 def test_a_short_admin_token_is_refused_at_start_in_one_line(tmp_path):

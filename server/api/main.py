@@ -33,6 +33,7 @@ from server.core.limits import Buckets
 from server.core.live import LiveEpisodes, tune_allocator
 from server.core.quotas import SharedBuckets
 from server.core.settings import Settings
+from server.core.shared_buckets import FileBuckets, bucket_file, shared_buckets
 from server.schemas import Health
 from server.services.compute import AgentPool
 from server.services.episodes import recover_plays
@@ -148,7 +149,7 @@ class ConcurrencyLimit:
     server/core/protocol.py).
     """
 
-    def __init__(self, app, limit: int, per_client: float = 0, auth: AdminAuth | None = None,
+    def __init__(self, app, limit: int, per_client: FileBuckets | Buckets | None = None, auth: AdminAuth | None = None,
                  refused: dict | None = None):
         self.app = app
         self.limit = max(1, int(limit))
@@ -157,8 +158,8 @@ class ConcurrencyLimit:
         # POST path -> a quota (server.core.quotas.SharedBuckets): a client it has refused is refused here again
         # until it may retry, before routing, parsing or a thread, so a flood of refused requests costs little
         self.refused = refused or {}
-        # a sustained `per_client` requests a second, in bursts of twice that
-        self.buckets = Buckets(int(2 * per_client), period=2.0, max_keys=20_000) if per_client > 0 else None
+        # requests per client address (server.core.shared_buckets, shared by the workers); None: no limit
+        self.buckets = per_client
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -433,7 +434,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                              ("POST", "/api/session/steps", session.step_direct)])
     app.add_middleware(BodyLimit, json_limit=settings.json_body_limit, upload_limit=settings.upload_limit,
                        auth=app.state.admin_auth, body_timeout=settings.body_timeout)
-    app.add_middleware(ConcurrencyLimit, limit=settings.max_requests, per_client=settings.requests_per_second,
+    # a sustained `requests_per_second` per address, in bursts of twice that, however many workers serve
+    request_rate = (shared_buckets(bucket_file(data_dir), int(2 * settings.requests_per_second), period=2.0)
+                    if settings.requests_per_second > 0 else None)
+    app.add_middleware(ConcurrencyLimit, limit=settings.max_requests, per_client=request_rate,
                        auth=app.state.admin_auth,
                        refused={"/api/episodes": app.state.episode_buckets})  # refuses before anything else runs
     app.add_middleware(SecurityHeaders)  # outermost: its headers go on the refusals too

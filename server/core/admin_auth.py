@@ -4,7 +4,9 @@
   process has verified once is remembered as an HMAC under a key that lives in memory only, so a
   script's bearer calls cost one scrypt per process, not one per request.
 - A token this process does not know yet costs an scrypt; those attempts are throttled per client
-  address and for the whole worker (429 + Retry-After), which also bounds the CPU they can take.
+  address and for the whole server (429 + Retry-After), which also bounds the CPU they can take.
+  The throttle is counted in the database (`server.core.quotas`), so it holds as configured
+  however many workers serve: an attempt is rare traffic, and a write is cheap beside its scrypt.
 - A login makes a random session id: the browser's cookie holds it, the database only its
   SHA-256 with its times. Sessions end after `admin_session_idle_s` without use and
   `admin_session_max_s` after login, and at logout. Nothing in the database makes a cookie.
@@ -26,7 +28,7 @@ from sqlalchemy import delete, or_
 
 from server.core import models
 from server.core.errors import RateLimited
-from server.core.limits import Buckets
+from server.core.quotas import SharedBuckets
 
 log = logging.getLogger("vsearch.server")
 
@@ -94,8 +96,8 @@ class AdminAuth:
         self._lock = threading.Lock()
         if token:
             self._known.append(self._mac(token))
-        self.per_client = Buckets(settings.admin_logins_per_client_per_minute, period=60.0)
-        self.server_wide = Buckets(settings.admin_logins_per_minute, period=60.0)
+        self.per_client = SharedBuckets(db, "admin-logins", settings.admin_logins_per_client_per_minute, period=60.0)
+        self.server_wide = SharedBuckets(db, "admin-logins-all", settings.admin_logins_per_minute, period=60.0)
         self.idle_s = float(settings.admin_session_idle_s)
         self.max_s = float(settings.admin_session_max_s)
 
@@ -124,7 +126,7 @@ class AdminAuth:
             if wait is not None:
                 log.warning("refused an admin token attempt from %s: too many attempts %s (retry in %.0f s)",
                             client, who, wait)
-                raise RateLimited(f"too many admin token attempts {who}: at most {buckets.rate} a minute; "
+                raise RateLimited(f"too many admin token attempts {who}: at most {buckets.rate:g} a minute; "
                                   f"retry in {max(1, round(wait))} s", wait)
         if token_matches(self.stored_hash, token):
             with self._lock:

@@ -27,7 +27,8 @@ class Settings(BaseSettings):
     """Admin token attempts (an /admin login, or a bearer token this worker has not verified yet) one
     client address may make per minute; 429 + Retry-After beyond. Each costs an scrypt."""
     admin_logins_per_minute: int = 60
-    """Admin token attempts per minute from all clients together, per worker process."""
+    """Admin token attempts per minute from all clients together, for the whole server (both throttles are
+    counted in the database, so they hold with any number of workers)."""
     data_dir: Path | None = None
     """Where uploaded checkpoints are kept; defaults to `<db file>.data/` beside an SQLite file."""
     runs_dir: Path = Path("runs")
@@ -45,7 +46,8 @@ class Settings(BaseSettings):
     requests_per_second: float = 100.0
     """Requests one client (IP address) may make per second, in bursts of twice that, before any work is
     done for them (429 + Retry-After beyond; the admin token is exempt; 0 turns it off). A person at the
-    keyboard makes two (a step and its view) per key press."""
+    keyboard makes two (a step and its view) per key press. Counted in a file in the data dir that all
+    workers share (server.core.shared_buckets)."""
     body_timeout: float = 30.0
     """Seconds a request body may take to arrive (a 16 MB upload on a slow link included); 408 beyond."""
     live_bytes: int = 1024 * 1024 * 1024
