@@ -18,6 +18,7 @@ import argparse
 import itertools
 import json
 import math
+import shlex
 import sys
 import time
 from contextlib import contextmanager
@@ -38,6 +39,7 @@ from vsearch_core.experiments.fidelity import (  # noqa: E402
     target_statistics,
     terrain_statistics,
 )
+from vsearch_core.generated import markdown_header  # noqa: E402
 from vsearch_core.policies import make_policy  # noqa: E402
 from vsearch_core.thesis import TABLE_4_1, thesis_steps  # noqa: E402
 
@@ -337,7 +339,7 @@ def _jsonable(x):
     return x
 
 
-def main() -> None:
+def arguments() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--levels", type=int, default=300, help="test-range levels per env (300 or more)")
     parser.add_argument("--runs", type=int, default=3, help="baseline runs (policy seeds)")
@@ -346,7 +348,11 @@ def main() -> None:
     parser.add_argument("--block-levels", type=int, default=2000,
                         help="terrain target statistics on this many levels of the fidelity block (0: skip; at most 2,000)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    args = parser.parse_args()
+    return parser
+
+
+def main() -> None:
+    args = arguments().parse_args()
     levels = test_levels(args.levels)
     log = lambda msg: print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)  # noqa: E731
     block = terrain_block(args.block_levels, log) if args.block_levels and "terrain" in args.envs else None
@@ -354,6 +360,8 @@ def main() -> None:
     if args.json:
         print(json.dumps(_jsonable({"envs": results, "fidelity_block": block})))
         return
+    # its standard output is vsearch_core/experiments/results/fidelity-300-levels.md: say so there
+    print(markdown_header(f"`{shlex.join(['python', 'benchmarks/fidelity.py', *sys.argv[1:]])}` (its standard output)"), end="")
     print(f"# Fidelity: vsearch's scenes beside the reference generator's ({args.levels} levels per env)")
     print("\nReference and 'before' figures: the independent fidelity check, which ran the reference code's "
           "generators headless, 2,000 test-range levels each.")

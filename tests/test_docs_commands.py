@@ -19,7 +19,7 @@ from vsearch_core.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md")), "campaign/README.md",
-        "vsearch_core/agents/shipped/README.md"]
+        "vsearch_core/agents/shipped/README.md", "vsearch_core/experiments/results/README.md"]
 # Tokens under these folders name files that ship with the repository (outputs go elsewhere).
 REPO_PATH = re.compile(r"^(campaign|studies|vsearch_core|scripts|benchmarks)/")
 OUTPUT_OPTIONS = {"--out"}
@@ -141,6 +141,7 @@ def test_the_tables_of_shipped_policies_match_their_metrics(doc):
     import json
 
     metrics = json.loads((ROOT / "vsearch_core/agents/shipped/metrics.json").read_text())
+    metrics.pop("generated_by")  # the command that writes the file, beside one entry per policy
     text = (ROOT / doc).read_text()
     header = "| policy | source | env steps | wall hours | SPL | success | length |"
     rows = text[text.index(header):].split("\n\n")[0].splitlines()[2:]

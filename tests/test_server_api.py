@@ -375,6 +375,7 @@ def test_results_lists_the_shipped_policies(client):
     from vsearch_core.agents.policy import SHIPPED_DIR
 
     shipped = json.loads((SHIPPED_DIR / "metrics.json").read_text())
+    shipped.pop("generated_by")  # the command that writes the file, beside one entry per policy
     rows = client.get("/api/results/policies").json()
     assert {r["name"] for r in rows} == set(shipped)
     for row in rows:

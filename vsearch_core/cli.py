@@ -26,6 +26,7 @@ from .envs.specs import (
     test_levels,
     validation_levels,
 )
+from .generated import running
 
 
 class CliError(Exception):
@@ -104,11 +105,14 @@ def _seed_files(agent: str) -> list[str]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    import shlex
+
     from tqdm import tqdm
 
     from .compare import compare_values, per_level_values
     from .engine import ScenePool
     from .evaluation import evaluate
+    from .generated import generated_by
     from .policies import make_policy
 
     levels, label = protocol_levels(args)
@@ -130,6 +134,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 values[side].append(per_level_values(result))
     rows = compare_values(values[0], values[1], resamples=args.resamples, seed=args.seed)
     report = {
+        "generated_by": generated_by(shlex.join(["vsearch", "compare", "--env", spec.name, "--agents", first, second,
+                                                 "--runs", str(args.runs), "--out", str(args.out)])),
         "env": spec.name, "grid": list(spec.grid), "levels": label, "level_ids": [str(v) for v in levels],
         "runs": args.runs, "deterministic": args.deterministic, "resamples": args.resamples,
         "a": {"agent": first, "seeds": groups[0]}, "b": {"agent": second, "seeds": groups[1]},
@@ -363,7 +369,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with running(sys.argv[1:] if argv is None else argv):  # the files it writes name this command
+            return int(args.func(args) or 0)
     except (CliError, SpecError) as err:
         print(f"vsearch {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shlex
 from collections import defaultdict
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import numpy as np
 
 from ..envs.specs import SpecError
 from ..extras import pyplot
+from ..generated import generated_by, png_metadata
 
 LABELS = {"episode_return": "average return", "episode_length": "average episode length", "success": "success rate"}
 
@@ -67,6 +69,8 @@ def plot_curves(run_dirs: list[Path], out: Path, *, metric: str = "episode_retur
     ax.legend()
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    written_by = shlex.join(["vsearch", "plot", "curves", *map(str, run_dirs), "--out", str(out), "--metric", metric,
+                             "--points", str(points), "--smooth", str(smooth)])
+    fig.savefig(out, dpi=120, metadata=png_metadata(out, generated_by(written_by)))
     plt.close(fig)
     return out

@@ -18,6 +18,7 @@ from ..engine import SearchEngine
 from ..envs.specs import SpecError, make_spec, test_levels
 from ..evaluation import play_episodes
 from ..extras import pyplot
+from ..generated import generated_by, png_metadata
 from ..policies import make_policy
 from ..viz import draw_path, encode_png, pca_colour_maps, upscale_map
 
@@ -62,7 +63,7 @@ def search_path_figures(out_dir: Path, *, level: int | None = None, seed: int = 
     fig.suptitle(f"Search paths on gaussian level {level} (circle: start, boxes: targets; the path goes dark to light)")
     fig.tight_layout()
     combined = out_dir / "appendix-b-search-paths.png"
-    fig.savefig(combined, dpi=FIGURE_DPI)
+    fig.savefig(combined, dpi=FIGURE_DPI, metadata=png_metadata(combined, generated_by(f"vsearch reproduce figures --out {out_dir}")))
     plt.close(fig)
     return [combined] + written
 
@@ -102,7 +103,7 @@ def memory_figure(out_dir: Path, *, env: str = "gaussian", level: int | None = N
     fig.suptitle(f"Spatial memory on {env} level {level} (first three PCA components as RGB; black: unwritten)", fontsize=10)
     fig.tight_layout()
     path = out_dir / "appendix-c-memory.png"
-    fig.savefig(path, dpi=FIGURE_DPI)
+    fig.savefig(path, dpi=FIGURE_DPI, metadata=png_metadata(path, generated_by(f"vsearch reproduce figures --out {out_dir}")))
     plt.close(fig)
     return path
 

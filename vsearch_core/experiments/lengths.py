@@ -8,6 +8,7 @@ level, how much longer or shorter each agent was than the first one named.
 
 from __future__ import annotations
 
+import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from ..evaluation import Evaluation
 from ..extras import pyplot
+from ..generated import generated_by, png_metadata
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,8 @@ def plot_lengths(results: list[Evaluation], out: Path, *, title: str = "") -> Pa
         fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    written_by = shlex.join(["vsearch", "plot", "lengths", "--env", results[0].env, "--agents", *(r.agent for r in results),
+                             "--out", str(out)])
+    fig.savefig(out, dpi=110, metadata=png_metadata(out, generated_by(written_by)))
     plt.close(fig)
     return out

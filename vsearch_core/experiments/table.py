@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import shlex
 import sys
 from collections.abc import Callable
 from importlib.metadata import entry_points
@@ -18,6 +19,7 @@ from ..agents.kinds import AGENT_KINDS
 from ..baselines import BASELINES
 from ..envs.specs import ENV_NAMES, NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
 from ..evaluation import evaluate
+from ..generated import generated_by, markdown_header
 from ..policies import make_policy
 from ..thesis import SHIPPED_TABLE, TABLE_4_1, TOLERANCE, thesis_row
 from .verdicts import bars_markdown, load_bar_verdicts
@@ -201,8 +203,9 @@ def to_markdown(rows: list[dict], levels: int, runs: int, bars: list[dict] | Non
 def save_table(table: dict, table_json: Path) -> None:
     """Write a table's .json and its .md beside it; the shipped table's .md also carries the bar verdicts."""
     bars = load_bar_verdicts() if table_json.resolve() == SHIPPED_TABLE.resolve() else None
+    header = markdown_header(table["generated_by"]) if table.get("generated_by") else ""
     table_json.write_text(json.dumps(table, indent=2))
-    table_json.with_suffix(".md").write_text(to_markdown(table["rows"], table["levels"], table["runs"], bars))
+    table_json.with_suffix(".md").write_text(header + to_markdown(table["rows"], table["levels"], table["runs"], bars))
 
 
 def reproduce_table(
@@ -249,7 +252,10 @@ def reproduce_table(
     from .. import __version__
 
     measured = f"{datetime.date.today().isoformat()}, vsearch {__version__}, {platform.machine()} {platform.processor() or ''}".strip()
-    table = {"levels": levels, "episodes": levels, "runs": runs, "measured": measured,
+    written_by = shlex.join(["vsearch", "reproduce", "table", "--levels", str(levels), "--runs", str(runs), "--envs", *envs,
+                             *(["--agents", *agents] if agents else []), *(["--db", "URL"] if db_url else []),
+                             *(["--reference-camera-heights"] if reference_camera_heights else []), "--out", str(out_dir)])
+    table = {"generated_by": generated_by(written_by), "levels": levels, "episodes": levels, "runs": runs, "measured": measured,
              "reference_camera_heights": bool(reference_camera_heights), "uncertainty_k": UNCERTAINTY_K, "rows": rows}
     save_table(table, out_dir / "table-4-1.json")
     return rows
@@ -264,6 +270,7 @@ def record_row(summary: dict, env: str, agent: str, note: str, table_json: Path)
     table = json.loads(table_json.read_text())
     row = compare(summary, env, agent)
     row["note"] = "; ".join(n for n in (row["note"], note) if n)
+    table["generated_by"] = generated_by("vsearch campaign ship RUN_DIR", previous=table.get("generated_by"))
     rows = table["rows"]
     at = next((i for i, r in enumerate(rows) if (r["env"], r["agent"]) == (env, agent)), None)
     if at is None:
@@ -298,6 +305,8 @@ def rejudge(table_json: Path) -> list[dict]:
         row["note"] = "; ".join(n for n in (row["note"], *kept) if n)
         rows.append(row)
     table["rows"] = rows
+    table["generated_by"] = generated_by(shlex.join(["vsearch", "reproduce", "rejudge", str(table_json)]),
+                                         previous=table.get("generated_by"))
     save_table(table, table_json)
     return rows
 

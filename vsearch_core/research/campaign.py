@@ -25,6 +25,7 @@ from ..agents.policy import SHIPPED_DIR
 from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
 from ..experiments.curves import smoothed
 from ..extras import pyplot
+from ..generated import generated_by, markdown_header, png_metadata
 from ..thesis import shipped_table, thesis_row
 
 REFERENCE_CURVES = Path(__file__).with_name("reference_curves.csv")
@@ -256,7 +257,7 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
     ax_len.legend(fontsize=7)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=110, metadata=png_metadata(out, generated_by(f"vsearch campaign plot {run} --out {out}")))
     plt.close(fig)
     return out
 
@@ -398,6 +399,7 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
     with _exclusive(shipped_dir):
         metrics_path = shipped_dir / "metrics.json"
         metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {}
+        metrics = {"generated_by": SHIPPED_BY, **{k: v for k, v in metrics.items() if k != "generated_by"}}
         metrics[name] = entry
         metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
         write_readme_table(shipped_dir, metrics)
@@ -406,6 +408,10 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
 
             record_row(sampled, status.env, status.agent, _table_note(entry), table_json)
     return {"shipped": True, **entry}
+
+
+# metrics.json and the README's table gather one `vsearch campaign ship` per policy
+SHIPPED_BY = '`vsearch campaign ship RUN_DIR`, once per policy (each entry\'s "run" is its RUN_DIR)'
 
 
 ARCHIVE_NAME = "archive.json"
@@ -570,7 +576,7 @@ def write_readme_table(shipped_dir: Path, metrics: dict) -> None:
     readme = shipped_dir / "README.md"
     text = readme.read_text() if readme.is_file() else ""
     begin, end = "<!-- metrics:begin -->", "<!-- metrics:end -->"
-    table = begin + "\n" + "\n".join(rows) + "\n" + end
+    table = begin + "\n" + markdown_header(SHIPPED_BY) + "\n".join(rows) + "\n" + end
     if begin in text and end in text:
         text = text[: text.index(begin)] + table + text[text.index(end) + len(end):]
     else:
