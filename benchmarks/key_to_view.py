@@ -136,7 +136,9 @@ def main() -> int:
 
     tmp = Path(tempfile.mkdtemp(prefix="vsearch-k2v-"))
     out: dict[str, list[float]] = {"health": [], "key_to_view": [], "two_requests": []}
-    env = {"VSEARCH_JOINS_PER_CLIENT_PER_MINUTE": "1000", "VSEARCH_EPISODES_PER_MINUTE": "1000"}
+    # one address plays every participant here: the per-address limits would measure themselves
+    env = {"VSEARCH_JOINS_PER_CLIENT_PER_MINUTE": "1000", "VSEARCH_EPISODES_PER_MINUTE": "1000",
+           "VSEARCH_REQUESTS_PER_SECOND": "100000"}
     with ServerProcess(f"sqlite:///{tmp / 'k2v.db'}", log_path=tmp / "server.log", workers=args.workers,
                        extra_env=env) as server:
         async def all_players():
