@@ -19,7 +19,8 @@
 (c) **Native bfloat16.** What this CPU has (torch's capability, /proc/cpuinfo's avx512_bf16 and
     amx_bf16 flags), what `native_bf16` decides, and what `bf16=True` then runs.
 
-    python benchmarks/spatial_levers.py [--num-envs 64] [--num-steps 16] [--num-minibatches 4] [--epochs 2] [--repeats 5] [--json]
+    python benchmarks/spatial_levers.py [--num-envs 64] [--num-steps 16] [--num-minibatches 4] [--epochs 2] [--repeats 5]
+                                        [--clock wall|cpu] [--read-position] [--json]
 
 The defaults are the campaign's shape (campaign/recipes/gaussian_spatial.toml): 64 envs × 16
 steps, 4 minibatches, 2 epochs, the 10×10 map with C = 32 and the thesis's read (no cell
@@ -47,6 +48,7 @@ from vsearch_core.agents.spatial import SpatialCore  # noqa: E402
 from vsearch_core.engine import SearchEngine  # noqa: E402
 from vsearch_core.envs.specs import make_spec  # noqa: E402
 
+clock = time.perf_counter  # --clock cpu: time.process_time, each side's own work on a shared machine
 SHIPPED = Path(__file__).resolve().parents[1] / "vsearch_core" / "agents" / "shipped" / "gaussian_spatial.pt"
 
 
@@ -165,9 +167,9 @@ def check_exact(core: SpatialCore, t_steps: int, n: int) -> dict:
 def median_seconds(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return statistics.median(times)
 
 
@@ -270,17 +272,17 @@ def reuse_reads(args: argparse.Namespace) -> dict:
     spans: list[float] = []
 
     def started(*_args) -> None:
-        spans.append(-time.perf_counter())
+        spans.append(-clock())
 
     def ended(_module, _inputs, out: torch.Tensor) -> None:  # returns None, so the read's output stands
-        spans.append(spans.pop() + time.perf_counter())
+        spans.append(spans.pop() + clock())
         reads.append(out.detach().clone())
 
     hooks = [agent.core.read.register_forward_pre_hook(started), agent.core.read.register_forward_hook(ended)]
     rollout.collect(storage)  # warm-up: the engine's first scenes and oneDNN's first kernels
-    t = time.perf_counter()
+    t = clock()
     rollout.collect(storage)
-    rollout_s = time.perf_counter() - t
+    rollout_s = clock() - t
     rollout_reads = torch.stack(reads[-config.num_steps :])  # no truncation this early: one read per step
     advantages, returns = ppo.compute_gae(storage.rewards, storage.values, storage.dones, rollout.next_value(),
                                           config.gamma, config.gae_lambda)
@@ -290,10 +292,10 @@ def reuse_reads(args: argparse.Namespace) -> dict:
     for _ in range(args.repeats):  # the same forward each time: the weights have not moved yet
         reads.clear()
         spans.clear()
-        t = time.perf_counter()
+        t = clock()
         agent.forward_sequence(storage.images[:, mb], storage.positions[:, mb], storage.starts[:, mb],
                                tuple(s[mb] for s in storage.start_state), view_keys=storage.view_keys[:, mb])
-        forwards.append(time.perf_counter() - t)
+        forwards.append(clock() - t)
         read_spans.append(sum(spans))
     forward_s, read_s = statistics.median(forwards), statistics.median(read_spans)
     recomputed = torch.stack(reads)
@@ -351,9 +353,13 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=2)
     p.add_argument("--repeats", type=int, default=5, help="timed passes per variant, interleaved; the median is kept")
     p.add_argument("--read-position", action="store_true", help="the read CNN also sees the cell plane (vsearch's default)")
+    p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                   help="time by the wall clock, or by this process's CPU time (steadier on a machine that other jobs share)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args()
     torch.set_num_threads(1)
+    global clock
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
 
     core = make_agent("spatial", (10, 10), read_position=args.read_position).core
     state = {k[len("core."):]: v.float() for k, v in load_checkpoint(SHIPPED)["state_dict"].items() if k.startswith("core.")}
@@ -377,7 +383,7 @@ def main() -> None:
         print(json.dumps(report))
         return
     print(f"spatial levers ({args.num_envs} envs × {args.num_steps} steps, {args.num_minibatches} minibatches, "
-          f"{args.epochs} epochs, cell plane {'on' if args.read_position else 'off'}, 1 thread)")
+          f"{args.epochs} epochs, cell plane {'on' if args.read_position else 'off'}, 1 thread, {args.clock} clock)")
     ex = report["linearity_exactness"]
     print(f"(a) first-layer linearity: exact {ex['exact']} over {ex['tensors']} tensors "
           f"(largest gap {ex['relative_gap_to_module']:.1e} of a tensor's largest entry)")

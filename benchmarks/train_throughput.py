@@ -24,7 +24,9 @@ de-duplication saves less: each row also gives the share of distinct views per r
 (distinct (level, cell) keys, as `Storage.view_keys`, over num_envs × num_steps; sb3's
 read from its envs' engines between steps, outside its timed span). In this mode every agent takes its checkpoint's architecture
 in both regimes (the shipped gaussian spatial reads the map without the cell plane), and
-the rows are fp32.
+the rows are fp32. `--clock cpu` times both sides by their process's CPU time instead of the
+wall clock (one torch thread each): on a machine that other jobs share, that counts each
+trainer's own work, not its turns at the CPU.
 
 The defaults are Table 3.1's shape scaled down (long sequences, 3 epochs, minibatches of
 whole env sequences). The campaign's own shape (scripts/campaign.sh) is
@@ -68,26 +70,38 @@ def ours(agent: str, args: argparse.Namespace, bf16: bool = False, init_from: st
         copied = warm_start(probe, init_from)
         missing = sorted(set(probe.state_dict()) - set(copied))
         assert not missing, f"{init_from} leaves {missing} of the {agent} agent untrained"
-    rollout = update = 0.0
     keys: list[torch.Tensor] = []
-    collect = ppo.Rollout.collect
+    spent = {"rollout": 0.0, "update": 0.0}  # CPU seconds, for --clock cpu
+    collect, gae, ppo_update = ppo.Rollout.collect, ppo.compute_gae, ppo.update
+
+    def timed(part: str, fn):
+        def run(*a, **kw):
+            t = time.process_time()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[part] += time.process_time() - t
+        return run
 
     def recording_collect(self, storage):  # one small copy per rollout, next to nothing beside its steps
-        finished = collect(self, storage)
+        finished = timed("rollout", collect)(self, storage)
         keys.append(storage.view_keys.clone())
         return finished
 
-    def tally(stats: dict) -> None:
-        nonlocal rollout, update
-        rollout += stats["rollout_s"]
-        update += stats["update_s"]
+    wall = {"rollout": 0.0, "update": 0.0}
 
-    ppo.Rollout.collect = recording_collect
+    def tally(stats: dict) -> None:
+        wall["rollout"] += stats["rollout_s"]
+        wall["update"] += stats["update_s"]
+
+    # train's update time is compute_gae + update: the same two calls are CPU-timed here
+    ppo.Rollout.collect, ppo.compute_gae, ppo.update = recording_collect, timed("update", gae), timed("update", ppo_update)
     try:
         with tempfile.TemporaryDirectory() as out:
             train(config, out, on_iteration=tally)
     finally:
-        ppo.Rollout.collect = collect
+        ppo.Rollout.collect, ppo.compute_gae, ppo.update = collect, gae, ppo_update
+    rollout, update = (spent["rollout"], spent["update"]) if args.clock == "cpu" else (wall["rollout"], wall["update"])
     steps = config.num_iterations * config.batch_size
     return {"sps": steps / (rollout + update), "rollout_sps": steps / rollout, "update_sps": steps / update, "steps": steps,
             "distinct_views": float(np.mean([distinct_share(k.numpy()) for k in keys]))}
@@ -147,6 +161,7 @@ def sb3(args: argparse.Namespace, init_from: str | None = None) -> dict:
     import vsearch_core.envs  # noqa: F401  registers vsearch/*
 
     height, width = make_spec("gaussian").grid
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
 
     class Timer(BaseCallback):
         """Rollout time, and each rollout's distinct views, keyed as ours (level × cells + cell), outside the timed span."""
@@ -159,13 +174,13 @@ def sb3(args: argparse.Namespace, init_from: str | None = None) -> dict:
             self.shares: list[float] = []
 
         def _view_keys(self) -> None:  # the views the envs show now: the next step's observations
-            t = time.perf_counter()
+            t = clock()
             engines = [e.unwrapped.engine for e in self.training_env.unwrapped.envs]
             self.keys.append(np.array([(e.level[0] * height + e.position[0, 0]) * width + e.position[0, 1] for e in engines]))
-            self.keying += time.perf_counter() - t
+            self.keying += clock() - t
 
         def _on_rollout_start(self) -> None:
-            self._t = time.perf_counter()
+            self._t = clock()
             self.first = self.first or self._t
             self.keys = []
             self._view_keys()
@@ -175,7 +190,7 @@ def sb3(args: argparse.Namespace, init_from: str | None = None) -> dict:
             return True
 
         def _on_rollout_end(self) -> None:
-            self.rollout += time.perf_counter() - self._t
+            self.rollout += clock() - self._t
             self.shares.append(distinct_share(np.stack(self.keys[: args.num_steps])))
 
     from stable_baselines3.common.torch_layers import CombinedExtractor
@@ -203,7 +218,7 @@ def sb3(args: argparse.Namespace, init_from: str | None = None) -> dict:
         check_same_policy(model.policy, init_from)
     timer = Timer()
     model.learn(total_timesteps=args.iterations * batch, callback=timer)
-    wall = time.perf_counter() - timer.first - timer.keying  # from the first rollout on, as for ours: set-up is not PPO
+    wall = clock() - timer.first - timer.keying  # from the first rollout on, as for ours: set-up is not PPO
     steps = model.num_timesteps
     rollout = timer.rollout - timer.keying
     return {"sps": steps / wall, "rollout_sps": steps / rollout, "update_sps": steps / (wall - rollout), "steps": steps,
@@ -226,17 +241,18 @@ def read_cnn_bound(args: argparse.Namespace) -> dict:
     envs, mb = args.num_envs, args.num_envs // args.num_minibatches
     rollout_maps = torch.randn(args.num_steps, envs, read_in, *grid)
     update_maps = torch.randn(args.num_steps, mb, read_in, *grid)
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
     rollout = update = 0.0
     for _ in range(args.iterations):
-        t = time.perf_counter()
+        t = clock()
         with torch.no_grad():
             for step in range(args.num_steps):
                 core.read(rollout_maps[step])
-        rollout += time.perf_counter() - t
-        t = time.perf_counter()
+        rollout += clock() - t
+        t = clock()
         for _ in range(args.epochs * args.num_minibatches):
             torch.stack([core.read(update_maps[step]) for step in range(args.num_steps)]).sum().backward()
-        update += time.perf_counter() - t
+        update += clock() - t
     steps = args.iterations * envs * args.num_steps
     return {"sps": steps / (rollout + update), "rollout_sps": steps / rollout, "update_sps": steps / update, "steps": steps}
 
@@ -292,6 +308,8 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads for both sides")
     p.add_argument("--no-sb3", action="store_true", help="skip the sb3-contrib peer")
     p.add_argument("--no-bf16", action="store_true", help="skip the rows with the encoder under bfloat16 autocast")
+    p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                   help="time by the wall clock, or by the process's CPU time (steadier on a machine that other jobs share)")
     p.add_argument("--init-from", nargs="+", metavar="shipped|CHECKPOINT",
                    help="measure the random and the trained regime: from the shipped gaussian weights, or these checkpoints (one per kind)")
     args = p.parse_args()
@@ -304,7 +322,7 @@ def main() -> None:
         if args.json:
             print(json.dumps(rows))
             return
-        print(f"training throughput by regime ({cfg}, fp32); env steps per second")
+        print(f"training throughput by regime ({cfg}, fp32); env steps per {args.clock} second")
         print("ratio = ours / sb3-contrib RecurrentPPO (temporal, same regime); distinct = distinct views / views per rollout")
         print(f"{'regime':<9}{'agent':<10}{'ours':>8}{'rollout':>9}{'update':>9}{'sb3':>8}{'ratio':>7}{'distinct':>10}{'sb3 dist.':>10}")
         for r in rows:
