@@ -326,11 +326,12 @@ def bf16_report() -> dict:
                 break
     native = encoder.native_bf16("cpu")
     torch.manual_seed(0)
-    plain = make_agent("spatial", (10, 10)).eval()
-    autocast = make_agent("spatial", (10, 10), bf16=True).eval()
+    grid = make_spec("gaussian").grid
+    plain = make_agent("spatial", grid).eval()
+    autocast = make_agent("spatial", grid, bf16=True).eval()
     autocast.load_state_dict(plain.state_dict())
     image = torch.randint(0, 256, (8, 64, 64, 3), dtype=torch.uint8)
-    position = torch.randint(0, 10, (8, 2))
+    position = torch.stack([torch.randint(0, size, (8,)) for size in grid], 1)
     start = torch.ones(8, dtype=torch.bool)
     with torch.no_grad():
         same = torch.equal(plain((image, position), plain.initial_state(8), start)[0],
@@ -361,7 +362,7 @@ def main() -> None:
     global clock
     clock = time.process_time if args.clock == "cpu" else time.perf_counter
 
-    core = make_agent("spatial", (10, 10), read_position=args.read_position).core
+    core = make_agent("spatial", make_spec("gaussian").grid, read_position=args.read_position).core
     state = {k[len("core."):]: v.float() for k, v in load_checkpoint(SHIPPED)["state_dict"].items() if k.startswith("core.")}
     if not args.read_position:  # the shipped weights, the thesis's read
         core.load_state_dict(state)
@@ -379,9 +380,10 @@ def main() -> None:
                               * (lin["update_sequence"] - lin["update_sequence_linear"]))
     iteration = r["rollout_ms"] + r["update_ms"]
     report["linearity"]["projected_iteration_speedup"] = round(iteration / (iteration - saved), 3)
+    exact = report["linearity_exactness"]["exact"]
     if args.json:
         print(json.dumps(report))
-        return
+        sys.exit(0 if exact else 1)  # a lever that is not exact has no speed worth quoting
     print(f"spatial levers ({args.num_envs} envs × {args.num_steps} steps, {args.num_minibatches} minibatches, "
           f"{args.epochs} epochs, cell plane {'on' if args.read_position else 'off'}, 1 thread, {args.clock} clock)")
     ex = report["linearity_exactness"]
@@ -402,6 +404,7 @@ def main() -> None:
     b = report["bf16"]
     print(f"(c) bf16: capability {b['cpu_capability']}, avx512_bf16 {b['avx512_bf16_flag']}, amx_bf16 {b['amx_bf16_flag']}, "
           f"native_bf16 {b['native_bf16']}: bf16=True runs {b['bf16_true_runs']} (bitwise equal to fp32: {b['bf16_true_equals_fp32_bitwise']})")
+    sys.exit(0 if exact else 1)
 
 
 if __name__ == "__main__":
