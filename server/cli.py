@@ -155,7 +155,10 @@ def _serve(args: argparse.Namespace, held: list[int | None]) -> int:
     serve = dict(host=args.host, port=args.port, log_level=args.log_level, access_log=args.access_log,
                  timeout_keep_alive=args.keep_alive, backlog=args.backlog, h11_max_incomplete_event_size=args.max_header_bytes,
                  http=HeaderDeadlineH11Protocol, timeout_graceful_shutdown=10,
-                 header_timeout=args.header_timeout, max_pending=args.max_pending)
+                 header_timeout=args.header_timeout, max_pending=args.max_pending,
+                 # a spawned worker answers uvicorn's health ping only once it has imported the app: on a loaded
+                 # two-core machine that took longer than uvicorn's 5 s, and the parent killed and restarted it forever
+                 timeout_worker_healthcheck=60)
     # held from before the schema is upgraded until the last worker is gone (each worker holds it too),
     # so `vsearch db upgrade` never finds a gap between the parent's set-up and the workers' start
     held.append(hold_database(settings.database_url))

@@ -171,7 +171,7 @@ def connection_owners(port: int, pids: list[int]) -> dict[int, int]:
     return owners
 
 
-def clients_on_each_worker(server: ServerProcess, per_worker: int, timeout: float = 60.0) -> list[httpx.Client]:
+def clients_on_each_worker(server: ServerProcess, per_worker: int, timeout: float = 180.0) -> list[httpx.Client]:
     """`per_worker` keep-alive clients on each worker of `vsearch serve --workers N`, so a test's requests
     reach all of them. Connections opened one after another on an idle server all go to the worker that
     wins the first, so they are opened in waves at once, until every worker holds its share (the last
