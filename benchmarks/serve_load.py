@@ -30,6 +30,7 @@ import contextlib
 import json
 import multiprocessing
 import os
+import queue
 import random
 import statistics
 import sys
@@ -58,12 +59,18 @@ def pct(xs: list[float], q: float) -> float:
 
 def stop_attacker(proc: multiprocessing.Process | None, stop, out, join_s: float) -> Counter:
     """Tell an attacker process to stop (its `stop` event), give it `join_s` to finish, and count what
-    it put on its `out` queue (one item per answer it got) while it ran. The abuse benchmarks' one ending."""
+    it put on its `out` queue (one item per answer it got) while it ran. The abuse benchmarks' one ending.
+
+    The queue is read while the process finishes: a process cannot exit before its queue's pipe is
+    read, so joining first waited out `join_s` and then counted only what a full pipe held (64 KiB)."""
     stop.set()
     answers: Counter = Counter()
     if proc is None:
         return answers
-    proc.join(join_s)
+    deadline = time.monotonic() + join_s
+    while proc.is_alive() and time.monotonic() < deadline:
+        with contextlib.suppress(queue.Empty):
+            answers[str(out.get(timeout=0.1))] += 1
     if proc.is_alive():
         proc.terminate()
     while True:

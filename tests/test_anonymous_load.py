@@ -147,3 +147,57 @@ def test_the_agent_pool_is_replaced_after_its_jobs_or_above_the_memory_mark(monk
     monkeypatch.setattr(compute, "_rss", lambda pid: 150 * 2**20 if pid == 12 else 50 * 2**20)
     pool._retire_if_worn(executor)
     assert pool._executor is None and pool.recycled == 1
+
+
+def test_a_client_refused_its_byte_budget_is_refused_before_routing_and_other_bodies_pass_unchanged(tmp_path):
+    """routers.episodes.KnownRefusals (run by the concurrency limit before routing): a refused client's
+    20x20 ask is answered from memory; its 10x10 ask, a malformed body and an oversized one go on to the
+    route with every byte the client sent."""
+    import asyncio
+    import json
+
+    from server.api.routers.episodes import PEEK_BYTES, KnownRefusals
+    from server.core.db import Database
+    from server.core.live import spec_nbytes
+    from server.core.quotas import SharedBuckets
+
+    db = Database(f"sqlite:///{tmp_path / 'k.db'}")
+    db.upgrade()
+    size = spec_nbytes(make_spec("gaussian", (20, 20)))
+    episodes, big = SharedBuckets(db, "episodes", 60), SharedBuckets(db, "big-episode-bytes", size)
+    known = KnownRefusals(episodes, big, Settings())
+    assert big.take("10.40.0.1", size) is None and big.take("10.40.0.1", size) is not None  # now refused
+
+    def ask(client: str, body: bytes, chunk: int = 1 << 20):
+        parts = [body[i:i + chunk] for i in range(0, len(body), chunk)] or [b""]
+        messages = [{"type": "http.request", "body": part, "more_body": i < len(parts) - 1} for i, part in enumerate(parts)]
+
+        async def receive():
+            return messages.pop(0)
+
+        async def run():
+            refusal, replay = await known(client, receive)
+            seen = b""
+            while refusal is None:
+                message = await replay()
+                seen += message["body"]
+                if not message["more_body"]:
+                    break
+            return refusal, seen
+
+        return asyncio.run(run())
+
+    big20 = json.dumps({"env": "gaussian", "grid": 20, "level": LEVEL}).encode()
+    refusal, _ = ask("10.40.0.1", big20)
+    assert refusal is not None and refusal.status == 429 and refusal.retry_after >= 1
+    assert "MB of live engines a minute" in refusal.detail
+    for body in (json.dumps({"env": "gaussian", "grid": 10, "level": LEVEL}).encode(), b"{not json",
+                 json.dumps({"env": "gaussian", "grid": 20, "level": LEVEL, "pad": "x" * 2 * PEEK_BYTES}).encode()):
+        assert ask("10.40.0.1", body, chunk=1000) == (None, body)
+    assert ask("10.40.0.2", big20) == (None, big20)  # another address: nothing refused, nothing read early
+    for _ in range(60):
+        episodes.take("10.40.0.3")
+    assert episodes.take("10.40.0.3") is not None
+    refusal, _ = ask("10.40.0.3", json.dumps({"env": "gaussian", "level": LEVEL}).encode())
+    assert refusal is not None and "too many episodes" in refusal.detail
+    db.dispose()

@@ -393,7 +393,7 @@ def test_one_client_is_held_to_a_request_rate(tmp_path):
     from server.core.settings import Settings
 
     app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'rate.db'}", admin_token=ADMIN_TOKEN,
-                              requests_per_second=5, create_demo=False))
+                              requests_per_second=5, refusal_delay_s=0, create_demo=False))
     with TestClient(app) as c:
         codes = [c.post("/api/episodes/nope/steps", json={"seq": 1, "action": "UP"}).status_code for _ in range(30)]
         assert codes[:10] == [404] * 10 and codes[-1] == 429, codes

@@ -95,7 +95,8 @@ TOKEN = "shared-buckets-admin-token-of-24-chars"
 
 
 def test_one_address_gets_the_configured_request_rate_from_two_workers(tmp_path):
-    env = {"VSEARCH_REQUESTS_PER_SECOND": str(RATE), "VSEARCH_AGENT_WORKERS": "0", "VSEARCH_AGENT_PREWARM": "false"}
+    env = {"VSEARCH_REQUESTS_PER_SECOND": str(RATE), "VSEARCH_REFUSAL_DELAY_S": "0",  # counted here, not slowed
+           "VSEARCH_AGENT_WORKERS": "0", "VSEARCH_AGENT_PREWARM": "false"}
     with ServerProcess(f"sqlite:///{tmp_path / 'rate.db'}", admin_token=TOKEN, log_path=tmp_path / "server.log",
                        workers=2, extra_env=env) as server:
         clients = clients_on_each_worker(server, per_worker=8)
@@ -125,3 +126,24 @@ def test_one_address_gets_the_configured_request_rate_from_two_workers(tmp_path)
         assert 2 * RATE <= codes[200] <= 1.1 * allowed, (codes, elapsed)
         # another address has its own bucket
         assert httpx.get(server.url + "/api/health", headers={"X-Forwarded-For": "10.30.0.2"}).status_code == 200
+
+
+def test_a_refused_client_waits_for_its_answer_as_long_as_it_is_told_to_wait(tmp_path):
+    """The 429 of a client past its request rate comes after `refusal_delay_s` (here 0.5 s, under its
+    Retry-After of 1 s), so a flood that ignores Retry-After is slowed to its connections' count a second."""
+    from fastapi.testclient import TestClient
+
+    from server.api.main import create_app
+    from server.core.settings import Settings
+
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'delay.db'}", admin_token=TOKEN,
+                              requests_per_second=5, refusal_delay_s=0.5, create_demo=False))
+    with TestClient(app) as c:
+        for _ in range(100):  # the burst of 10, and what refills while a slow machine sends it
+            asked = time.monotonic()
+            refused = c.get("/api/health")
+            waited = time.monotonic() - asked
+            if refused.status_code != 200:
+                break
+        assert refused.status_code == 429 and int(refused.headers["Retry-After"]) == 1
+        assert waited >= 0.45, waited  # it waited for its answer (a lower bound: a loaded machine only adds)

@@ -150,16 +150,24 @@ class ConcurrencyLimit:
     """
 
     def __init__(self, app, limit: int, per_client: FileBuckets | Buckets | None = None, auth: AdminAuth | None = None,
-                 refused: dict | None = None):
+                 refused: dict | None = None, refusal_delay: float = 0.0, max_delayed: int = 1024):
         self.app = app
         self.limit = max(1, int(limit))
         self.active = 0
         self.auth = auth
-        # POST path -> a quota (server.core.quotas.SharedBuckets): a client it has refused is refused here again
-        # until it may retry, before routing, parsing or a thread, so a flood of refused requests costs little
+        # POST path -> what a client its quotas have refused gets again until it may retry, before routing or a
+        # thread (e.g. routers.episodes.KnownRefusals), so a flood of refused requests costs little:
+        # async (client address, receive) -> (RateLimited or None, the receive the app reads the body from)
         self.refused = refused or {}
         # requests per client address (server.core.shared_buckets, shared by the workers); None: no limit
         self.buckets = per_client
+        # a client refused by either waits for its 429 as long as its Retry-After, up to `refusal_delay` s: a
+        # flood that ignores Retry-After waits on each answer before its connection sends again, so it sends
+        # about one request a second per connection instead of as many as the server can refuse (a waiting
+        # refusal is an idle coroutine). At most `max_delayed` wait at once; beyond, they are answered at once
+        self.refusal_delay = float(refusal_delay)
+        self.max_delayed = int(max_delayed)
+        self.delayed = 0
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -171,15 +179,14 @@ class ConcurrencyLimit:
                 auth = next((v for k, v in scope.get("headers", []) if k == b"authorization"), b"")
                 if not (self.auth and self.auth.bearer_known(auth.decode("latin-1"))):
                     log.warning("Exceeded the request rate of a client")
-                    return await _send_json(send, 429, "too many requests from this client; slow down",
-                                            [(b"retry-after", str(max(1, math.ceil(wait))).encode())])
-        quota = self.refused.get(scope["path"]) if scope.get("method") == "POST" else None
-        if quota is not None:
+                    return await self._refuse(send, "too many requests from this client; slow down",
+                                              max(1, math.ceil(wait)))
+        known = self.refused.get(scope["path"]) if scope.get("method") == "POST" else None
+        if known is not None and not any(k == b"authorization" for k, _ in scope.get("headers", [])):
             client = scope.get("client")
-            wait = quota.refused(client[0] if client else "unknown")
-            if wait is not None and not any(k == b"authorization" for k, _ in scope.get("headers", [])):
-                return await _send_json(send, 429, f"too many {quota.name} from this client; retry in "
-                                        f"{math.ceil(wait)} s", [(b"retry-after", str(max(1, math.ceil(wait))).encode())])
+            refusal, receive = await known(client[0] if client else "unknown", receive)
+            if refusal is not None:
+                return await self._refuse(send, refusal.detail, refusal.retry_after)
         if self.active >= self.limit:
             log.warning("Exceeded concurrency limit: %d requests in progress", self.active)
             return await _send_json(send, 503, f"the server is busy ({self.active} requests in progress); retry",
@@ -189,6 +196,15 @@ class ConcurrencyLimit:
             await self.app(scope, receive, send)
         finally:
             self.active -= 1
+
+    async def _refuse(self, send, detail: str, retry_after: int) -> None:
+        if self.refusal_delay > 0 and self.delayed < self.max_delayed:
+            self.delayed += 1
+            try:
+                await asyncio.sleep(min(self.refusal_delay, retry_after))
+            finally:
+                self.delayed -= 1
+        await _send_json(send, 429, detail, [(b"retry-after", str(retry_after).encode())])
 
 
 def _validation_message(errors) -> str:
@@ -438,7 +454,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     request_rate = (shared_buckets(bucket_file(data_dir), int(2 * settings.requests_per_second), period=2.0)
                     if settings.requests_per_second > 0 else None)
     app.add_middleware(ConcurrencyLimit, limit=settings.max_requests, per_client=request_rate,
-                       auth=app.state.admin_auth,
-                       refused={"/api/episodes": app.state.episode_buckets})  # refuses before anything else runs
+                       auth=app.state.admin_auth, refusal_delay=settings.refusal_delay_s,
+                       refused={"/api/episodes": episodes.KnownRefusals(app.state.episode_buckets, app.state.big_episode_bytes,
+                                                                        settings)})  # refuses before anything else runs
     app.add_middleware(SecurityHeaders)  # outermost: its headers go on the refusals too
     return app

@@ -48,6 +48,12 @@ class Settings(BaseSettings):
     done for them (429 + Retry-After beyond; the admin token is exempt; 0 turns it off). A person at the
     keyboard makes two (a step and its view) per key press. Counted in a file in the data dir that all
     workers share (server.core.shared_buckets)."""
+    refusal_delay_s: float = 1.0
+    """A request refused by the request rate above, or by a quota this worker already knows the client has spent
+    (anonymous episodes), waits this long for its 429 at most (never longer than its Retry-After; 0: answered
+    at once). A flood that ignores Retry-After then sends about a request a second per connection: 40
+    connections from one address refused as fast as possible took the participants' step p95 to 4.3 times
+    its baseline on one worker."""
     body_timeout: float = 30.0
     """Seconds a request body may take to arrive (a 16 MB upload on a slow link included); 408 beyond."""
     live_bytes: int = 1024 * 1024 * 1024

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import math
 
@@ -26,6 +27,7 @@ from server.services.episodes import (
     episode_public,
     fail_play,
     get_play,
+    grid_arg,
     play_public,
     play_spec,
     start_episode,
@@ -35,7 +37,7 @@ from server.services.players import check_agent
 from server.services.steps import step_async
 from server.services.study_store import level_is_private
 from vsearch_core.engine import Action
-from vsearch_core.envs.specs import STUDY_LEVEL_START, SpecError
+from vsearch_core.envs.specs import STUDY_LEVEL_START, SpecError, make_spec
 from vsearch_core.viz import encode_png
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
@@ -127,6 +129,66 @@ def _spend_big_episode_bytes(request: Request, spec, settings) -> None:
     wait = budget.take(client_key(request), size)
     if wait is not None:
         raise _bytes_refusal(spec, settings, size, wait)
+
+
+PEEK_BYTES = 4096  # an episode request's body is under 200 bytes; a larger one is left to the route
+
+
+class KnownRefusals:
+    """The anonymous POST /api/episodes this worker already knows it must refuse, answered before routing.
+
+    A client refused the episode quota, or the big-grid byte budget for the grid it asks for, is refused
+    again from memory until it may retry (the route itself checks the same, later). Here that costs no
+    router, no body model, no dependencies: on one worker, a one-address flood of refused 20x20
+    episodes spent 36 % of the event loop's time routing refusals. The byte budget depends on the grid,
+    so the body of a client it has refused is read (and handed on unchanged); anything this does not
+    read plainly as an episode it would refuse goes on to the route, which answers it in full.
+    """
+
+    def __init__(self, episodes, big_bytes, settings):
+        self.episodes, self.big_bytes, self.settings = episodes, big_bytes, settings
+
+    async def __call__(self, client: str, receive) -> tuple[RateLimited | None, object]:
+        """(the refusal or None, the receive callable the app must read the body from)."""
+        wait = self.episodes.refused(client)
+        if wait is not None:
+            return RateLimited(f"too many episodes from this client; retry in {math.ceil(wait)} s", wait), receive
+        if self.big_bytes.refused(client, math.inf) is None:  # no byte refusal now: nothing to read for
+            return None, receive
+        messages, body = [], b""
+        try:  # a body trickled in slowly is left to the body limit's own deadline
+            async with asyncio.timeout(self.settings.body_timeout):
+                while len(body) <= PEEK_BYTES:
+                    message = await receive()
+                    messages.append(message)
+                    body += message.get("body", b"")
+                    if message["type"] != "http.request" or not message.get("more_body", False):
+                        break
+        except TimeoutError:
+            pass
+        replay = _replaying(messages, receive)
+        if messages and messages[-1].get("more_body", False):
+            return None, replay
+        try:
+            asked = json.loads(body)
+            spec = make_spec(asked["env"], grid_arg(asked.get("grid")))
+            level = asked["level"]
+            plain = asked.get("agent") is None and type(level) is int and 0 <= level < STUDY_LEVEL_START
+        except (ValueError, TypeError, KeyError, AttributeError, SpecError):
+            return None, replay
+        size = known_nbytes(spec) if plain and max(spec.grid) > self.settings.free_grid_max else None
+        wait = None if size is None else self.big_bytes.refused(client, size)
+        return (None if wait is None else _bytes_refusal(spec, self.settings, size, wait)), replay
+
+
+def _replaying(messages: list[dict], receive):
+    """A receive that gives `messages` again, then goes on with `receive`."""
+    pending = list(messages)
+
+    async def replay():
+        return pending.pop(0) if pending else await receive()
+
+    return replay
 
 
 def _bytes_refusal(spec, settings, size: int, wait: float) -> RateLimited:
