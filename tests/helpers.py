@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import time
+
 import numpy as np
 
 from vsearch_core.engine import SearchEngine
@@ -18,3 +21,19 @@ def engine_with(targets, start, env="gaussian", grid=None, level=0) -> SearchEng
     eng.visited[0] = False
     eng.visited[0, start[0], start[1]] = True
     return eng
+
+
+def allowed_from_processes(spend, args: tuple, processes: int = 4) -> int:
+    """How many spends `processes` spawned processes got in all, each running `spend(*args, start, out)`
+    (released together once all have started, each putting its count on `out`): the shared-bucket race."""
+    ctx = multiprocessing.get_context("spawn")
+    start, out = ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=spend, args=(*args, start, out)) for _ in range(processes)]
+    for p in procs:
+        p.start()
+    time.sleep(1.0)  # all of them have imported and opened their store
+    start.set()
+    allowed = sum(out.get(timeout=60) for _ in procs)
+    for p in procs:
+        p.join(30)
+    return allowed

@@ -14,7 +14,6 @@ Each client is an address of its own (uvicorn trusts X-Forwarded-For from the lo
 
 from __future__ import annotations
 
-import multiprocessing
 import threading
 import time
 from collections import Counter
@@ -22,6 +21,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
+from helpers import allowed_from_processes
 from postgres_server import new_database, postgres  # noqa: F401  (a fixture)
 from sqlalchemy import select
 
@@ -45,17 +45,7 @@ def _spend(url: str, n: int, start, out) -> None:
 def test_shared_buckets_allow_exactly_their_rate_from_four_processes(tmp_path):
     url = f"sqlite:///{tmp_path / 'q.db'}"
     Database(url).upgrade()
-    ctx = multiprocessing.get_context("spawn")
-    start, out = ctx.Event(), ctx.Queue()
-    procs = [ctx.Process(target=_spend, args=(url, 20, start, out)) for _ in range(4)]
-    for p in procs:
-        p.start()
-    time.sleep(1.0)  # all four have imported and opened the database
-    start.set()
-    allowed = sum(out.get(timeout=60) for _ in procs)
-    for p in procs:
-        p.join(30)
-    assert allowed == 30  # 80 asked, 30 per hour allowed: not 30 per process
+    assert allowed_from_processes(_spend, (url, 20)) == 30  # 80 asked, 30 per hour allowed: not 30 per process
 
 
 def test_a_refusal_says_when_and_stale_rows_are_pruned(tmp_path):

@@ -13,13 +13,13 @@ Each client is an address of its own (uvicorn trusts X-Forwarded-For from the lo
 
 from __future__ import annotations
 
-import multiprocessing
 import threading
 import time
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 
 import httpx
+from helpers import allowed_from_processes
 
 from server.core.limits import Buckets
 from server.core.shared_buckets import HEADER_BYTES, FileBuckets, bucket_file, shared_buckets
@@ -34,17 +34,7 @@ def _spend(path: str, n: int, start, out) -> None:
 
 def test_file_buckets_allow_exactly_their_rate_from_four_processes(tmp_path):
     path = str(tmp_path / "rates.buckets")
-    ctx = multiprocessing.get_context("spawn")
-    start, out = ctx.Event(), ctx.Queue()
-    procs = [ctx.Process(target=_spend, args=(path, 200, start, out)) for _ in range(4)]
-    for p in procs:
-        p.start()
-    time.sleep(1.0)  # all four have imported and mapped the file
-    start.set()
-    allowed = sum(out.get(timeout=60) for _ in procs)
-    for p in procs:
-        p.join(30)
-    assert allowed == 30  # 800 asked, 30 per hour allowed: not 30 per process
+    assert allowed_from_processes(_spend, (path, 200)) == 30  # 800 asked, 30 per hour allowed: not 30 per process
 
 
 def keys_in_other_slots(buckets: FileBuckets, n: int) -> list[str]:

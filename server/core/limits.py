@@ -11,7 +11,18 @@ from collections import OrderedDict
 from server.core.errors import RateLimited
 
 
-class Buckets:
+class Checked:
+    """`check` for a token bucket store with `take`, `rate` and `period` (this module's, the file-backed and
+    the database-backed ones): the refusal raised as RateLimited."""
+
+    def check(self, key: str, what: str, n: float = 1) -> None:
+        wait = self.take(key, n)
+        if wait is not None:
+            raise RateLimited(f"too many {what}: at most {self.rate:g} per {self.period:.0f} s; retry in "
+                              f"{math.ceil(wait)} s", wait)
+
+
+class Buckets(Checked):
     """`rate` events per `period` seconds per key, in bursts of up to `rate`.
 
     At most `max_keys` keys are tracked (the least recently seen are forgotten), so
@@ -41,9 +52,3 @@ class Buckets:
             while len(self._state) > self.max_keys:
                 self._state.popitem(last=False)
             return wait
-
-    def check(self, key: str, what: str, n: int = 1) -> None:
-        wait = self.take(key, n)
-        if wait is not None:
-            raise RateLimited(f"too many {what}: at most {self.rate} per {self.period:.0f} s; retry in "
-                              f"{math.ceil(wait)} s", wait)

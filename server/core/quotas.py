@@ -27,15 +27,14 @@ from sqlalchemy.exc import IntegrityError, OperationalError
 
 from server.core import models
 from server.core.db import Database
-from server.core.errors import RateLimited
-from server.core.limits import Buckets
+from server.core.limits import Buckets, Checked
 
 log = logging.getLogger("vsearch.server")
 KEY_MAX = 160  # rate_buckets.key
 REFUSED_KEYS = 10_000  # refused clients remembered per quota (the least recent are forgotten)
 
 
-class SharedBuckets:
+class SharedBuckets(Checked):
     """`rate` tokens per `period` seconds per client, in bursts of up to `rate`, shared by all workers.
 
     The same interface as `limits.Buckets` (take / check), so call sites do not change.
@@ -133,12 +132,6 @@ class SharedBuckets:
         B = models.RateBucket
         session.execute(delete(B).where(B.key.startswith(self._prefix, autoescape=True), B.stamp < now - self.period)
                         .execution_options(synchronize_session=False))
-
-    def check(self, client: str, what: str, n: float = 1) -> None:
-        wait = self.take(client, n)
-        if wait is not None:
-            raise RateLimited(f"too many {what}: at most {self.rate:g} per {self.period:.0f} s; retry in "
-                              f"{math.ceil(wait)} s", wait)
 
     def rows(self) -> int:
         """How many clients this quota holds a row for (for tests and the admin's stats)."""

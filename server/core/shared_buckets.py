@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import math
 import mmap
 import os
 import secrets
@@ -32,8 +31,7 @@ import time
 import weakref
 from pathlib import Path
 
-from server.core.errors import RateLimited
-from server.core.limits import Buckets
+from server.core.limits import Buckets, Checked
 
 try:
     import fcntl
@@ -55,7 +53,7 @@ def bucket_file(data_dir: Path) -> Path:
     return Path(data_dir) / "request-rate.v1.buckets"
 
 
-class FileBuckets:
+class FileBuckets(Checked):
     """`rate` events per `period` seconds per key, in bursts of up to `rate`, counted in a file that
     every process opening the same path shares. The interface of `limits.Buckets` (take / check)."""
 
@@ -123,12 +121,6 @@ class FileBuckets:
             finally:
                 fcntl.flock(self._fd, fcntl.LOCK_UN)
         return wait
-
-    def check(self, key: str, what: str, n: int = 1) -> None:
-        wait = self.take(key, n)
-        if wait is not None:
-            raise RateLimited(f"too many {what}: at most {self.rate} per {self.period:.0f} s; retry in "
-                              f"{math.ceil(wait)} s", wait)
 
     def close(self) -> None:
         with self._lock:
