@@ -34,6 +34,10 @@ else
   [[ $env == camera ]] && args+=(--scene-reuse 0.9 --pool-capacity 128)
   [[ -f $run/checkpoint.pt ]] || args+=(--validate-every 100000)
 fi
+# a run paused between pieces is archived (its state is in the history, not in every clone): bring it back
+if [[ ! -f $run/checkpoint.pt && -f $run/archive.json ]] && grep -q '"checkpoint.pt"' "$run/archive.json"; then
+  vsearch campaign restore "$run" --files checkpoint.pt
+fi
 # a resumed run keeps the validation cadence in its config.json (a later flag still overrides it)
 [[ -f $run/checkpoint.pt ]] && args+=(--resume)
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1

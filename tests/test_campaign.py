@@ -342,3 +342,29 @@ def test_archive_takes_checkpoints_out_and_keeps_the_chain_readable(tmp_path, mo
     assert set(read_archive(first)) == {"init.pt", "best.pt"} and not (first / "best.pt").exists()
     assert steps_behind(str(first / "best.pt")) == before, "the chain is read from archive.json"
     assert json.loads((first / "archive.json").read_text())["written_by"].startswith("vsearch campaign archive")
+
+
+def test_restore_brings_an_archived_checkpoint_back_byte_for_byte(tmp_path, monkeypatch):
+    """A run paused between pieces is archived; restore_run writes its checkpoint back from the history,
+    checked against the archived SHA-256, and writes nothing when the history holds another version."""
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.checkpoint import save_checkpoint
+    from vsearch_core.research.campaign import archive_run, restore_run
+
+    monkeypatch.chdir(tmp_path)
+    run = Path("campaign/gaussian_spatial_s21")
+    save_checkpoint(run / "checkpoint.pt", make_agent("spatial", (10, 10)), env="gaussian", train_levels=None,
+                    global_step=2_048, config={"env": "gaussian", "agent": "spatial", "seed": 21})
+    (run / "config.json").write_text(json.dumps({"env": "gaussian", "agent": "spatial", "seed": 21}))
+    history = {("c0ffee", "campaign/gaussian_spatial_s21/checkpoint.pt"): (run / "checkpoint.pt").read_bytes()}
+    archive_run(run, commit_of=lambda path: "c0ffee")
+    assert not (run / "checkpoint.pt").exists()
+
+    with pytest.raises(SpecError, match="not the archived version"):
+        restore_run(run, show=lambda commit, path: b"another version")
+    assert not (run / "checkpoint.pt").exists() and not list(run.glob("*.restoring"))
+    assert restore_run(run, show=lambda commit, path: history[(commit, path)]) == ["checkpoint.pt"]
+    assert (run / "checkpoint.pt").read_bytes() == history[("c0ffee", "campaign/gaussian_spatial_s21/checkpoint.pt")]
+    assert restore_run(run, show=lambda commit, path: b"") == [], "a file in the tree is left as it is"
+    with pytest.raises(SpecError, match="does not list it"):
+        restore_run(run, ["best.pt"], show=lambda commit, path: b"")

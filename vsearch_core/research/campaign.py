@@ -435,10 +435,38 @@ def read_archive(run_dir: Path) -> dict[str, dict]:
     return json.loads(path.read_text())["files"] if path.is_file() else {}
 
 
-def archive_run(run_dir: str | Path, *, keep: Sequence[str] = (), commit_of=None) -> dict[str, dict]:
-    """Take a finished run's checkpoints out of the working tree, keeping what the tools need.
+def restore_run(run_dir: str | Path, names: Sequence[str] = ("checkpoint.pt",), *, show) -> list[str]:
+    """Bring a run's archived files back into the tree, byte for byte, so that it trains on (a run
+    paused between pieces is archived too: its state lives in the history, not in every clone).
 
-    A run that no longer trains keeps its config and CSVs; each checkpoint file it drops is
+    `show(commit, path)` returns the file's bytes at that commit (`git show COMMIT:PATH`); each is
+    checked against the SHA-256 archive.json recorded before it is written. A file already in the
+    tree is left as it is. Returns the names restored."""
+    run = Path(run_dir)
+    entries = read_archive(run)
+    restored = []
+    for name in names:
+        path = run / name
+        if path.is_file():
+            continue
+        entry = entries.get(name)
+        if entry is None:
+            raise SpecError(f"{path} is not in the tree and {run / ARCHIVE_NAME} does not list it; nothing to restore")
+        data = show(entry["commit"], path.as_posix())
+        if hashlib.sha256(data).hexdigest() != entry["sha256"]:
+            raise SpecError(f"{path} at commit {entry['commit']} is not the archived version (SHA-256 differs); "
+                            "nothing was written")
+        tmp = path.with_name(path.name + ".restoring")
+        tmp.write_bytes(data)
+        tmp.replace(path)
+        restored.append(name)
+    return restored
+
+
+def archive_run(run_dir: str | Path, *, keep: Sequence[str] = (), commit_of=None) -> dict[str, dict]:
+    """Take a run's checkpoints out of the working tree, keeping what the tools need.
+
+    A run that no longer trains (or pauses between pieces: `restore_run` brings it back) keeps its config and CSVs; each checkpoint file it drops is
     recorded in the run's archive.json (written by `vsearch campaign archive`) with its step,
     the config facts a warm-start chain follows, its size and SHA-256, and the commit that holds
     it, from which `git show COMMIT:PATH > PATH` restores it byte for byte. `commit_of(path)`

@@ -287,6 +287,26 @@ def cmd_campaign_archive(args: argparse.Namespace) -> int:
     return 0
 
 
+def _git_show(commit: str, path: str) -> bytes:
+    import subprocess
+
+    out = subprocess.run(["git", "show", f"{commit}:{path}"], capture_output=True)
+    if out.returncode != 0:
+        raise CliError(f"git cannot read {path} at {commit} ({out.stderr.decode().strip()}); in a --depth 1 clone, "
+                       f"fetch it first: git fetch --depth 1 origin {commit}")
+    return out.stdout
+
+
+def cmd_campaign_restore(args: argparse.Namespace) -> int:
+    from .campaign import read_archive, restore_run
+
+    for run in campaign_run_dirs(args.run_dirs):
+        names = args.files or [n for n in read_archive(run) if not (Path(run) / n).is_file()]
+        restored = restore_run(run, names, show=_git_show)
+        print(f"{run}: {', '.join(restored) or 'nothing to restore (already in the tree)'}")
+    return 0
+
+
 def cmd_campaign_plot(args: argparse.Namespace) -> int:
     from .campaign import plot_run
 
@@ -394,6 +414,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ar.add_argument("--keep", nargs="+", default=[], metavar="FILE", choices=ARCHIVED_FILES_CHOICES,
                     help="files to leave in the tree (e.g. best.pt)")
     ar.set_defaults(func=cmd_campaign_archive)
+    rs = camp_sub.add_parser("restore", help="bring archived checkpoints back from the history (checked by SHA-256), "
+                                             "e.g. a run paused between pieces; scripts/campaign.sh does it itself")
+    rs.add_argument("run_dirs", nargs="+", help="campaign run directories with an archive.json")
+    rs.add_argument("--files", nargs="+", default=None, metavar="FILE", choices=ARCHIVED_FILES_CHOICES,
+                    help="which archived files (default: every one archive.json lists that is not in the tree)")
+    rs.set_defaults(func=cmd_campaign_restore)
 
     agents = subparsers.add_parser("agents", help="trained agents' checkpoints")
     agents_sub = agents.add_subparsers(dest="agents_command", required=True)
