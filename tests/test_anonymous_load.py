@@ -154,6 +154,7 @@ def test_a_client_refused_its_byte_budget_is_refused_before_routing_and_other_bo
     20x20 ask is answered from memory; its 10x10 ask, a malformed body and an oversized one go on to the
     route with every byte the client sent."""
     import asyncio
+    import concurrent.futures
     import json
 
     from server.api.routers.episodes import PEEK_BYTES, KnownRefusals
@@ -185,7 +186,9 @@ def test_a_client_refused_its_byte_budget_is_refused_before_routing_and_other_bo
                     break
             return refusal, seen
 
-        return asyncio.run(run())
+        # a thread of its own: the browser tests leave an event loop running on this one (Playwright's sync API)
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:
+            return pool.submit(lambda: asyncio.run(run())).result()
 
     big20 = json.dumps({"env": "gaussian", "grid": 20, "level": LEVEL}).encode()
     refusal, _ = ask("10.40.0.1", big20)
