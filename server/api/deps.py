@@ -6,7 +6,6 @@ from collections.abc import AsyncIterator
 from typing import Annotated
 
 from fastapi import Depends, Header, HTTPException, Path, Query, Request
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from server.api.security import admin_via, client_key, csrf_ok
@@ -18,6 +17,7 @@ from server.core.live import LiveEpisodes
 from server.core.settings import Settings
 from server.services.jobs import JobRunner
 from server.services.places import check_in
+from server.services.sessions import participant_of
 
 
 # These are `async def` although they do no I/O: FastAPI runs a sync dependency in the thread
@@ -90,16 +90,6 @@ def require_admin(request: Request, authorization: Annotated[str | None, Header(
 
 
 AdminDep = Annotated[None, Depends(require_admin)]
-
-
-def participant_of(session: Session, token: str | None) -> models.Participant:
-    """The participant whose token this is; 401 without a token or for an unknown one."""
-    if not token:
-        raise HTTPException(401, "participant token required: send the X-Participant-Token header from join")
-    participant = session.scalar(select(models.Participant).where(models.Participant.token == token))
-    if participant is None:
-        raise HTTPException(401, "unknown participant token; join the study again with your participant id")
-    return participant
 
 
 PARTICIPANT_TOKEN_MAX = 128

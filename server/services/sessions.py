@@ -427,6 +427,20 @@ _PARTICIPANT_AND_EPISODE = (
         and_(_P.phase == Phase.TRIALS, _E.kind == EpisodeKind.TRIAL, _E.index == _P.trial_index)))))
 
 
+NO_TOKEN = "participant token required: send the X-Participant-Token header from join"
+UNKNOWN_TOKEN = "unknown participant token; join the study again with your participant id"
+
+
+def participant_of(session: Session, token: str | None) -> models.Participant:
+    """The participant whose token this is; Unauthorized without a token or for an unknown one."""
+    if not token:
+        raise Unauthorized(NO_TOKEN)
+    participant = session.scalar(select(models.Participant).where(models.Participant.token == token))
+    if participant is None:
+        raise Unauthorized(UNKNOWN_TOKEN)
+    return participant
+
+
 def episode_to_step(db: Database, session: Session, lives: LiveEpisodes, protocols: LRU,
                     token: str | None) -> tuple[models.Episode, bool]:
     """The token's current episode, and whether its targets are shown at its end.
@@ -435,10 +449,10 @@ def episode_to_step(db: Database, session: Session, lives: LiveEpisodes, protoco
     the request counts as activity (a write at most once a minute, `check_in`). Past a trial's time
     limit the trial is ended instead (Conflict), and a session that timed out is refused."""
     if not token:
-        raise Unauthorized("participant token required: send the X-Participant-Token header from join")
+        raise Unauthorized(NO_TOKEN)
     row = session.execute(_PARTICIPANT_AND_EPISODE.where(_P.token == token)).first()
     if row is None:
-        raise Unauthorized("unknown participant token; join the study again with your participant id")
+        raise Unauthorized(UNKNOWN_TOKEN)
     participant, e = row
     protocol = protocol_for(session, protocols, participant)
     check_in(db, session, participant, place_timeout_min=protocol.place_timeout_min)
