@@ -9,8 +9,10 @@ import httpx
 import numpy as np
 import pytest
 
+from server.api.routers.results import APPENDIX_DIR
 from server.testing import ServerProcess
 from vsearch_core.experiments.probe import cells_of, probe_accuracy
+from vsearch_core.experiments.sweep_figures import FIGURES as SWEEP_FIGURES
 
 APPENDIX = ("appendix-b-search-paths", "appendix-c-memory")
 
@@ -72,6 +74,20 @@ def test_results_list_and_serve_the_committed_appendix_figures(server):
                 assert "appendix-c-memory" in r.json()["detail"]
 
 
+def test_results_list_and_serve_figs_4_1_and_4_2_only_where_they_are_drawn(server):
+    drawn = [name for name in SWEEP_FIGURES if (APPENDIX_DIR / f"{name}.png").is_file()]
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        listed = client.get("/api/results").json()["figures"]
+        assert [f["url"] for f in listed] == [f"/api/results/figures/{name}.png" for name in drawn]
+        for figure in listed:  # the caption carries the budget beside the thesis's
+            assert "steps per trial" in figure["caption"] and "the thesis: 25M" in figure["caption"]
+            r = client.get(figure["url"])
+            assert r.status_code == 200 and r.content[:4] == b"\x89PNG"
+        for name in ["appendix-b-search-paths", "figure-4-3", *(n for n in SWEEP_FIGURES if n not in drawn)]:
+            r = client.get(f"/api/results/figures/{name}.png")
+            assert r.status_code == 404 and "vsearch experiment plot" in r.json()["detail"], name
+
+
 def test_results_page_shows_the_appendix_figures(server, playwright_driver):
     chromium = Path("/usr/bin/chromium")
     if not chromium.exists():
@@ -83,6 +99,11 @@ def test_results_page_shows_the_appendix_figures(server, playwright_driver):
         figures = page.locator("[data-testid=appendix] img")
         figures.first.wait_for(timeout=15_000)
         assert figures.count() == len(APPENDIX)
+        sweeps = page.locator("[data-testid=sweep-figures]")  # Figs 4.1 and 4.2, or how to draw them
+        drawn = [name for name in SWEEP_FIGURES if (APPENDIX_DIR / f"{name}.png").is_file()]
+        assert sweeps.locator("img").count() == len(drawn)
+        if not drawn:
+            assert "vsearch experiment plot" in sweeps.inner_text()
         for i in range(figures.count()):
             figures.nth(i).scroll_into_view_if_needed()
             page.wait_for_function("img => img.complete && img.naturalWidth > 0", arg=figures.nth(i).element_handle())

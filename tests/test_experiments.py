@@ -70,25 +70,70 @@ def test_reproduce_figures_rejects_non_run_dirs(tmp_path):
     assert out.returncode == 2 and "progress.csv" in out.stderr
 
 
+TINY_RECIPE = """
+[config]
+agent = "temporal"
+num_envs = 1
+num_steps = 128
+num_minibatches = 1
+learning_rate = 1e-3
+
+[departures]
+num_envs = "a toy sweep"
+"""
+
+
 @pytest.mark.slow
-def test_scaling_sweep_on_local_ray_resumes_after_interruption(tmp_path):
-    args = ["experiment", "scaling", "--seeds", "1", "--steps", "256", "--grids", "5", "6", "--agents", "temporal",
-            "--num-envs", "4", "--num-steps", "32", "--num-minibatches", "2", "--checkpoint-every", "1",
-            "--heldout-episodes", "2", "--out", str(tmp_path)]
+def test_scaling_sweep_on_local_ray_trains_from_a_recipe_resumes_and_plots_fig_4_1(tmp_path):
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(TINY_RECIPE)
+    sweep = tmp_path / "sweep"
+    args = ["experiment", "scaling", "--seeds", "1", "--steps", "512", "--grids", "5", "6", "--agents", "temporal",
+            "--recipe", f"temporal={recipe}", "--checkpoint-every", "1", "--heldout-every", "256",
+            "--heldout-episodes", "2", "--out", str(sweep)]
     out = run_cli(*args)
     assert out.returncode == 0, out.stderr
-    trials = sorted(p for p in tmp_path.iterdir() if p.is_dir())
+    trials = sorted(p for p in sweep.iterdir() if p.is_dir())
     assert [t.name for t in trials] == ["gaussian-temporal-g5-nall-s1", "gaussian-temporal-g6-nall-s1"]
-    for t in trials:
+    for t, grid in zip(trials, (5, 6)):
+        config = json.loads((t / "config.json").read_text())
+        # the recipe's settings, the sweep's cell and budget, the held-out cadence
+        assert (config["recipe"], config["learning_rate"], config["num_envs"]) == (str(recipe), 1e-3, 1)
+        assert (config["grid"], config["total_timesteps"], config["validate_every"]) == (grid, 512, 256)
         assert (t / "agent.pt").is_file()
-        assert len((t / "progress.csv").read_text().splitlines()) == 1 + 2  # header + 256 / (4*32) iterations
-        assert len((t / "heldout.csv").read_text().splitlines()) == 1 + 2
+        assert len((t / "progress.csv").read_text().splitlines()) == 1 + 4  # header + 512 / (1*128) iterations
+        held_out = (t / "validation.csv").read_text().splitlines()  # the live agent at 256 and 512 steps
+        assert [row.split(",")[0] for row in held_out[1:]] == ["256", "512"]
     # simulate an interruption of the first trial after its last checkpoint
     (trials[0] / "agent.pt").unlink()
+    (trials[0] / "result.json").unlink()
     out = run_cli(*args)
     assert out.returncode == 0, out.stderr
-    results = {r["trial"]: r["status"] for r in json.loads((tmp_path / "sweep.json").read_text())}
+    results = {r["trial"]: r["status"] for r in json.loads((sweep / "sweep.json").read_text())}
     assert results == {trials[0].name: "resumed", trials[1].name: "done-before"}
+
+    out = run_cli("experiment", "plot", str(sweep), "--out", str(tmp_path / "figs"), "--smooth", "1")
+    assert out.returncode == 0, out.stderr
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["figure-4-1.json", "figure-4-1.png"]
+    check_figure(tmp_path / "figs" / "figure-4-1.png", colours=("blue",))  # the temporal agent's curves
+    summary = json.loads((tmp_path / "figs" / "figure-4-1.json").read_text())
+    assert summary["budget"] == {"steps_per_trial": [512], "seeds_per_cell": [1],
+                                 "thesis": {"steps_per_trial": 25_000_000, "seeds_per_cell": 4}}
+    assert [(c["cell"], c["agent"], c["steps_done"]) for c in summary["cells"]] == [(5, "temporal", [512]), (6, "temporal", [512])]
+    assert "experiment plot" in summary["generated_by"]
+
+
+def test_sweep_recipes_are_checked_before_any_trial_starts(tmp_path):
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(TINY_RECIPE)
+    base = ["experiment", "scaling", "--steps", "512", "--out", str(tmp_path / "never")]
+    for bad, says in ((["--recipe", "temporal"], "AGENT=FILE"), (["--recipe", f"spatial={recipe}"], "not spatial"),
+                      (["--recipe", f"temporal={tmp_path / 'none.toml'}"], "cannot read the recipe"),
+                      (["--recipe", f"temporal={recipe}", "--recipe", f"temporal={recipe}"], "twice"),
+                      (["--heldout-every", "0"], "at least 1")):
+        out = run_cli(*base, *bad)
+        assert out.returncode == 2 and says in out.stderr, (bad, out.stderr)
+    assert not (tmp_path / "never").exists()
 
 
 # --- issue 16: standard errors over levels, verdicts, --levels, --reference-camera-heights ---------------

@@ -1,4 +1,4 @@
-"""`vsearch reproduce table|rejudge|figures|probe` and `vsearch experiment scaling|generalization`."""
+"""`vsearch reproduce table|rejudge|figures|probe` and `vsearch experiment scaling|generalization|plot`."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 from ..agents.kinds import AGENT_KINDS
 from ..cli import CliError, add_quiet_option, add_reference_heights_arg
 from ..envs.specs import ENV_NAMES, NUM_TEST_LEVELS, NUM_TEST_RUNS
+from .sweeps import HELDOUT_EVERY
 
 
 def cmd_table(args: argparse.Namespace) -> int:
@@ -71,42 +72,72 @@ def cmd_probe(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace, trials: list[dict]) -> int:
     from .sweeps import run_sweep
 
-    if args.steps < 1 or args.seeds < 1:
-        raise CliError("--steps and --seeds must be at least 1")
     print(f"{len(trials)} trials → {args.out} (Ray {'at ' + args.address if args.address else 'local'})", file=sys.stderr)
 
     def progress(result):
         final = result.get("final", {})
-        print(f"  {result['trial']}: {result['status']} · length {final.get('episode_length')} · success {final.get('success')}", file=sys.stderr)
+        print(f"  {result['trial']}: {result['status']} · step {final.get('global_step')} · "
+              f"length {final.get('episode_length')} · success {final.get('success')}", file=sys.stderr)
 
-    run_sweep(trials, Path(args.out), address=args.address, heldout_episodes=args.heldout_episodes, progress=progress)
+    if args.parallel is not None and args.parallel < 1:
+        raise CliError("--parallel must be at least 1")
+    run_sweep(trials, Path(args.out), address=args.address, parallel=args.parallel, progress=progress)
     return 0
 
 
-def _overrides(args: argparse.Namespace) -> dict:
-    over = {}
-    if args.num_envs:
-        over["num_envs"] = args.num_envs
-    if args.num_steps:
-        over["num_steps"] = args.num_steps
-    if args.num_minibatches:
-        over["num_minibatches"] = args.num_minibatches
-    if args.checkpoint_every:
-        over["checkpoint_every"] = args.checkpoint_every
+def _recipes(values: list[str]) -> dict[str, dict]:
+    """--recipe AGENT=FILE, each agent once: {agent: the recipe's PPO settings and its path}."""
+    from ..research.cli import load_recipe
+
+    recipes: dict[str, dict] = {}
+    for value in values:
+        agent, sep, file = value.partition("=")
+        if not sep or agent not in AGENT_KINDS or not file:
+            raise CliError(f"--recipe takes AGENT=FILE with AGENT one of {', '.join(AGENT_KINDS)}, not {value!r}")
+        if agent in recipes:
+            raise CliError(f"--recipe gives {agent} twice")
+        recipe = load_recipe(Path(file))
+        if recipe.get("agent", agent) != agent:
+            raise CliError(f"the recipe {file} trains the {recipe['agent']} agent, not {agent}")
+        recipes[agent] = {**recipe, "recipe": file}
+    return recipes
+
+
+def _trial_settings(args: argparse.Namespace) -> dict:
+    """What every trial of the sweep shares: the recipes, the held-out cadence and any PPO override."""
+    if args.steps < 1 or args.seeds < 1:
+        raise CliError("--steps and --seeds must be at least 1")
+    if args.heldout_every < 1 or args.heldout_episodes < 1:
+        raise CliError("--heldout-every and --heldout-episodes must be at least 1")
+    over = {"recipes": _recipes(args.recipe), "validate_every": args.heldout_every,
+            "validation_episodes": args.heldout_episodes}
+    for name in ("num_envs", "num_steps", "num_minibatches", "checkpoint_every"):
+        if getattr(args, name):
+            over[name] = getattr(args, name)
     return over
 
 
 def cmd_scaling(args: argparse.Namespace) -> int:
     from .sweeps import scaling_trials
 
-    return _sweep(args, scaling_trials(args.seeds, args.steps, grids=tuple(args.grids), agents=tuple(args.agents), **_overrides(args)))
+    return _sweep(args, scaling_trials(args.seeds, args.steps, grids=tuple(args.grids), agents=tuple(args.agents),
+                                       **_trial_settings(args)))
 
 
 def cmd_generalization(args: argparse.Namespace) -> int:
     from .sweeps import generalization_trials
 
     sizes = tuple(None if s in ("all", "unlimited") else int(s) for s in args.sizes)
-    return _sweep(args, generalization_trials(args.seeds, args.steps, sizes=sizes, agents=tuple(args.agents), **_overrides(args)))
+    return _sweep(args, generalization_trials(args.seeds, args.steps, sizes=sizes, agents=tuple(args.agents),
+                                              **_trial_settings(args)))
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .sweep_figures import plot_sweeps
+
+    for path in plot_sweeps([Path(d) for d in args.sweeps], Path(args.out), smooth=args.smooth):
+        print(path)
+    return 0
 
 
 def register(sub) -> None:
@@ -152,10 +183,24 @@ def register(sub) -> None:
         else:
             p.add_argument("--sizes", nargs="+", default=["500", "1000", "5000", "10000", "all"], help="training-set sizes ('all' = unlimited)")
         p.add_argument("--address", default=None, help="Ray cluster address (default: local Ray on this machine)")
+        p.add_argument("--parallel", type=int, default=None,
+                       help="trials at once on local Ray (default: one per core); e.g. 1 beside a campaign run")
         p.add_argument("--out", default=default_out, help="sweep dir; finished trials are skipped, interrupted ones resume")
-        p.add_argument("--heldout-episodes", type=int, default=20, help="held-out validation levels scored at each checkpoint")
+        p.add_argument("--recipe", action="append", default=[], metavar="AGENT=FILE",
+                       help="train AGENT's trials from a recipe (campaign/recipes/*.toml: its PPO settings, with this "
+                            "sweep's env, grid or training-set size, seed and --steps); repeat per agent. "
+                            "Default: vsearch train's defaults (Table 3.1)")
+        p.add_argument("--heldout-every", type=int, default=HELDOUT_EVERY,
+                       help="env steps between held-out scores (validation.csv)")
+        p.add_argument("--heldout-episodes", type=int, default=100,
+                       help="held-out validation levels scored each time (never the test levels)")
         p.add_argument("--num-envs", type=int, default=None, help="override PPO envs per trial")
         p.add_argument("--num-steps", type=int, default=None, help="override PPO steps per rollout")
         p.add_argument("--num-minibatches", type=int, default=None, help="override PPO minibatches")
-        p.add_argument("--checkpoint-every", type=int, default=None, help="iterations between checkpoints and held-out scores")
+        p.add_argument("--checkpoint-every", type=int, default=None, help="override iterations between checkpoints")
         p.set_defaults(func=func)
+    p = esub.add_parser("plot", help="Figs 4.1 and 4.2 from the sweeps' trial folders, their budget written on them")
+    p.add_argument("sweeps", nargs="+", metavar="SWEEP_DIR", help="the --out folders of scaling and/or generalization")
+    p.add_argument("--out", default="figures", help="folder for figure-4-1.png/.json and figure-4-2.png/.json")
+    p.add_argument("--smooth", type=int, default=20, help="trailing mean over this many training iterations")
+    p.set_defaults(func=cmd_plot)

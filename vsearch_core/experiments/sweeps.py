@@ -1,27 +1,29 @@
 """Figs 4.1 and 4.2 as Ray sweeps: one training per Ray task, resumable, with held-out curves.
 
-Every trial is a plain `ppo.train` run in its own directory. Every `checkpoint_every`
-iterations the fresh checkpoint is scored on held-out validation levels (never the test
-levels, docs/RULES.md §4.5) and appended to `heldout.csv`, next to the training-level curve in `progress.csv`. A trial whose
-directory already holds `agent.pt` is done and skipped; one with only `checkpoint.pt`
-resumes, so an interrupted sweep picks up where it stopped.
+Every trial is a plain `ppo.train` run in its own directory, from a recipe per agent when one
+is given (`--recipe spatial=campaign/recipes/gaussian_spatial.toml`: its PPO settings, with the
+sweep's env, grid, training-set size, seed and budget). Training scores the live agent on
+held-out validation levels every `heldout_every` steps (never the test levels, docs/RULES.md
+§4.5), into `validation.csv`, next to the training-level curve in `progress.csv`;
+`vsearch experiment plot` draws both. A trial whose directory holds `result.json` reached its
+budget and is skipped (its weights may be archived: the figures need only the CSVs); one with
+only `checkpoint.pt` resumes, so an interrupted sweep picks up where it stopped.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from ..agents.kinds import AGENT_KINDS
-from ..envs.specs import validation_levels
 
 SCALING_GRIDS = (10, 15, 20)
 GENERALIZATION_LEVELS = (500, 1000, 5000, 10000, None)  # None: the unlimited training set
 AGENTS = AGENT_KINDS
-HELDOUT_FIELDS = ("global_step", "iteration", "spl", "success", "length")
+HELDOUT_EVERY = 100_000
+"""steps between held-out scores: the campaign's validation cadence"""
 
 
 def trial_name(cfg: dict[str, Any]) -> str:
@@ -30,75 +32,57 @@ def trial_name(cfg: dict[str, Any]) -> str:
     return f"{cfg['env']}-{cfg['agent']}-g{grid}-n{levels}-s{cfg['seed']}"
 
 
-def scaling_trials(seeds: int, steps: int, grids=SCALING_GRIDS, agents=AGENTS, **overrides) -> list[dict]:
-    return [
-        {"env": "gaussian", "grid": g, "agent": a, "seed": s, "total_timesteps": steps, **overrides}
-        for g in grids for a in agents for s in range(1, seeds + 1)
-    ]
+def _trial(agent: str, seed: int, steps: int, recipes: dict[str, dict] | None, overrides: dict, **cell) -> dict:
+    """A trial's PPO settings: the agent's recipe, then the sweep's overrides, then its cell, seed and budget."""
+    recipe = {k: v for k, v in (recipes or {}).get(agent, {}).items() if k not in ("env", "grid", "train_levels")}
+    return {**recipe, **overrides, **cell, "agent": agent, "seed": seed, "total_timesteps": steps}
 
 
-def generalization_trials(seeds: int, steps: int, sizes=GENERALIZATION_LEVELS, agents=AGENTS, **overrides) -> list[dict]:
-    return [
-        {"env": "terrain", "train_levels": n, "agent": a, "seed": s, "total_timesteps": steps, **overrides}
-        for n in sizes for a in agents for s in range(1, seeds + 1)
-    ]
+def scaling_trials(seeds: int, steps: int, grids=SCALING_GRIDS, agents=AGENTS, recipes=None, **overrides) -> list[dict]:
+    return [_trial(a, s, steps, recipes, overrides, env="gaussian", grid=g)
+            for g in grids for a in agents for s in range(1, seeds + 1)]
 
 
-def run_trial(cfg: dict[str, Any], out_dir: str, heldout_episodes: int = 20) -> dict[str, Any]:
-    """Train one configuration (resuming if it was interrupted) and log held-out curves."""
+def generalization_trials(seeds: int, steps: int, sizes=GENERALIZATION_LEVELS, agents=AGENTS, recipes=None,
+                          **overrides) -> list[dict]:
+    return [_trial(a, s, steps, recipes, overrides, env="terrain", train_levels=n)
+            for n in sizes for a in agents for s in range(1, seeds + 1)]
+
+
+def run_trial(cfg: dict[str, Any], out_dir: str) -> dict[str, Any]:
+    """Train one configuration (resuming if it was interrupted); training logs the held-out curve."""
     import torch
 
-    from ..agents.policy import load_policy
     from ..agents.ppo import PPOConfig, train
-    from ..envs.specs import make_spec
-    from ..evaluation import evaluate
 
     torch.set_num_threads(1)  # one Ray CPU per trial
     out = Path(out_dir)
-    if (out / "agent.pt").is_file():
+    if (out / "result.json").is_file():  # written when the budget is reached, never by an interrupted piece
         return {"trial": out.name, "status": "done-before", **json.loads((out / "result.json").read_text())}
     config = PPOConfig.from_dict(cfg)
-    spec = make_spec(config.env, config.grid)
-    levels = validation_levels(heldout_episodes)
     resume = (out / "checkpoint.pt").is_file()
-    out.mkdir(parents=True, exist_ok=True)
-    heldout_path = out / "heldout.csv"
-    new_file = not heldout_path.is_file()
-    with heldout_path.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=HELDOUT_FIELDS)
-        if new_file:
-            writer.writeheader()
-
-        def on_iteration(stats: dict[str, float]) -> None:
-            it = int(stats["iteration"])
-            if it % config.checkpoint_every and it != config.num_iterations:
-                return
-            policy = load_policy(str(out / "checkpoint.pt"), spec)
-            summary = evaluate(spec, policy, levels=levels, runs=1).summary()
-            writer.writerow({
-                "global_step": int(stats["global_step"]), "iteration": it,
-                "spl": summary["spl"]["mean"], "success": summary["success"]["mean"], "length": summary["length"]["mean"],
-            })
-            f.flush()
-
-        _, final, _ = train(config, out, resume=resume, on_iteration=on_iteration)
+    _, final, interrupted = train(config, out, resume=resume)
     result = {"config": asdict(config), "final": {k: final.get(k) for k in ("global_step", "episode_length", "success")}}
+    if interrupted:
+        return {"trial": out.name, "status": "interrupted", **result}
     (out / "result.json").write_text(json.dumps(result))
     return {"trial": out.name, "status": "resumed" if resume else "trained", **result}
 
 
 def run_sweep(trials: list[dict], out_dir: Path, *, address: str | None = None, cpus_per_trial: float = 1.0,
-              heldout_episodes: int = 20, progress=None) -> list[dict]:
-    """Run every trial as a Ray task; local Ray by default, a cluster with `address`."""
+              parallel: int | None = None, progress=None) -> list[dict]:
+    """Run every trial as a Ray task; local Ray by default (`parallel` trials at once, default one
+    per core), a cluster with `address`."""
     from ..extras import require
 
     ray = require("ray", "sweeps", "vsearch experiment (trials as Ray tasks)")
 
     out_dir.mkdir(parents=True, exist_ok=True)
     if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        local = {"num_cpus": int(parallel * cpus_per_trial)} if parallel and address is None else {}
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False, **local)
     remote = ray.remote(num_cpus=cpus_per_trial)(run_trial)
-    pending = {remote.remote(cfg, str(out_dir / trial_name(cfg)), heldout_episodes): cfg for cfg in trials}
+    pending = {remote.remote(cfg, str(out_dir / trial_name(cfg))): cfg for cfg in trials}
     results = []
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)

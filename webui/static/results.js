@@ -198,6 +198,21 @@ function buildAppendix(figures) {
         h("figcaption", { class: "muted" }, f.caption)))));
 }
 
+/** The thesis's Figs 4.1 and 4.2 from the committed sweeps; each caption carries its budget. */
+function buildSweepFigures(figures) {
+  const section = h("section", { testid: "sweep-figures" }, h("h3", {}, "Figures 4.1 and 4.2"));
+  if (!figures.length) {
+    section.append(h("p", { class: "muted" }, "Not drawn yet: ", h("code", {}, "vsearch experiment plot SWEEP_DIR..."),
+      " draws them from the trials of ", h("code", {}, "vsearch experiment scaling"), " and ",
+      h("code", {}, "generalization"), "."));
+    return section;
+  }
+  section.append(h("div", { class: "curves" }, ...figures.map((f) =>
+    h("figure", {}, h("a", { href: f.url, title: "full size" }, h("img", { src: f.url, alt: f.caption, loading: "lazy" })),
+      h("figcaption", { class: "muted" }, f.caption)))));
+  return section;
+}
+
 async function showPolicies() {
   const box = document.getElementById("policies");
   try {
@@ -224,6 +239,7 @@ async function main() {
       " or POST /api/evaluations; the admin's finished evaluations appear in the table, anyone else's below it."),
     buildBars(data.bars || []),
     buildAnonymous(data.anonymous || []),
+    buildSweepFigures(data.figures || []),
     buildAppendix(data.appendix || []));
   clear(curves);
   if (!data.curves || !data.curves.length) {

@@ -7,6 +7,7 @@ thesis (docs/RULES.md §4.3), the same as the CLI's table.
 
 from __future__ import annotations
 
+import json
 import re
 from datetime import datetime
 from pathlib import Path
@@ -25,6 +26,8 @@ from vsearch_core import thesis
 from vsearch_core.baselines import BASELINES
 from vsearch_core.envs.specs import DEFAULT_GRIDS, NUM_TEST_LEVELS, NUM_TEST_RUNS
 from vsearch_core.experiments import table as table_rules
+from vsearch_core.experiments.sweep_figures import FIGURES as SWEEP_FIGURES
+from vsearch_core.experiments.sweep_figures import caption as figure_caption
 from vsearch_core.experiments.verdicts import load_bar_verdicts
 
 Verdict = Literal["within", "uncertain", "outside"]
@@ -98,6 +101,9 @@ class JudgedResults(Results):
     """The shipped agents against their bars on the test and the fresh block, with paired 95 % intervals."""
     appendix: list[AppendixFigure] = []
     """The thesis's Appendix B and C figures as `vsearch reproduce figures` drew them (committed PNGs)."""
+    figures: list[AppendixFigure] = []
+    """The thesis's Figs 4.1 and 4.2 as `vsearch experiment plot` drew them from the committed sweeps,
+    each caption with its budget beside the thesis's; empty until a sweep is plotted."""
 
 router = APIRouter(prefix="/results", tags=["results"])
 CURVE_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,200}$")
@@ -223,7 +229,7 @@ def results(session: SessionDep, settings: SettingsDep) -> JudgedResults:
     appendix = [AppendixFigure(url=f"/api/results/appendix/{name}.png", caption=caption)
                 for name, caption in APPENDIX_FIGURES.items() if (APPENDIX_DIR / f"{name}.png").is_file()]
     return JudgedResults(rows=rows, thesis=thesis_rows(), curves=curves, anonymous=anonymous[:ANONYMOUS_LISTED], bars=bars,
-                         appendix=appendix)
+                         appendix=appendix, figures=sweep_figures())
 
 
 APPENDIX_DIR = Path(table_rules.__file__).parent / "results"
@@ -241,6 +247,28 @@ def appendix_figure(name: str):
     path = APPENDIX_DIR / f"{name}.png"
     if name not in APPENDIX_FIGURES or not path.is_file():
         raise HTTPException(404, f"no appendix figure {name!r}; there are: {', '.join(APPENDIX_FIGURES)}")
+    return FileResponse(path, media_type="image/png")
+
+
+def sweep_figures() -> list[AppendixFigure]:
+    """Figs 4.1 and 4.2 where they are committed (PNG and JSON), captioned from their JSON."""
+    listed = []
+    for name in SWEEP_FIGURES:
+        png, meta = APPENDIX_DIR / f"{name}.png", APPENDIX_DIR / f"{name}.json"
+        if png.is_file() and meta.is_file():
+            listed.append(AppendixFigure(url=f"/api/results/figures/{name}.png", caption=figure_caption(json.loads(meta.read_text()))))
+    return listed
+
+
+@router.get("/figures/{name}.png", response_class=Response,
+            responses={200: {"content": {"image/png": {}}, "description": "a PNG image"}})
+def sweep_figure(name: str):
+    """Fig. 4.1 or 4.2 as committed under vsearch_core/experiments/results/ by `vsearch experiment plot`."""
+    path = APPENDIX_DIR / f"{name}.png"
+    if name not in SWEEP_FIGURES or not path.is_file():
+        drawn = [n for n in SWEEP_FIGURES if (APPENDIX_DIR / f"{n}.png").is_file()]
+        raise HTTPException(404, f"no figure {name!r}; drawn so far: {', '.join(drawn) or 'none'} "
+                                 "(`vsearch experiment plot` draws them from the sweeps)")
     return FileResponse(path, media_type="image/png")
 
 

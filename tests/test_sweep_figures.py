@@ -1,0 +1,71 @@
+"""`vsearch experiment plot` on hand-written trial folders whose figures are known in advance."""
+
+import json
+
+import numpy as np
+import pytest
+from plots import check_figure
+
+from vsearch_core.envs.specs import SpecError
+from vsearch_core.experiments.sweep_figures import caption, plot_sweeps, still_improving
+
+STEPS = list(range(100, 1001, 100))
+
+
+def write_trial(root, name, config, train_lengths, heldout_lengths=None):
+    trial = root / name
+    trial.mkdir(parents=True)
+    (trial / "config.json").write_text(json.dumps({"total_timesteps": 1000, **config}))
+    rows = ["global_step,iteration,episode_length,success"] + [f"{s},{i + 1},{v},1.0" for i, (s, v) in enumerate(zip(STEPS, train_lengths))]
+    (trial / "progress.csv").write_text("\n".join(rows) + "\n")
+    if heldout_lengths is not None:
+        rows = ["global_step,iteration,sampled_spl,sampled_success,sampled_length"]
+        rows += [f"{s},{i + 1},0.1,0.5,{v}" for i, (s, v) in enumerate(zip(STEPS, heldout_lengths))]
+        (trial / "validation.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_fig_4_2_reports_the_mean_and_std_over_seeds_and_flags_a_curve_still_improving(tmp_path):
+    sweep = tmp_path / "generalization"
+    flat = lambda v: [v] * len(STEPS)  # noqa: E731
+    write_trial(sweep, "terrain-spatial-gdefault-n500-s1", {"env": "terrain", "agent": "spatial", "seed": 1, "train_levels": 500},
+                flat(50), flat(80))
+    write_trial(sweep, "terrain-spatial-gdefault-n500-s2", {"env": "terrain", "agent": "spatial", "seed": 2, "train_levels": 500},
+                flat(70), flat(100))
+    write_trial(sweep, "terrain-temporal-gdefault-nall-s1", {"env": "terrain", "agent": "temporal", "seed": 1, "train_levels": None},
+                list(np.linspace(200, 100, len(STEPS))), flat(120))
+    written = plot_sweeps([sweep], tmp_path / "figs", smooth=1)
+    assert sorted(p.name for p in written) == ["figure-4-2.json", "figure-4-2.png"]
+    check_figure(tmp_path / "figs" / "figure-4-2.png", colours=("blue", "orange"))
+    summary = json.loads((tmp_path / "figs" / "figure-4-2.json").read_text())
+    assert summary["budget"]["seeds_per_cell"] == [1, 2] and summary["budget"]["thesis"]["seeds_per_cell"] == 3
+    (n500, unlimited) = summary["cells"]
+    assert (n500["cell"], n500["agent"], n500["seeds"]) == (500, "spatial", [1, 2])
+    assert n500["train"] == {"final_length": 60.0, "final_length_std": 10.0, "final_success": 1.0, "still_improving": False}
+    assert n500["heldout"] == {"final_length": 90.0, "final_length_std": 10.0, "final_success": 0.5, "still_improving": False}
+    assert (unlimited["cell"], unlimited["agent"]) == ("unlimited", "temporal")
+    assert unlimited["train"]["still_improving"] is True and unlimited["heldout"]["still_improving"] is False
+
+
+def test_the_convergence_rule_is_the_declared_three_percent():
+    steps = np.linspace(0, 1000, 101)
+    assert still_improving(steps, np.where(steps > 900, 96.0, 100.0))  # 4 % lower in the last tenth
+    assert not still_improving(steps, np.where(steps > 900, 98.0, 100.0))  # 2 %: flat enough
+
+
+def test_plot_says_what_to_give_it(tmp_path):
+    with pytest.raises(SpecError, match="not a folder"):
+        plot_sweeps([tmp_path / "nope"], tmp_path / "figs")
+    with pytest.raises(SpecError, match="no trial folders"):
+        plot_sweeps([tmp_path], tmp_path / "figs")
+
+
+def test_the_caption_gives_the_budget_and_what_has_not_finished_or_converged(tmp_path):
+    sweep = tmp_path / "scaling"
+    write_trial(sweep, "a", {"env": "gaussian", "agent": "spatial", "seed": 1, "grid": 10, "total_timesteps": 3_000_000},
+                list(np.linspace(200, 100, len(STEPS))))  # 1,000 of 3M steps, still dropping
+    write_trial(sweep, "b", {"env": "gaussian", "agent": "temporal", "seed": 1, "grid": 15, "total_timesteps": 1000}, [80] * 10)
+    plot_sweeps([sweep], tmp_path / "figs", smooth=1)
+    text = caption(json.loads((tmp_path / "figs" / "figure-4-1.json").read_text()))
+    assert text.startswith("Fig. 4.1: size of the search space (gaussian): 0.001M/3M steps per trial × 1 seed(s) per cell "
+                           "(the thesis: 25M × 4)")
+    assert text.endswith("; still training: 10 spatial; still improving at the end (not converged): 10 spatial")

@@ -1,0 +1,259 @@
+"""`vsearch experiment plot`: the thesis's Figures 4.1 and 4.2 from the sweeps' trial folders.
+
+Both figures are drawn as the thesis draws them: episode length (top) and success rate
+(bottom) against environment steps, one column per cell, one colour per agent, the mean
+± std over the cell's seeds.
+- Fig. 4.1 (`vsearch experiment scaling`): one column per gaussian grid side; the curve is
+  training play (progress.csv).
+- Fig. 4.2 (`vsearch experiment generalization`): one column per terrain training-set size;
+  solid is play on the limited training set (progress.csv), dashed play on held-out
+  validation levels, the unlimited distribution (validation.csv; never the test levels).
+
+A trial still training is drawn as far as it got. The budget (steps per trial and seeds per
+cell, beside the thesis's 25M × 4 or × 3) is written on the figure and in its JSON, and each
+curve that was still improving at its end is flagged there: the figures never extrapolate.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..envs.specs import SpecError
+from ..extras import pyplot
+from ..generated import generated_by, png_metadata
+from .curves import smoothed
+
+FIGURES = {
+    "figure-4-1": {"env": "gaussian", "cell": "grid", "thesis_runs": 4,
+                   "title": "Fig. 4.1: size of the search space (gaussian)"},
+    "figure-4-2": {"env": "terrain", "cell": "train_levels", "thesis_runs": 3,
+                   "title": "Fig. 4.2: number of training levels (terrain)"},
+}
+THESIS_STEPS = 25_000_000
+STILL_IMPROVING = 0.03
+"""A curve whose mean length over the last tenth of its steps is more than 3 % below the tenth
+before it is flagged "still improving": it had not converged when its budget ran out."""
+POINTS = 120
+AGENT_COLOURS = {"temporal": "tab:blue", "spatial": "tab:orange"}
+
+
+@dataclass
+class Trial:
+    """One trial folder: its config and its curves as (steps, values) arrays."""
+
+    path: Path
+    config: dict
+    train: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    heldout: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    steps_done: int = 0
+    """the last logged step (progress.csv), whether or not an episode ended in that iteration"""
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def _columns(rows: list[dict[str, str]], step: str, names: dict[str, str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{our name: (steps, values)} from CSV rows, rows where the value is missing dropped."""
+    out = {}
+    for ours, column in names.items():
+        kept = [r for r in rows if r.get(column) not in (None, "", "nan")]
+        if kept:
+            out[ours] = (np.array([float(r[step]) for r in kept]), np.array([float(r[column]) for r in kept]))
+    return out
+
+
+def read_trial(path: Path) -> Trial:
+    config_path = path / "config.json"
+    if not config_path.is_file():
+        raise SpecError(f"{path} has no config.json; is it a trial folder of `vsearch experiment scaling|generalization`?")
+    trial = Trial(path, json.loads(config_path.read_text()))
+    progress = _rows(path / "progress.csv")
+    trial.train = _columns(progress, "global_step", {"episode_length": "episode_length", "success": "success"})
+    trial.heldout = _columns(_rows(path / "validation.csv"), "global_step",
+                             {"episode_length": "sampled_length", "success": "sampled_success"})
+    trial.steps_done = int(float(progress[-1]["global_step"])) if progress else 0
+    return trial
+
+
+def find_trials(sweep_dirs: list[Path]) -> list[Trial]:
+    """Every trial folder (one holding config.json) directly under the sweep folders given."""
+    trials = []
+    for sweep in sweep_dirs:
+        if not sweep.is_dir():
+            raise SpecError(f"{sweep} is not a folder; give the --out folder of a sweep")
+        trials += [read_trial(p) for p in sorted(sweep.iterdir()) if (p / "config.json").is_file()]
+    if not trials:
+        raise SpecError(f"no trial folders (with config.json) under {', '.join(map(str, sweep_dirs))}")
+    return trials
+
+
+def cell_of(trial: Trial, figure: str) -> int | None:
+    """The column a trial belongs to: its grid side, or its training-set size (None: unlimited)."""
+    value = trial.config.get(FIGURES[figure]["cell"])
+    if FIGURES[figure]["cell"] == "grid":
+        return int(value[0] if isinstance(value, list) else value) if value else 10
+    return int(value) if value else None
+
+
+def band(curves: list[tuple[np.ndarray, np.ndarray]], smooth: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and std over seeds on a common step grid (up to where the shortest seed got)."""
+    curves = [(s, smoothed(v, smooth)) for s, v in curves]
+    start, end = max(s[0] for s, _ in curves), min(s[-1] for s, _ in curves)
+    grid = np.linspace(start, end, POINTS) if end > start else np.array([end])
+    ys = np.stack([np.interp(grid, s, v) for s, v in curves])
+    return grid, ys.mean(axis=0), ys.std(axis=0)
+
+
+def still_improving(steps: np.ndarray, lengths: np.ndarray) -> bool:
+    """The declared convergence rule (STILL_IMPROVING) on a mean length curve."""
+    if len(steps) < 3 or steps[-1] <= steps[0]:
+        return True
+    tenth = (steps[-1] - steps[0]) / 10
+    last = lengths[steps >= steps[-1] - tenth]
+    before = lengths[(steps >= steps[-1] - 2 * tenth) & (steps < steps[-1] - tenth)]
+    if not len(last) or not len(before):
+        return True
+    return float(last.mean()) < (1 - STILL_IMPROVING) * float(before.mean())
+
+
+def _final(values: np.ndarray) -> float:
+    """The mean over the last tenth of a band's points: the figure a reader reads off the curve's end."""
+    return float(values[-max(1, len(values) // 10):].mean())
+
+
+def summarise(trials: list[Trial], figure: str, smooth: int) -> dict:
+    """The figure's numbers: per cell and agent, the seeds, their steps and each curve's end and convergence."""
+    env = FIGURES[figure]["env"]
+    mine = [t for t in trials if t.config.get("env") == env and t.train.get("episode_length")]
+    cells: dict = {}
+    for t in mine:
+        cells.setdefault(cell_of(t, figure), {}).setdefault(t.config["agent"], []).append(t)
+    budgets = sorted({int(t.config.get("total_timesteps", 0)) for t in mine})
+    seeds = sorted({len(ts) for agents in cells.values() for ts in agents.values()})
+    summary = {"figure": figure, "title": FIGURES[figure]["title"], "env": env,
+               "budget": {"steps_per_trial": budgets, "seeds_per_cell": seeds,
+                          "thesis": {"steps_per_trial": THESIS_STEPS, "seeds_per_cell": FIGURES[figure]["thesis_runs"]}},
+               "convergence_rule": f"still improving: mean length over the last tenth of the steps more than "
+                                   f"{STILL_IMPROVING:.0%} below the tenth before it",
+               "cells": []}
+    for cell in sorted(cells, key=lambda c: (c is None, c or 0)):
+        for agent, ts in sorted(cells[cell].items()):
+            entry = {"cell": cell if cell is not None else "unlimited", "agent": agent,
+                     "seeds": [int(t.config.get("seed", 0)) for t in ts],
+                     "steps_done": [t.steps_done for t in ts],
+                     "steps_budget": [int(t.config.get("total_timesteps", 0)) for t in ts],
+                     "recipe": sorted({str(t.config.get("recipe")) for t in ts})}
+            for part in ("train", "heldout"):
+                curves = [getattr(t, part)["episode_length"] for t in ts if getattr(t, part).get("episode_length")]
+                if len(curves) < len(ts):
+                    continue
+                steps, mean, std = band(curves, smooth if part == "train" else 1)
+                succ = band([getattr(t, part)["success"] for t in ts], smooth if part == "train" else 1)[1]
+                entry[part] = {"final_length": round(_final(mean), 2), "final_length_std": round(_final(std), 2),
+                               "final_success": round(_final(succ), 3), "still_improving": still_improving(steps, mean)}
+            summary["cells"].append(entry)
+    return summary
+
+
+def _cell_label(figure: str, cell) -> str:
+    if figure == "figure-4-1":
+        return f"{cell}×{cell}"
+    return "unlimited levels" if cell in (None, "unlimited") else f"{cell} levels"
+
+
+def draw(trials: list[Trial], figure: str, out_dir: Path, *, smooth: int = 20, written_by: str = "") -> tuple[Path, Path] | None:
+    """Write FIGURE.png and FIGURE.json for the trials of that figure's env; None if there are none."""
+    summary = summarise(trials, figure, smooth)
+    if not summary["cells"]:
+        return None
+    plt = pyplot()
+    cells = sorted({c["cell"] for c in summary["cells"]}, key=lambda c: (c == "unlimited", c if c != "unlimited" else 0))
+    fig, axes = plt.subplots(2, len(cells), figsize=(3.6 * len(cells), 6), squeeze=False, sharex="col")
+    env = FIGURES[figure]["env"]
+    for col, cell in enumerate(cells):
+        want = None if cell == "unlimited" else cell
+        ts_by_agent: dict[str, list[Trial]] = {}
+        for t in trials:
+            if t.config.get("env") == env and t.train.get("episode_length") and cell_of(t, figure) == want:
+                ts_by_agent.setdefault(t.config["agent"], []).append(t)
+        for agent, ts in sorted(ts_by_agent.items()):
+            colour = AGENT_COLOURS.get(agent)
+            parts = [("train", "-", smooth)] + ([("heldout", "--", 1)] if figure == "figure-4-2" else [])
+            for part, style, window in parts:
+                if any(not getattr(t, part).get("episode_length") for t in ts):
+                    continue
+                for row, metric in enumerate(("episode_length", "success")):
+                    steps, mean, std = band([getattr(t, part)[metric] for t in ts], window)
+                    where = "training levels" if part == "train" else "held-out levels"
+                    label = f"{agent} (n={len(ts)})" if figure == "figure-4-1" else f"{agent}, {where}"
+                    ax = axes[row][col]
+                    ax.fill_between(steps / 1e6, mean - std, mean + std, color=colour, alpha=0.2)
+                    ax.plot(steps / 1e6, mean, style, color=colour, label=label, linewidth=1.8)
+        axes[0][col].set_title(_cell_label(figure, cell))
+        flagged = [f"{c['agent']}{' held-out' if part == 'heldout' else ''}" for c in summary["cells"] if c["cell"] == cell
+                   for part in ("train", "heldout") if c.get(part, {}).get("still_improving")]
+        if flagged:
+            axes[0][col].text(0.98, 0.98, "still improving:\n" + ", ".join(flagged), transform=axes[0][col].transAxes,
+                              ha="right", va="top", fontsize=7, color="dimgray")
+        axes[1][col].set_xlabel("environment steps (millions)")
+        for row in range(2):
+            axes[row][col].grid(alpha=0.3)
+    axes[0][0].set_ylabel("average episode length")
+    axes[1][0].set_ylabel("success rate")
+    axes[1][0].set_ylim(-0.02, 1.02)
+    for ax in axes[0]:
+        ax.legend(fontsize=7, loc="lower left")
+    budget = summary["budget"]
+    steps_text = "/".join(f"{s / 1e6:.3g}M" for s in budget["steps_per_trial"])
+    seeds_text = "/".join(map(str, budget["seeds_per_cell"]))
+    fig.suptitle(f"{FIGURES[figure]['title']}, mean ± std over seeds\nbudget: {steps_text} steps per trial × "
+                 f"{seeds_text} seed(s) per cell (the thesis: {THESIS_STEPS / 1e6:g}M × {FIGURES[figure]['thesis_runs']})",
+                 fontsize=9)
+    fig.tight_layout()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    png, meta = out_dir / f"{figure}.png", out_dir / f"{figure}.json"
+    fig.savefig(png, dpi=80, metadata=png_metadata(png, generated_by(written_by)))
+    plt.close(fig)
+    meta.write_text(json.dumps({"generated_by": generated_by(written_by), **summary}, indent=2) + "\n")
+    return png, meta
+
+
+def caption(summary: dict) -> str:
+    """One line for a figure's reader: what it shows, its budget beside the thesis's, and what had not converged."""
+    budget = summary["budget"]
+    steps = "/".join(f"{s / 1e6:.3g}M" for s in budget["steps_per_trial"])
+    seeds = "/".join(map(str, budget["seeds_per_cell"]))
+    text = (f"{summary['title']}: {steps} steps per trial × {seeds} seed(s) per cell "
+            f"(the thesis: {budget['thesis']['steps_per_trial'] / 1e6:g}M × {budget['thesis']['seeds_per_cell']})")
+    unfinished = [f"{c['cell']} {c['agent']}" for c in summary["cells"]
+                  if any(done < goal for done, goal in zip(c["steps_done"], c["steps_budget"]))]
+    improving = [f"{c['cell']} {c['agent']}" for c in summary["cells"] if c.get("train", {}).get("still_improving")]
+    if unfinished:
+        text += f"; still training: {', '.join(unfinished)}"
+    if improving:
+        text += f"; still improving at the end (not converged): {', '.join(improving)}"
+    return text
+
+
+def plot_sweeps(sweep_dirs: list[Path], out_dir: Path, *, smooth: int = 20) -> list[Path]:
+    """Both figures from whichever sweeps are given; a figure without trials is skipped."""
+    trials = find_trials(sweep_dirs)
+    written_by = shlex.join(["vsearch", "experiment", "plot", *map(str, sweep_dirs), "--out", str(out_dir)])
+    written = []
+    for figure in FIGURES:
+        files = draw(trials, figure, out_dir, smooth=smooth, written_by=written_by)
+        if files:
+            written += list(files)
+    if not written:
+        raise SpecError("none of these trials has a finished training episode yet; train them further first")
+    return written
