@@ -17,16 +17,29 @@ from ..generated import generated_by, png_metadata
 LABELS = {"episode_return": "average return", "episode_length": "average episode length", "success": "success rate"}
 
 
+def csv_rows(path: Path) -> list[dict[str, str]]:
+    """A training log's rows (progress.csv, validation.csv) as dicts; [] when the file is missing."""
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def curve(rows: list[dict[str, str]], column: str, step: str = "global_step") -> tuple[np.ndarray, np.ndarray]:
+    """(steps, values) of one column of a log, rows where it is missing (no finished episode) dropped."""
+    kept = [r for r in rows if r.get(column) not in (None, "", "nan")]
+    return np.array([float(r[step]) for r in kept]), np.array([float(r[column]) for r in kept])
+
+
 def read_curve(run_dir: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
     """(global_step, metric) of one run, rows without finished episodes dropped."""
     path = run_dir / "progress.csv"
     if not path.is_file():
         raise SpecError(f"{run_dir} has no progress.csv; is it a training run directory?")
-    with path.open() as f:
-        rows = [r for r in csv.DictReader(f) if r.get(metric) not in (None, "", "nan")]
-    if not rows:
+    steps, values = curve(csv_rows(path), metric)
+    if not len(steps):
         raise SpecError(f"{path} has no finished episodes yet")
-    return np.array([float(r["global_step"]) for r in rows]), np.array([float(r[metric]) for r in rows])
+    return steps, values
 
 
 def _label(run_dir: Path) -> str:

@@ -16,7 +16,6 @@ curve that was still improving at its end is flagged there: the figures never ex
 
 from __future__ import annotations
 
-import csv
 import json
 import shlex
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ import numpy as np
 from ..envs.specs import SpecError
 from ..extras import pyplot
 from ..generated import generated_by, png_metadata
-from .curves import smoothed
+from .curves import csv_rows, curve, smoothed
 
 FIGURES = {
     "figure-4-1": {"env": "gaussian", "cell": "grid", "thesis_runs": 4,
@@ -55,21 +54,9 @@ class Trial:
     """the last logged step (progress.csv), whether or not an episode ended in that iteration"""
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with path.open() as f:
-        return list(csv.DictReader(f))
-
-
-def _columns(rows: list[dict[str, str]], step: str, names: dict[str, str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{our name: (steps, values)} from CSV rows, rows where the value is missing dropped."""
-    out = {}
-    for ours, column in names.items():
-        kept = [r for r in rows if r.get(column) not in (None, "", "nan")]
-        if kept:
-            out[ours] = (np.array([float(r[step]) for r in kept]), np.array([float(r[column]) for r in kept]))
-    return out
+def _curves(rows: list[dict[str, str]], names: dict[str, str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{our name: (steps, values)} of the log's columns that have any value."""
+    return {ours: c for ours, column in names.items() if len((c := curve(rows, column))[0])}
 
 
 def read_trial(path: Path) -> Trial:
@@ -77,10 +64,9 @@ def read_trial(path: Path) -> Trial:
     if not config_path.is_file():
         raise SpecError(f"{path} has no config.json; is it a trial folder of `vsearch experiment scaling|generalization`?")
     trial = Trial(path, json.loads(config_path.read_text()))
-    progress = _rows(path / "progress.csv")
-    trial.train = _columns(progress, "global_step", {"episode_length": "episode_length", "success": "success"})
-    trial.heldout = _columns(_rows(path / "validation.csv"), "global_step",
-                             {"episode_length": "sampled_length", "success": "sampled_success"})
+    progress = csv_rows(path / "progress.csv")
+    trial.train = _curves(progress, {"episode_length": "episode_length", "success": "success"})
+    trial.heldout = _curves(csv_rows(path / "validation.csv"), {"episode_length": "sampled_length", "success": "sampled_success"})
     trial.steps_done = int(float(progress[-1]["global_step"])) if progress else 0
     return trial
 

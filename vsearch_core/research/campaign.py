@@ -8,7 +8,6 @@ when a policy ships, to measure the row that stands for it.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import math
@@ -23,7 +22,7 @@ import numpy as np
 
 from ..agents.policy import SHIPPED_DIR
 from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
-from ..experiments.curves import smoothed
+from ..experiments.curves import csv_rows, smoothed
 from ..extras import pyplot
 from ..generated import generated_by, markdown_header, png_metadata
 from ..thesis import shipped_table, thesis_row
@@ -48,13 +47,6 @@ BAR_BASELINE = {
 }
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def _float(value: str | None) -> float:
     try:
         return float(value) if value not in (None, "") else math.nan
@@ -64,7 +56,7 @@ def _float(value: str | None) -> float:
 
 def reference_curve(env: str, agent: str) -> dict[str, np.ndarray]:
     """The thesis authors' training curve (Table 4.1 runs): mean, min and max over their seeds."""
-    rows = [r for r in _rows(REFERENCE_CURVES) if r["env"] == env and r["agent"] == agent]
+    rows = [r for r in csv_rows(REFERENCE_CURVES) if r["env"] == env and r["agent"] == agent]
     return {k: np.array([float(r[k]) for r in rows]) for k in ("step", "length_mean", "length_min", "length_max", "success_mean")}
 
 
@@ -109,8 +101,8 @@ def run_status(run_dir: str | Path) -> RunStatus:
     if not config_path.is_file():
         raise SpecError(f"{run} has no config.json; is it a training run directory?")
     config = json.loads(config_path.read_text())
-    progress = _rows(run / "progress.csv")
-    validation = _rows(run / "validation.csv")
+    progress = csv_rows(run / "progress.csv")
+    validation = csv_rows(run / "validation.csv")
     recent = [r for r in progress[-50:] if not math.isnan(_float(r["episode_length"]))]
     lengths = [_float(r["episode_length"]) for r in recent]
     best = max(validation, key=lambda r: _float(r["sampled_spl"]), default={})
@@ -176,13 +168,13 @@ def history(run_dir: Path, init_from: str | None) -> list[Segment]:
     for link in reversed(chain):
         folder = Path(link["from"]).parent.parent / link["run"]
         progress, validation = (
-            [r for r in _rows(folder / name) if int(r["global_step"]) <= link["env_steps"]]
+            [r for r in csv_rows(folder / name) if int(r["global_step"]) <= link["env_steps"]]
             for name in ("progress.csv", "validation.csv"))
         segments.append(Segment(link["run"], offset, progress, validation))
         offset += link["env_steps"]
     if init_from and not chain:
         return []  # the start cannot be read: its steps are unknown, so the run cannot be placed
-    return segments + [Segment(run_dir.name, offset, _rows(run_dir / "progress.csv"), _rows(run_dir / "validation.csv"))]
+    return segments + [Segment(run_dir.name, offset, csv_rows(run_dir / "progress.csv"), csv_rows(run_dir / "validation.csv"))]
 
 
 def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None = None) -> Path:
@@ -201,7 +193,7 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
     config = json.loads((run / "config.json").read_text())
     # a start that cannot be read: the run alone, from 0 (its own counter)
     segments = history(run, config.get("init_from")) or [
-        Segment(run.name, 0, _rows(run / "progress.csv"), _rows(run / "validation.csv"))]
+        Segment(run.name, 0, csv_rows(run / "progress.csv"), csv_rows(run / "validation.csv"))]
     offset = segments[-1].offset
     ref = reference_curve(status.env, status.agent)
     fig, (ax_len, ax_ok) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
@@ -369,7 +361,7 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
     sampled = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs,
                        on_episode_done=progress).summary(level_uncertainty=True)  # Table 4.1 shows the SE over levels
     argmax = evaluate(spec, load_policy(str(target), spec, deterministic=True), episodes=episodes, runs=1).summary()
-    step_rows = [r for r in _rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
+    step_rows = [r for r in csv_rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
     # a warm-started run (--init-from) counts from 0: the policy's experience includes its start's
     init = config.get("init_from")
     chain = warm_start_chain(init)
@@ -538,7 +530,7 @@ def _start_facts(path: str, mtime_ns: int) -> tuple[dict, int]:
 def wall_seconds_at(run_dir: Path, step: int) -> float | None:
     """The run's training wall time when it reached `step` (its progress.csv; the last row at or before
     the step), or None where the run's log is not there."""
-    rows = [r for r in _rows(run_dir / "progress.csv") if int(r["global_step"]) <= step]
+    rows = [r for r in csv_rows(run_dir / "progress.csv") if int(r["global_step"]) <= step]
     wall = _float(rows[-1]["wall_s"]) if rows else math.nan
     return None if math.isnan(wall) else round(wall, 1)
 
