@@ -112,7 +112,7 @@ def test_scaling_sweep_on_local_ray_trains_from_a_recipe_resumes_and_plots_fig_4
     results = {r["trial"]: r["status"] for r in json.loads((sweep / "sweep.json").read_text())}
     assert results == {trials[0].name: "resumed", trials[1].name: "done-before"}
 
-    out = run_cli("experiment", "plot", str(sweep), "--out", str(tmp_path / "figs"), "--smooth", "1")
+    out = run_cli("experiment", "plot", str(sweep), "--out", str(tmp_path / "figs"), "--smooth-steps", "0")
     assert out.returncode == 0, out.stderr
     assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["figure-4-1.json", "figure-4-1.png"]
     check_figure(tmp_path / "figs" / "figure-4-1.png", colours=("blue",))  # the temporal agent's curves

@@ -33,7 +33,7 @@ def test_fig_4_2_reports_the_mean_and_std_over_seeds_and_flags_a_curve_still_imp
                 flat(70), flat(100))
     write_trial(sweep, "terrain-temporal-gdefault-nall-s1", {"env": "terrain", "agent": "temporal", "seed": 1, "train_levels": None},
                 list(np.linspace(200, 100, len(STEPS))), flat(120))
-    written = plot_sweeps([sweep], tmp_path / "figs", smooth=1)
+    written = plot_sweeps([sweep], tmp_path / "figs", smooth_steps=0)
     assert sorted(p.name for p in written) == ["figure-4-2.json", "figure-4-2.png"]
     check_figure(tmp_path / "figs" / "figure-4-2.png", colours=("blue", "orange"))
     summary = json.loads((tmp_path / "figs" / "figure-4-2.json").read_text())
@@ -64,7 +64,7 @@ def test_the_caption_gives_the_budget_and_what_has_not_finished_or_converged(tmp
     write_trial(sweep, "a", {"env": "gaussian", "agent": "spatial", "seed": 1, "grid": 10, "total_timesteps": 3_000_000},
                 list(np.linspace(200, 100, len(STEPS))))  # 1,000 of 3M steps, still dropping
     write_trial(sweep, "b", {"env": "gaussian", "agent": "temporal", "seed": 1, "grid": 15, "total_timesteps": 1000}, [80] * 10)
-    plot_sweeps([sweep], tmp_path / "figs", smooth=1)
+    plot_sweeps([sweep], tmp_path / "figs", smooth_steps=0)
     text = caption(json.loads((tmp_path / "figs" / "figure-4-1.json").read_text()))
     assert text.startswith("Fig. 4.1: size of the search space (gaussian): 0.001M/3M steps per trial × 1 seed(s) per cell "
                            "(the thesis: 25M × 4)")

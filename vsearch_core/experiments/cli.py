@@ -135,7 +135,9 @@ def cmd_generalization(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from .sweep_figures import plot_sweeps
 
-    for path in plot_sweeps([Path(d) for d in args.sweeps], Path(args.out), smooth=args.smooth):
+    if args.smooth_steps < 0:
+        raise CliError("--smooth-steps must be 0 (no smoothing) or more")
+    for path in plot_sweeps([Path(d) for d in args.sweeps], Path(args.out), smooth_steps=args.smooth_steps):
         print(path)
     return 0
 
@@ -202,5 +204,6 @@ def register(sub) -> None:
     p = esub.add_parser("plot", help="Figs 4.1 and 4.2 from the sweeps' trial folders, their budget written on them")
     p.add_argument("sweeps", nargs="+", metavar="SWEEP_DIR", help="the --out folders of scaling and/or generalization")
     p.add_argument("--out", default="figures", help="folder for figure-4-1.png/.json and figure-4-2.png/.json")
-    p.add_argument("--smooth", type=int, default=20, help="trailing mean over this many training iterations")
+    p.add_argument("--smooth-steps", type=int, default=100_000,
+                   help="training curves: trailing mean over this many env steps (0: none)")
     p.set_defaults(func=cmd_plot)

@@ -39,6 +39,8 @@ STILL_IMPROVING = 0.03
 """A curve whose mean length over the last tenth of its steps is more than 3 % below the tenth
 before it is flagged "still improving": it had not converged when its budget ran out."""
 POINTS = 120
+SMOOTH_STEPS = 100_000
+"""training curves are smoothed over this many env steps: the held-out cadence"""
 AGENT_COLOURS = {"temporal": "tab:blue", "spatial": "tab:orange"}
 
 
@@ -91,9 +93,13 @@ def cell_of(trial: Trial, figure: str) -> int | None:
     return int(value) if value else None
 
 
-def band(curves: list[tuple[np.ndarray, np.ndarray]], smooth: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean and std over seeds on a common step grid (up to where the shortest seed got)."""
-    curves = [(s, smoothed(v, smooth)) for s, v in curves]
+def band(curves: list[tuple[np.ndarray, np.ndarray]], smooth_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and std over seeds on a common step grid (up to where the shortest seed got), each curve
+    first smoothed by a trailing mean over `smooth_steps` env steps (0: none), whatever its rollout size."""
+    def window(steps: np.ndarray) -> int:
+        return max(1, round(smooth_steps / float(np.median(np.diff(steps))))) if len(steps) > 1 else 1
+
+    curves = [(s, smoothed(v, window(s))) for s, v in curves]
     start, end = max(s[0] for s, _ in curves), min(s[-1] for s, _ in curves)
     grid = np.linspace(start, end, POINTS) if end > start else np.array([end])
     ys = np.stack([np.interp(grid, s, v) for s, v in curves])
@@ -117,24 +123,33 @@ def _final(values: np.ndarray) -> float:
     return float(values[-max(1, len(values) // 10):].mean())
 
 
-def summarise(trials: list[Trial], figure: str, smooth: int) -> dict:
-    """The figure's numbers: per cell and agent, the seeds, their steps and each curve's end and convergence."""
-    env = FIGURES[figure]["env"]
-    mine = [t for t in trials if t.config.get("env") == env and t.train.get("episode_length")]
+def grouped(trials: list[Trial], figure: str) -> dict:
+    """{cell: {agent: [trials]}} of the figure's trials that have a training curve, cells in the figure's
+    order (an unlimited training set, "unlimited", last)."""
     cells: dict = {}
-    for t in mine:
-        cells.setdefault(cell_of(t, figure), {}).setdefault(t.config["agent"], []).append(t)
+    for t in trials:
+        if t.config.get("env") == FIGURES[figure]["env"] and t.train.get("episode_length"):
+            cell = cell_of(t, figure)
+            cells.setdefault("unlimited" if cell is None else cell, {}).setdefault(t.config["agent"], []).append(t)
+    order = sorted(cells, key=lambda c: (c == "unlimited", 0 if c == "unlimited" else c))
+    return {c: dict(sorted(cells[c].items())) for c in order}
+
+
+def summarise(trials: list[Trial], figure: str, smooth_steps: int) -> dict:
+    """The figure's numbers: per cell and agent, the seeds, their steps and each curve's end and convergence."""
+    cells = grouped(trials, figure)
+    mine = [t for agents in cells.values() for ts in agents.values() for t in ts]
     budgets = sorted({int(t.config.get("total_timesteps", 0)) for t in mine})
     seeds = sorted({len(ts) for agents in cells.values() for ts in agents.values()})
-    summary = {"figure": figure, "title": FIGURES[figure]["title"], "env": env,
+    summary = {"figure": figure, "title": FIGURES[figure]["title"], "env": FIGURES[figure]["env"],
                "budget": {"steps_per_trial": budgets, "seeds_per_cell": seeds,
                           "thesis": {"steps_per_trial": THESIS_STEPS, "seeds_per_cell": FIGURES[figure]["thesis_runs"]}},
                "convergence_rule": f"still improving: mean length over the last tenth of the steps more than "
                                    f"{STILL_IMPROVING:.0%} below the tenth before it",
                "cells": []}
-    for cell in sorted(cells, key=lambda c: (c is None, c or 0)):
-        for agent, ts in sorted(cells[cell].items()):
-            entry = {"cell": cell if cell is not None else "unlimited", "agent": agent,
+    for cell, agents in cells.items():
+        for agent, ts in agents.items():
+            entry = {"cell": cell, "agent": agent,
                      "seeds": [int(t.config.get("seed", 0)) for t in ts],
                      "steps_done": [t.steps_done for t in ts],
                      "steps_budget": [int(t.config.get("total_timesteps", 0)) for t in ts],
@@ -143,8 +158,9 @@ def summarise(trials: list[Trial], figure: str, smooth: int) -> dict:
                 curves = [getattr(t, part)["episode_length"] for t in ts if getattr(t, part).get("episode_length")]
                 if len(curves) < len(ts):
                     continue
-                steps, mean, std = band(curves, smooth if part == "train" else 1)
-                succ = band([getattr(t, part)["success"] for t in ts], smooth if part == "train" else 1)[1]
+                window = smooth_steps if part == "train" else 0  # held-out scores are few and already means
+                steps, mean, std = band(curves, window)
+                succ = band([getattr(t, part)["success"] for t in ts], window)[1]
                 entry[part] = {"final_length": round(_final(mean), 2), "final_length_std": round(_final(std), 2),
                                "final_success": round(_final(succ), 3), "still_improving": still_improving(steps, mean)}
             summary["cells"].append(entry)
@@ -157,24 +173,19 @@ def _cell_label(figure: str, cell) -> str:
     return "unlimited levels" if cell in (None, "unlimited") else f"{cell} levels"
 
 
-def draw(trials: list[Trial], figure: str, out_dir: Path, *, smooth: int = 20, written_by: str = "") -> tuple[Path, Path] | None:
+def draw(trials: list[Trial], figure: str, out_dir: Path, *, smooth_steps: int = SMOOTH_STEPS,
+         written_by: str = "") -> tuple[Path, Path] | None:
     """Write FIGURE.png and FIGURE.json for the trials of that figure's env; None if there are none."""
-    summary = summarise(trials, figure, smooth)
+    summary = summarise(trials, figure, smooth_steps)
     if not summary["cells"]:
         return None
     plt = pyplot()
-    cells = sorted({c["cell"] for c in summary["cells"]}, key=lambda c: (c == "unlimited", c if c != "unlimited" else 0))
+    cells = grouped(trials, figure)
     fig, axes = plt.subplots(2, len(cells), figsize=(3.6 * len(cells), 6), squeeze=False, sharex="col")
-    env = FIGURES[figure]["env"]
-    for col, cell in enumerate(cells):
-        want = None if cell == "unlimited" else cell
-        ts_by_agent: dict[str, list[Trial]] = {}
-        for t in trials:
-            if t.config.get("env") == env and t.train.get("episode_length") and cell_of(t, figure) == want:
-                ts_by_agent.setdefault(t.config["agent"], []).append(t)
-        for agent, ts in sorted(ts_by_agent.items()):
+    for col, (cell, agents) in enumerate(cells.items()):
+        for agent, ts in agents.items():
             colour = AGENT_COLOURS.get(agent)
-            parts = [("train", "-", smooth)] + ([("heldout", "--", 1)] if figure == "figure-4-2" else [])
+            parts = [("train", "-", smooth_steps)] + ([("heldout", "--", 0)] if figure == "figure-4-2" else [])
             for part, style, window in parts:
                 if any(not getattr(t, part).get("episode_length") for t in ts):
                     continue
@@ -186,25 +197,21 @@ def draw(trials: list[Trial], figure: str, out_dir: Path, *, smooth: int = 20, w
                     ax.fill_between(steps / 1e6, mean - std, mean + std, color=colour, alpha=0.2)
                     ax.plot(steps / 1e6, mean, style, color=colour, label=label, linewidth=1.8)
         axes[0][col].set_title(_cell_label(figure, cell))
+        drawn = ("train", "heldout") if figure == "figure-4-2" else ("train",)
         flagged = [f"{c['agent']}{' held-out' if part == 'heldout' else ''}" for c in summary["cells"] if c["cell"] == cell
-                   for part in ("train", "heldout") if c.get(part, {}).get("still_improving")]
+                   for part in drawn if c.get(part, {}).get("still_improving")]
         if flagged:
             axes[0][col].text(0.98, 0.98, "still improving:\n" + ", ".join(flagged), transform=axes[0][col].transAxes,
                               ha="right", va="top", fontsize=7, color="dimgray")
         axes[1][col].set_xlabel("environment steps (millions)")
+        axes[1][col].set_ylim(-0.02, 1.02)
         for row in range(2):
             axes[row][col].grid(alpha=0.3)
     axes[0][0].set_ylabel("average episode length")
     axes[1][0].set_ylabel("success rate")
-    axes[1][0].set_ylim(-0.02, 1.02)
     for ax in axes[0]:
         ax.legend(fontsize=7, loc="lower left")
-    budget = summary["budget"]
-    steps_text = "/".join(f"{s / 1e6:.3g}M" for s in budget["steps_per_trial"])
-    seeds_text = "/".join(map(str, budget["seeds_per_cell"]))
-    fig.suptitle(f"{FIGURES[figure]['title']}, mean ± std over seeds\nbudget: {steps_text} steps per trial × "
-                 f"{seeds_text} seed(s) per cell (the thesis: {THESIS_STEPS / 1e6:g}M × {FIGURES[figure]['thesis_runs']})",
-                 fontsize=9)
+    fig.suptitle(f"{FIGURES[figure]['title']}, mean ± std over seeds\nbudget: {budget_text(summary)}", fontsize=9)
     fig.tight_layout()
     out_dir.mkdir(parents=True, exist_ok=True)
     png, meta = out_dir / f"{figure}.png", out_dir / f"{figure}.json"
@@ -214,13 +221,18 @@ def draw(trials: list[Trial], figure: str, out_dir: Path, *, smooth: int = 20, w
     return png, meta
 
 
-def caption(summary: dict) -> str:
-    """One line for a figure's reader: what it shows, its budget beside the thesis's, and what had not converged."""
+def budget_text(summary: dict) -> str:
+    """"3M steps per trial × 1 seed(s) per cell (the thesis: 25M × 4)", from a figure's JSON."""
     budget = summary["budget"]
     steps = "/".join(f"{s / 1e6:.3g}M" for s in budget["steps_per_trial"])
     seeds = "/".join(map(str, budget["seeds_per_cell"]))
-    text = (f"{summary['title']}: {steps} steps per trial × {seeds} seed(s) per cell "
+    return (f"{steps} steps per trial × {seeds} seed(s) per cell "
             f"(the thesis: {budget['thesis']['steps_per_trial'] / 1e6:g}M × {budget['thesis']['seeds_per_cell']})")
+
+
+def caption(summary: dict) -> str:
+    """One line for a figure's reader: what it shows, its budget beside the thesis's, and what had not converged."""
+    text = f"{summary['title']}: {budget_text(summary)}"
     unfinished = [f"{c['cell']} {c['agent']}" for c in summary["cells"]
                   if any(done < goal for done, goal in zip(c["steps_done"], c["steps_budget"]))]
     improving = [f"{c['cell']} {c['agent']}" for c in summary["cells"] if c.get("train", {}).get("still_improving")]
@@ -231,13 +243,13 @@ def caption(summary: dict) -> str:
     return text
 
 
-def plot_sweeps(sweep_dirs: list[Path], out_dir: Path, *, smooth: int = 20) -> list[Path]:
+def plot_sweeps(sweep_dirs: list[Path], out_dir: Path, *, smooth_steps: int = SMOOTH_STEPS) -> list[Path]:
     """Both figures from whichever sweeps are given; a figure without trials is skipped."""
     trials = find_trials(sweep_dirs)
     written_by = shlex.join(["vsearch", "experiment", "plot", *map(str, sweep_dirs), "--out", str(out_dir)])
     written = []
     for figure in FIGURES:
-        files = draw(trials, figure, out_dir, smooth=smooth, written_by=written_by)
+        files = draw(trials, figure, out_dir, smooth_steps=smooth_steps, written_by=written_by)
         if files:
             written += list(files)
     if not written:
