@@ -72,6 +72,8 @@ def cmd_probe(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace, trials: list[dict]) -> int:
     from .sweeps import run_sweep
 
+    if args.parallel is not None and args.parallel < 1:
+        raise CliError("--parallel must be at least 1")
     print(f"{len(trials)} trials → {args.out} (Ray {'at ' + args.address if args.address else 'local'})", file=sys.stderr)
 
     def progress(result):
@@ -79,8 +81,6 @@ def _sweep(args: argparse.Namespace, trials: list[dict]) -> int:
         print(f"  {result['trial']}: {result['status']} · step {final.get('global_step')} · "
               f"length {final.get('episode_length')} · success {final.get('success')}", file=sys.stderr)
 
-    if args.parallel is not None and args.parallel < 1:
-        raise CliError("--parallel must be at least 1")
     run_sweep(trials, Path(args.out), address=args.address, parallel=args.parallel, progress=progress)
     return 0
 
@@ -204,6 +204,6 @@ def register(sub) -> None:
     p = esub.add_parser("plot", help="Figs 4.1 and 4.2 from the sweeps' trial folders, their budget written on them")
     p.add_argument("sweeps", nargs="+", metavar="SWEEP_DIR", help="the --out folders of scaling and/or generalization")
     p.add_argument("--out", default="figures", help="folder for figure-4-1.png/.json and figure-4-2.png/.json")
-    p.add_argument("--smooth-steps", type=int, default=100_000,
+    p.add_argument("--smooth-steps", type=int, default=HELDOUT_EVERY,
                    help="training curves: trailing mean over this many env steps (0: none)")
     p.set_defaults(func=cmd_plot)

@@ -27,6 +27,7 @@ from ..envs.specs import SpecError
 from ..extras import pyplot
 from ..generated import generated_by, png_metadata
 from .curves import csv_rows, curve, smoothed
+from .sweeps import HELDOUT_EVERY
 
 FIGURES = {
     "figure-4-1": {"env": "gaussian", "cell": "grid", "thesis_runs": 4,
@@ -39,7 +40,7 @@ STILL_IMPROVING = 0.03
 """A curve whose mean length over the last tenth of its steps is more than 3 % below the tenth
 before it is flagged "still improving": it had not converged when its budget ran out."""
 POINTS = 120
-SMOOTH_STEPS = 100_000
+SMOOTH_STEPS = HELDOUT_EVERY
 """training curves are smoothed over this many env steps: the held-out cadence"""
 AGENT_COLOURS = {"temporal": "tab:blue", "spatial": "tab:orange"}
 
