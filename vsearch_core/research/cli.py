@@ -332,6 +332,7 @@ def cmd_campaign_ship(args: argparse.Namespace) -> int:
     if args.by == "length" and not args.candidates:
         raise CliError("--by length scores files afresh on the validation levels; name them with --candidates "
                        "(e.g. --candidates best.pt checkpoint.pt): best.pt was chosen by SPL")
+    pin_evaluation_threads()  # the shipped figures do not move with the core count (docs/RULES.md §4.5)
     # the bar counts the sampled test episodes, the bulk of the work (validation and argmax play come before and after)
     with tqdm(total=NUM_TEST_LEVELS * args.runs, desc=f"ship {Path(args.run_dir).name}", unit="ep", file=sys.stderr,
               disable=args.quiet) as bar:
@@ -340,6 +341,65 @@ def cmd_campaign_ship(args: argparse.Namespace) -> int:
                       candidates=args.candidates or (), validation_episodes=args.validation_episodes, by=args.by)
     print(json.dumps(result))
     return 0 if result["shipped"] else 1
+
+
+def _num(value: float | None, digits: int) -> str:
+    """A figure, or '-' where there is none (a length when no episode was won)."""
+    return "-" if value is None or value != value else f"{value:.{digits}f}"
+
+
+def _fmt_spread(stat: dict, digits: int) -> str:
+    return "-" if stat["mean"] is None else f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+
+
+def cmd_campaign_seeds(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..thesis import SHIPPED_TABLE
+    from .seeds import score_row, ship_row
+
+    if args.validation_episodes < 1:
+        raise CliError("--validation-episodes must be at least 1")
+    runs = campaign_run_dirs(args.run_dirs)
+    pin_evaluation_threads()
+    # the bar counts candidate files scored on validation (the test play of --ship follows)
+    with tqdm(total=len(runs) * len(args.candidates), desc="seeds on validation", unit="file", file=sys.stderr,
+              disable=args.quiet) as bar:
+        kwargs = {"candidates": args.candidates, "validation_episodes": args.validation_episodes,
+                  "on_scored": bar.update}
+        if args.ship:
+            result = ship_row(runs, runs=args.runs, table_json=None if args.no_table else SHIPPED_TABLE, **kwargs)
+            row = result["seeds"] if result.get("shipped") else result
+        else:
+            result = row = score_row(runs, **kwargs)
+    if args.json:
+        print(json.dumps(result))
+        return 0 if result.get("shipped", True) else 1
+    print(f"{row['env']} {row['agent']}, recipe {row['recipe']}; {row['validation_episodes']} validation levels "
+          f"({row['validation_levels']}), sampled play")
+    print(f"{'run':<28}{'seed':>5}{'steps':>12}{'budget':>12}  {'file':<14}{'SPL':>7}{'success':>9}{'length':>8}"
+          + ("" if not args.ship else f"{'test length':>13}"))
+    for s in row["seeds"]:
+        v = s["validation"]
+        test = "" if "test" not in s else f"{_num(s['test']['length']['mean'], 1):>13}"
+        print(f"{Path(s['run']).name:<28}{s['seed']:>5}{s['trained_steps']:>12,}{s['budget'] or 0:>12,}  {s['file']:<14}"
+              f"{v['spl']:>7.3f}{v['success']:>9.3f}{_num(v['length'], 1):>8}{test}")
+    val = row["validation"]
+    print(f"over {len(row['seeds'])} seeds (mean ± std): SPL {_fmt_spread(val['spl'], 3)}, success "
+          f"{_fmt_spread(val['success'], 3)}, length {_fmt_spread(val['length'], 1)}")
+    if "test" in row:
+        t = row["test"]
+        print(f"test, over seeds: SPL {_fmt_spread(t['spl'], 3)}, success {_fmt_spread(t['success'], 3)}, "
+              f"length {_fmt_spread(t['length'], 1)}")
+    ships = row["ships"]
+    print(f"rule: {row['rule']}")
+    print("ships: " + ("none (no seed has the bar's success)" if ships is None else
+                       f"{Path(ships['run']).name}/{ships['file']}")
+          + ("" if row["final"] else " — not final: the row needs every seed at its budget (and 3 seeds) to ship"))
+    if args.ship and not result.get("shipped"):
+        print(f"not shipped: {result.get('reason')}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_agents_export(args: argparse.Namespace) -> int:
@@ -408,6 +468,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                          "success, e.g. 0.98; needs --candidates)")
     add_quiet_option(sh)
     sh.set_defaults(func=cmd_campaign_ship)
+    se = camp_sub.add_parser("seeds", help="a row's training seeds on the validation levels: each seed's figures, their "
+                                            "mean ± std, and the seed the shipping rule picks; --ship ships it")
+    se.add_argument("run_dirs", nargs="+", help="the row's seed runs, one recipe, e.g. campaign/gaussian_spatial_s2?")
+    se.add_argument("--candidates", nargs="+", default=["best.pt", "checkpoint.pt"], metavar="FILE",
+                    help="each seed's files to score; a seed stands by its best (default best.pt checkpoint.pt)")
+    se.add_argument("--validation-episodes", type=int, default=300,
+                    help="validation levels each file plays (default 300, the shipping rule's)")
+    se.add_argument("--ship", action="store_true",
+                    help="once every seed is at its budget: ship the rule's seed and measure every seed on the test "
+                         "levels, once; metrics.json records them under the row's `seeds` key")
+    se.add_argument("--runs", type=int, default=NUM_TEST_RUNS, help="sampled test runs with --ship")
+    se.add_argument("--no-table", action="store_true", help="with --ship, leave the shipped Table 4.1 as it is")
+    add_json_option(se)
+    add_quiet_option(se)
+    se.set_defaults(func=cmd_campaign_seeds)
     ar = camp_sub.add_parser("archive", help="take a finished run's checkpoints out of the tree; archive.json keeps "
                                              "their steps, chain facts and the commit that restores each")
     ar.add_argument("run_dirs", nargs="+", help="campaign run directories that no longer train")

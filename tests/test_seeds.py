@@ -1,0 +1,123 @@
+"""A row over its training seeds: the recipe check, the shipping rule, mean ± std over seeds, and shipping once final."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from vsearch_core.agents.ppo import PPOConfig, train
+from vsearch_core.cli import main
+from vsearch_core.envs.specs import SpecError
+from vsearch_core.research import seeds as seeds_module
+from vsearch_core.research.seeds import check_row, score_row, ship_row
+
+
+def _seed_run(root, seed, **overrides):
+    """A 32-step gaussian temporal run: one recipe, this seed."""
+    run = root / f"gaussian_temporal_s{seed}"
+    config = dict(env="gaussian", agent="temporal", num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1,
+                  total_timesteps=32, seed=seed, validate_every=32, validation_episodes=2)
+    train(PPOConfig(**{**config, **overrides}), run)
+    return run
+
+
+@pytest.fixture(scope="module")
+def row(tmp_path_factory):
+    root = tmp_path_factory.mktemp("row")
+    return [_seed_run(root, s) for s in (21, 22, 23)]
+
+
+def test_a_rows_seeds_share_one_recipe_and_differ_in_the_seed(row, tmp_path):
+    assert [s.seed for s in check_row(row)] == [21, 22, 23]
+    other = _seed_run(tmp_path, 24, ent_coef=0.02)
+    with pytest.raises(SpecError, match="not a seed of .* ent_coef 0.01 against 0.02"):
+        check_row([*row, other])
+    with pytest.raises(SpecError, match="named twice"):
+        check_row([row[0], row[0]])
+    with pytest.raises(SpecError, match="name a row's seed runs"):
+        check_row([])
+
+
+def test_the_rule_takes_the_shortest_seed_with_the_bars_success(row, monkeypatch):
+    # known answers: per seed and file, the validation figures the rule orders
+    fixed = {
+        ("gaussian_temporal_s21", "best.pt"): {"spl": 0.30, "success": 0.97, "length": 90.0},
+        ("gaussian_temporal_s21", "checkpoint.pt"): {"spl": 0.20, "success": 0.96, "length": 80.0},
+        ("gaussian_temporal_s22", "best.pt"): {"spl": 0.50, "success": 0.90, "length": 40.0},  # below 0.95
+        ("gaussian_temporal_s22", "checkpoint.pt"): {"spl": 0.40, "success": 0.80, "length": 50.0},
+        ("gaussian_temporal_s23", "best.pt"): {"spl": 0.25, "success": 0.99, "length": 85.0},
+        ("gaussian_temporal_s23", "checkpoint.pt"): {"spl": 0.10, "success": 0.90, "length": 30.0},
+    }
+    monkeypatch.setattr(seeds_module, "validation_score", lambda spec, path, levels: fixed[(path.parent.name, path.name)])
+    result = score_row(row, validation_episodes=3)
+    by_seed = {s["seed"]: s for s in result["seeds"]}
+    # each seed stands by its shortest file with the bar's success (0.95 for a temporal row) ...
+    assert by_seed[21]["file"] == "checkpoint.pt" and by_seed[23]["file"] == "best.pt"
+    # ... or, with none, by its best SPL, and it cannot ship
+    assert by_seed[22]["file"] == "best.pt" and not by_seed[22]["meets_success"]
+    assert result["ships"]["seed"] == 21 and result["ships"]["file"] == "checkpoint.pt"
+    # the row's figures: mean and population std over the three seeds' own figures
+    length = result["validation"]["length"]
+    assert length["n"] == 3 and length["mean"] == pytest.approx((80 + 40 + 85) / 3)
+    assert length["std"] == pytest.approx(((80 - 68.333333) ** 2 + (40 - 68.333333) ** 2 + (85 - 68.333333) ** 2) ** 0.5 / 3 ** 0.5)
+    assert result["validation_levels"] == "999000000..999000002" and result["final"]
+    fixed = {k: {**v, "success": 0.5} for k, v in fixed.items()}
+    assert score_row(row, validation_episodes=3)["ships"] is None
+
+
+def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path, monkeypatch):
+    import vsearch_core.research.campaign as campaign
+
+    # 32-step policies are far from the bar: fix their validation figures so that s22's
+    # checkpoint.pt is the rule's pick; the test play below is real
+    def fixed(spec, path, levels):
+        if (path.parent.name, path.name) == ("gaussian_temporal_s22", "checkpoint.pt"):
+            return {"spl": 0.3, "success": 1.0, "length": 50.0}
+        return {"spl": 0.2, "success": 0.96, "length": 60.0}
+
+    monkeypatch.setattr(seeds_module, "validation_score", fixed)
+    monkeypatch.setattr(campaign, "validation_score", fixed)
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    result = ship_row(row, shipped_dir=shipped, episodes=2, runs=1, validation_episodes=2)
+    assert result["shipped"] and result["seed"] == 22 and "checkpoint.pt" in result["chosen_on"]
+    entry = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
+    assert entry["seed"] == 22 and entry["seeds"]["ships"] == {"run": str(row[1]), "seed": 22, "file": "checkpoint.pt"}
+    recorded = entry["seeds"]
+    assert [s["seed"] for s in recorded["seeds"]] == [21, 22, 23] and recorded["final"]
+    # every seed played the test levels once, and the row's test figure is the spread over them
+    assert all(s["test"]["episodes"] == 2 and s["test"]["runs"] == 1 for s in recorded["seeds"])
+    spl = [s["test"]["spl"]["mean"] for s in recorded["seeds"]]
+    assert recorded["test"]["spl"]["mean"] == pytest.approx(sum(spl) / 3)
+    # the shipped seed's own test figure is the one the row's entry shows
+    assert entry["test"]["spl"]["mean"] == pytest.approx(recorded["seeds"][1]["test"]["spl"]["mean"])
+
+
+def test_ship_row_waits_for_final_seeds_and_three_of_them(row, tmp_path):
+    # the same three seeds with a budget of 64 steps: each stopped at 32, so none is final
+    unfinished = []
+    for run in row:
+        copy = tmp_path / run.name
+        shutil.copytree(run, copy)
+        config = json.loads((copy / "config.json").read_text())
+        (copy / "config.json").write_text(json.dumps({**config, "total_timesteps": 64}))
+        unfinished.append(copy)
+    assert not score_row(unfinished, validation_episodes=2)["final"]
+    with pytest.raises(SpecError, match="still training: .*gaussian_temporal_s21 \\(32 of 64 steps\\)"):
+        ship_row(unfinished, shipped_dir=tmp_path, episodes=2, runs=1, validation_episodes=2)
+    with pytest.raises(SpecError, match="over 3 seeds"):
+        ship_row(row[:2], shipped_dir=tmp_path, episodes=2, runs=1, validation_episodes=2)
+
+
+def test_campaign_seeds_cli_prints_each_seed_and_the_rows_spread(row, capsys):
+    assert main(["campaign", "seeds", *map(str, row), "--validation-episodes", "2", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"gaussian_temporal_s{s}" in out for s in (21, 22, 23))
+    assert "over 3 seeds (mean ± std)" in out and "rule: the shortest mean validation length" in out
+    assert main(["campaign", "seeds", *map(str, row), "--validation-episodes", "2", "--quiet", "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)["seeds"]) == 3
+    for bad, message in ((["--validation-episodes", "0"], "at least 1"), (["--candidates", "../best.pt"], "names of files")):
+        assert main(["campaign", "seeds", *map(str, row), "--quiet", *bad]) == 2
+        assert message in capsys.readouterr().err

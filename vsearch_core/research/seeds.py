@@ -1,0 +1,164 @@
+"""A Table 4.1 agent row over its training seeds: each seed's figures, their mean ± std, and the seed that ships.
+
+A row's seeds are independent runs of one recipe (`campaign/recipes/ENV_AGENT.toml`) that
+differ only in `--seed`. The thesis's ± is over training seeds, so a row reports the mean and
+std over its seeds of each seed's own figure. Which seed ships is fixed before the seeds finish
+(docs/RULES.md §4.5, campaign/README): the shortest mean length on the validation levels among
+the seeds with the bar's success. Everything here is chosen on validation levels; the test
+levels are played only by `ship_row`, once the row is final.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
+from .campaign import BAR_BASELINE, SHIPPED_DIR, _exclusive, run_status, ship, validation_score
+
+ROW_SEEDS = 3  # the thesis's Table 4.1 rows are over 3 training seeds
+SEED_VALIDATION_EPISODES = 300  # the shipping rule's validation levels (campaign/README)
+# config keys that may differ between seeds of one recipe
+_PER_SEED = {"seed", "init_from"}
+METRICS = ("spl", "success", "length")
+
+
+def _merit(score: dict[str, float], need_success: float) -> tuple[bool, float]:
+    """The rule's order, higher first: weights with the bar's success before those without;
+    among the first the shorter mean length, among the second the higher SPL."""
+    length = score["length"]
+    ok = score["success"] >= need_success and length is not None and not math.isnan(length)
+    return (True, -length) if ok else (False, score["spl"])
+
+
+def _spread(values: Sequence[float]) -> dict[str, float | None]:
+    """Mean and population std (the thesis's ±, as Table 4.1's other rows) of the values there are
+    (a length is None or NaN where a seed won no episode)."""
+    finite = [v for v in values if v is not None and not math.isnan(v)]
+    if not finite:
+        return {"mean": None, "std": None, "n": 0}
+    return {"mean": float(np.mean(finite)), "std": float(np.std(finite)), "n": len(finite)}
+
+
+def check_row(run_dirs: Sequence[str | Path]) -> list:
+    """The runs' statuses, after checking they are one row's seeds: the same env, agent and
+    recipe, every PPO setting equal but the seed, and no seed twice."""
+    if not run_dirs:
+        raise SpecError("name a row's seed runs, e.g. campaign/gaussian_spatial_s21 campaign/gaussian_spatial_s22")
+    statuses = [run_status(r) for r in run_dirs]
+    configs = [json.loads((s.run_dir / "config.json").read_text()) for s in statuses]
+    first = configs[0]
+    for status, config in zip(statuses[1:], configs[1:]):
+        differ = sorted(k for k in set(first) | set(config) if k not in _PER_SEED and first.get(k) != config.get(k))
+        if differ:
+            raise SpecError(f"{status.run_dir} is not a seed of {statuses[0].run_dir}'s recipe: "
+                            f"{', '.join(f'{k} {first.get(k)!r} against {config.get(k)!r}' for k in differ)}")
+    seeds = [s.seed for s in statuses]
+    if len(set(seeds)) != len(seeds):
+        raise SpecError(f"a seed is named twice: {seeds}")
+    if any(c.get("init_from") for c in configs):
+        raise SpecError("a row's seeds train from scratch; "
+                        + ", ".join(str(s.run_dir) for s, c in zip(statuses, configs) if c.get("init_from"))
+                        + " is warm-started (--init-from)")
+    return statuses
+
+
+def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] = ("best.pt", "checkpoint.pt"),
+              validation_episodes: int = SEED_VALIDATION_EPISODES,
+              on_scored: Callable[[], None] | None = None) -> dict:
+    """Score each seed's candidate files on the same validation levels (sampled play, one run).
+
+    Each seed stands by its best candidate in the rule's order (`_merit`), and the row's
+    figures are the mean ± std of those over the seeds. The seed that ships is the best of
+    them in the same order, if any has the bar's success. `final` says whether every seed has
+    reached its step budget, which `ship_row` needs.
+    """
+    from ..agents.checkpoint import load_checkpoint
+    from ..envs.specs import validation_levels
+
+    bad = [c for c in candidates if Path(c).name != c]
+    if bad:
+        raise SpecError(f"--candidates takes names of files in each seed's run, e.g. best.pt checkpoint.pt; not {', '.join(bad)}")
+    statuses = check_row(run_dirs)
+    env, agent = statuses[0].env, statuses[0].agent
+    config = json.loads((statuses[0].run_dir / "config.json").read_text())
+    need_success = BAR_BASELINE[(env, agent)][1]
+    spec = make_spec(env)
+    levels = validation_levels(validation_episodes)
+    seeds = []
+    for status in statuses:
+        run = status.run_dir
+        present = [c for c in candidates if (run / c).is_file()]
+        if not present:
+            raise SpecError(f"{run} has none of {', '.join(candidates)}: an archived run's files come back with "
+                            f"vsearch campaign restore {run} --files {' '.join(candidates)}")
+        scores = {}
+        for name in present:
+            scores[name] = {**validation_score(spec, run / name, levels),
+                            "env_steps": int(load_checkpoint(run / name)["global_step"])}
+            if on_scored:
+                on_scored()
+        chosen = max(scores, key=lambda n: _merit(scores[n], need_success))
+        budget = config.get("total_timesteps")
+        seeds.append({
+            "run": str(run), "seed": status.seed, "trained_steps": status.global_step, "budget": budget,
+            "final": budget is not None and status.global_step >= budget,
+            "file": chosen, "validation": scores[chosen], "candidates": scores,
+            "meets_success": bool(_merit(scores[chosen], need_success)[0]),
+        })
+    eligible = [s for s in seeds if s["meets_success"]]
+    shipping = max(eligible, key=lambda s: _merit(s["validation"], need_success)) if eligible else None
+    return {
+        "env": env, "agent": agent, "recipe": config.get("recipe"),
+        "rule": (f"the shortest mean validation length among the seeds with success >= {need_success} "
+                 f"(each seed by the best of {', '.join(candidates)}, in the same order)"),
+        "validation_levels": f"{levels[0]}..{levels[-1]}", "validation_episodes": len(levels),
+        "final": all(s["final"] for s in seeds) and len(seeds) >= ROW_SEEDS,
+        "seeds": seeds,
+        "validation": {m: _spread([s["validation"][m] for s in seeds]) for m in METRICS},
+        "ships": None if shipping is None else {"run": shipping["run"], "seed": shipping["seed"], "file": shipping["file"]},
+    }
+
+
+def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR, episodes: int = NUM_TEST_LEVELS,
+             runs: int = NUM_TEST_RUNS, table_json: Path | None = None, min_seeds: int = ROW_SEEDS,
+             progress: Callable[[], None] | None = None, **score_kwargs) -> dict:
+    """Once a row's seeds are final: ship the seed the rule picks and measure every seed's test figures once.
+
+    The shipped file's entry in metrics.json gains a `seeds` key: each seed's validation and
+    test figures and their mean ± std over seeds (the thesis's ±).
+    """
+    from ..agents.policy import load_policy
+    from ..evaluation import evaluate
+
+    row = score_row(run_dirs, **score_kwargs)
+    unfinished = [f"{s['run']} ({s['trained_steps']:,} of {s['budget']:,} steps)" for s in row["seeds"] if not s["final"]]
+    if unfinished:
+        raise SpecError("a row ships once its seeds are final; still training: " + ", ".join(unfinished))
+    if len(row["seeds"]) < min_seeds:
+        raise SpecError(f"a row ships over {min_seeds} seeds (the thesis's); {len(row['seeds'])} given")
+    if row["ships"] is None:
+        return {"shipped": False, "reason": f"no seed reaches the bar's success on {row['validation_levels']}", **row}
+    spec = make_spec(row["env"])
+    for s in row["seeds"]:
+        policy = load_policy(str(Path(s["run"]) / s["file"]), spec)
+        summary = evaluate(spec, policy, episodes=episodes, runs=runs,
+                           on_episode_done=(lambda *_: progress()) if progress else None).summary()
+        s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
+    row["test"] = {m: _spread([s["test"][m]["mean"] for s in row["seeds"]]) for m in METRICS}
+    chosen = row["ships"]
+    # the rule, not a comparison with the file shipped before (another recipe), decides: force
+    entry = ship(chosen["run"], shipped_dir=shipped_dir, force=True, episodes=episodes, runs=runs,
+                 table_json=table_json, candidates=[chosen["file"]], by="length",
+                 validation_episodes=row["validation_episodes"])
+    name = f"{row['env']}_{row['agent']}"
+    with _exclusive(shipped_dir):
+        path = shipped_dir / "metrics.json"
+        metrics = json.loads(path.read_text())
+        metrics[name]["seeds"] = row
+        path.write_text(json.dumps(metrics, indent=2) + "\n")
+    return {**entry, "seeds": row}
