@@ -11,7 +11,7 @@ from vsearch_core.agents.ppo import PPOConfig, train
 from vsearch_core.cli import main
 from vsearch_core.envs.specs import SpecError
 from vsearch_core.research import seeds as seeds_module
-from vsearch_core.research.seeds import check_row, score_row, ship_row
+from vsearch_core.research.seeds import check_row, over_seeds, score_row, ship_row
 
 
 def _seed_run(root, seed, **overrides):
@@ -81,7 +81,9 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     monkeypatch.setattr(campaign, "validation_score", fixed)
     shipped = tmp_path / "shipped"
     shipped.mkdir()
-    result = ship_row(row, shipped_dir=shipped, episodes=2, runs=1, validation_episodes=2)
+    table = tmp_path / "table-4-1.json"
+    table.write_text(json.dumps({"levels": 2, "runs": 1, "rows": [{"env": "gaussian", "agent": "temporal", "note": "old"}]}))
+    result = ship_row(row, shipped_dir=shipped, episodes=2, runs=1, validation_episodes=2, table_json=table)
     assert result["shipped"] and result["seed"] == 22 and "checkpoint.pt" in result["chosen_on"]
     entry = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
     assert entry["seed"] == 22 and entry["seeds"]["ships"] == {"run": str(row[1]), "seed": 22, "file": "checkpoint.pt"}
@@ -93,6 +95,21 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     assert recorded["test"]["spl"]["mean"] == pytest.approx(sum(spl) / 3)
     # the shipped seed's own test figure is the one the row's entry shows
     assert entry["test"]["spl"]["mean"] == pytest.approx(recorded["seeds"][1]["test"]["spl"]["mean"])
+    # Table 4.1's row is the spread over seeds, its SE formed as the thesis's (seeds' std/√3, levels' sd/√levels)
+    (table_row,) = json.loads(table.read_text())["rows"]
+    cell = table_row["spl"]["ours"]
+    assert cell["n_seeds"] == 3 and cell["mean"] == pytest.approx(recorded["test"]["spl"]["mean"])
+    assert cell["se"] == pytest.approx((cell["std"] ** 2 / 3 + cell["sd_levels"] ** 2 / cell["n_levels"]) ** 0.5)
+    assert table_row["note"].startswith("mean ± std over 3 training seeds (s21, s22, s23)") and "ships s22" in table_row["note"]
+
+
+def test_over_seeds_forms_a_cell_as_the_thesis_forms_its_own():
+    cells = [{"mean": m, "std": 0.0, "sd_levels": sd, "n_levels": 100} for m, sd in ((70.0, 20.0), (80.0, 30.0), (90.0, 40.0))]
+    cell = over_seeds(cells, 100)
+    assert cell["mean"] == pytest.approx(80.0) and cell["std"] == pytest.approx((200 / 3) ** 0.5)
+    assert cell["sd_levels"] == pytest.approx(30.0)
+    assert cell["se"] == pytest.approx(((200 / 3) / 3 + 30.0**2 / 100) ** 0.5)
+    assert over_seeds([{"mean": None, "std": None}], 100)["se"] is None
 
 
 def test_ship_row_waits_for_final_seeds_and_three_of_them(row, tmp_path):

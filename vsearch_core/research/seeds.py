@@ -44,6 +44,21 @@ def _spread(values: Sequence[float]) -> dict[str, float | None]:
     return {"mean": float(np.mean(finite)), "std": float(np.std(finite)), "n": len(finite)}
 
 
+def over_seeds(cells: Sequence[dict], episodes: int) -> dict:
+    """One Table 4.1 cell from each seed's test cell: the mean and std over seeds (the thesis's ±),
+    and the standard error of that mean as docs/RULES.md §4.3 forms the thesis's own: the seeds'
+    spread over √n and the levels' (their mean per-level sd over √levels)."""
+    spread = _spread([c["mean"] for c in cells])
+    levels_sd = [c["sd_levels"] for c in cells if c.get("sd_levels") is not None]
+    if spread["mean"] is None or not levels_sd:
+        return {**spread, "se": None, "sd_levels": None}
+    sd_levels = float(np.mean(levels_sd))
+    # a length counts the levels won, which can be fewer than the levels played
+    n_levels = min((c["n_levels"] for c in cells if c.get("n_levels")), default=episodes)
+    se = math.sqrt(spread["std"] ** 2 / spread["n"] + sd_levels**2 / n_levels)
+    return {**spread, "se": se, "sd_levels": sd_levels, "n_levels": n_levels, "n_seeds": spread["n"]}
+
+
 def check_row(run_dirs: Sequence[str | Path]) -> list:
     """The runs' statuses, after checking they are one row's seeds: the same env, agent and
     recipe, every PPO setting equal but the seed, and no seed twice."""
@@ -147,15 +162,23 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
     for s in row["seeds"]:
         policy = load_policy(str(Path(s["run"]) / s["file"]), spec)
         summary = evaluate(spec, policy, episodes=episodes, runs=runs,
-                           on_episode_done=(lambda *_: progress()) if progress else None).summary()
+                           on_episode_done=(lambda *_: progress()) if progress else None).summary(level_uncertainty=True)
         s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
-    row["test"] = {m: _spread([s["test"][m]["mean"] for s in row["seeds"]]) for m in METRICS}
+    row["test"] = {m: over_seeds([s["test"][m] for s in row["seeds"]], episodes) for m in METRICS}
     chosen = row["ships"]
     # the rule, not a comparison with the file shipped before (another recipe), decides: force
     entry = ship(chosen["run"], shipped_dir=shipped_dir, force=True, episodes=episodes, runs=runs,
-                 table_json=table_json, candidates=[chosen["file"]], by="length",
+                 table_json=None, candidates=[chosen["file"]], by="length",
                  validation_episodes=row["validation_episodes"])
     name = f"{row['env']}_{row['agent']}"
+    if table_json is not None:
+        from ..experiments.table import record_row
+        from .campaign import _table_note
+
+        names = ", ".join(f"s{s['seed']}" for s in row["seeds"])
+        note = (f"mean ± std over {len(row['seeds'])} training seeds ({names}) of {row['recipe']}, each on the "
+                f"test levels once; ships s{chosen['seed']}: " + _table_note(entry))
+        record_row({"kind": "agent", **row["test"]}, row["env"], row["agent"], note, table_json)
     with _exclusive(shipped_dir):
         path = shipped_dir / "metrics.json"
         metrics = json.loads(path.read_text())
