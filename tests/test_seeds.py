@@ -95,6 +95,10 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     assert recorded["test"]["spl"]["mean"] == pytest.approx(sum(spl) / 3)
     # the shipped seed's own test figure is the one the row's entry shows
     assert entry["test"]["spl"]["mean"] == pytest.approx(recorded["seeds"][1]["test"]["spl"]["mean"])
+    # the shipped README lists each seed's figures under the policies' table
+    readme = (shipped / "README.md").read_text()
+    assert "| gaussian_temporal | s22 (ships) | checkpoint.pt at 32 | 50.0 (1.000) |" in readme
+    assert "| gaussian_temporal | mean ± std over 3 seeds |" in readme
     # Table 4.1's row is the spread over seeds, its SE formed as the thesis's (seeds' std/√3, levels' sd/√levels)
     (table_row,) = json.loads(table.read_text())["rows"]
     cell = table_row["spl"]["ours"]

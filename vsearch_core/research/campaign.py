@@ -581,6 +581,33 @@ def _fmt(stat: dict, digits: int) -> str:
     return "n/a" if stat["mean"] is None else f"{stat['mean']:.{digits}f}±{stat['std']:.{digits}f}"
 
 
+def _seed_rows(metrics: dict) -> list[str]:
+    """Each seed's own figures, for the rows shipped over their training seeds (`vsearch campaign seeds --ship`)."""
+    rows, episodes = [], set()
+    for env, agent in AGENT_ROWS:
+        row = (metrics.get(f"{env}_{agent}") or {}).get("seeds")
+        if not row:
+            continue
+        episodes.add(row["validation_episodes"])
+        for s in row["seeds"]:
+            v, t = s["validation"], s["test"]
+            length = "n/a" if v["length"] is None else f"{v['length']:.1f}"
+            mark = " (ships)" if s["seed"] == row["ships"]["seed"] else ""
+            steps = s["candidates"][s["file"]]["env_steps"]
+            rows.append(f"| {env}_{agent} | s{s['seed']}{mark} | {s['file']} at {steps:,} | {length} ({v['success']:.3f}) | "
+                        f"{_fmt(t['spl'], 2)} | {_fmt(t['success'], 2)} | {_fmt(t['length'], 1)} |")
+        t = row["test"]
+        rows.append(f"| {env}_{agent} | mean ± std over {len(row['seeds'])} seeds | | | {_fmt(t['spl'], 2)} | "
+                    f"{_fmt(t['success'], 2)} | {_fmt(t['length'], 1)} |")
+    if not rows:
+        return []
+    return ["", f"Rows shipped over their training seeds: each seed's figures (sampled play on "
+            f"{'/'.join(map(str, sorted(episodes)))} validation levels; on the test levels, ± over runs) and the "
+            "spread over seeds, which Table 4.1 shows.", "",
+            "| policy | seed | file | validation length (success) | test SPL | test success | test length |",
+            "|---|---|---|---|---|---|---|", *rows]
+
+
 def write_readme_table(shipped_dir: Path, metrics: dict) -> None:
     rows = ["| policy | env steps | wall time | SPL | success | length | argmax length (success) | thesis length − 1 |",
             "|---|---|---|---|---|---|---|---|"]
@@ -593,6 +620,7 @@ def write_readme_table(shipped_dir: Path, metrics: dict) -> None:
         wall = "n/a" if m.get("wall_seconds") is None else f"{m['wall_seconds'] / 3600:.1f} h"
         rows.append(f"| {env}_{agent} | {m['env_steps']:,} | {wall} | {_fmt(t['spl'], 2)} | "
                     f"{_fmt(t['success'], 2)} | {_fmt(t['length'], 1)} | {argmax} | {thesis_text(env, agent)['length']} |")
+    rows += _seed_rows(metrics)
     readme = shipped_dir / "README.md"
     text = readme.read_text() if readme.is_file() else ""
     begin, end = "<!-- metrics:begin -->", "<!-- metrics:end -->"

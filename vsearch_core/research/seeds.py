@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
-from .campaign import BAR_BASELINE, SHIPPED_DIR, _exclusive, run_status, ship, validation_score
+from .campaign import BAR_BASELINE, SHIPPED_DIR, _exclusive, run_status, ship, validation_score, write_readme_table
 
 ROW_SEEDS = 3  # the thesis's Table 4.1 rows are over 3 training seeds
 SEED_VALIDATION_EPISODES = 300  # the shipping rule's validation levels (campaign/README)
@@ -184,4 +184,5 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
         metrics = json.loads(path.read_text())
         metrics[name]["seeds"] = row
         path.write_text(json.dumps(metrics, indent=2) + "\n")
+        write_readme_table(shipped_dir, metrics)
     return {**entry, "seeds": row}
