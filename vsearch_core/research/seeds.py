@@ -150,12 +150,15 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
     from ..agents.policy import load_policy
     from ..evaluation import evaluate
 
-    row = score_row(run_dirs, **score_kwargs)
-    unfinished = [f"{s['run']} ({s['trained_steps']:,} of {s['budget']:,} steps)" for s in row["seeds"] if not s["final"]]
+    # refuse before any level is played
+    statuses = check_row(run_dirs)
+    budget = json.loads((statuses[0].run_dir / "config.json").read_text()).get("total_timesteps") or 0
+    unfinished = [f"{s.run_dir} ({s.global_step:,} of {budget:,} steps)" for s in statuses if s.global_step < budget]
     if unfinished:
         raise SpecError("a row ships once its seeds are final; still training: " + ", ".join(unfinished))
-    if len(row["seeds"]) < min_seeds:
-        raise SpecError(f"a row ships over {min_seeds} seeds (the thesis's); {len(row['seeds'])} given")
+    if len(statuses) < min_seeds:
+        raise SpecError(f"a row ships over {min_seeds} seeds (the thesis's); {len(statuses)} given")
+    row = score_row(run_dirs, **score_kwargs)
     if row["ships"] is None:
         return {"shipped": False, "reason": f"no seed reaches the bar's success on {row['validation_levels']}", **row}
     spec = make_spec(row["env"])
