@@ -11,8 +11,9 @@
 # 128-step rollouts), so that a figure's cells differ only in what the figure varies. Trials live
 # in campaign/sweeps/WHAT/TRIAL/ with their config, CSVs and, between pieces, an archived
 # checkpoint, which this script restores (checked by SHA-256) before the sweep resumes.
-# At the end of a piece: stop the trials with `pkill -TERM -f ray::run_trial` (each checkpoints and
-# returns), commit their folders once, then `vsearch campaign archive campaign/sweeps/WHAT/*` and
+# At the end of a piece: SIGTERM the sweep (`pkill -TERM -f "vsearch experiment"`; this script execs
+# it): the running trials checkpoint and return and no queued one starts (tests/test_experiments.py,
+# the sigterm test). Then commit their folders once, then `vsearch campaign archive campaign/sweeps/WHAT/*` and
 # commit again; `vsearch experiment plot campaign/sweeps/* --out vsearch_core/experiments/results`
 # redraws the figures that /results shows.
 set -euo pipefail

@@ -1,13 +1,16 @@
 """Issue 7: reproduce table / figures and a Ray sweep, at toy budgets through the real CLI."""
 
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 from plots import check_figure
 
+from vsearch_core.agents.checkpoint import load_checkpoint
 from vsearch_core.experiments.table import compare, planned_rows
 from vsearch_core.thesis import TABLE_4_1
 
@@ -121,6 +124,46 @@ def test_scaling_sweep_on_local_ray_trains_from_a_recipe_resumes_and_plots_fig_4
                                  "thesis": {"steps_per_trial": 25_000_000, "seeds_per_cell": 4}}
     assert [(c["cell"], c["agent"], c["steps_done"]) for c in summary["cells"]] == [(5, "temporal", [512]), (6, "temporal", [512])]
     assert "experiment plot" in summary["generated_by"]
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_sweep_checkpoints_its_running_trial_and_starts_no_other(tmp_path):
+    """The end of a piece: the sweep's driver is told to stop; the trial it runs checkpoints and
+    returns (the trainer's StopFlag gets Ray's interrupt), the queued one never starts."""
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(TINY_RECIPE)
+    sweep = tmp_path / "sweep"
+    # checkpoints only when stopped: the one cadence left is 5 minutes, longer than this test
+    args = ["experiment", "scaling", "--seeds", "1", "--steps", "10000000", "--grids", "5", "6", "--agents", "temporal",
+            "--recipe", f"temporal={recipe}", "--checkpoint-every", "1000000", "--heldout-every", "10000000",
+            "--heldout-episodes", "1", "--parallel", "1", "--out", str(sweep)]
+    driver = subprocess.Popen([sys.executable, "-m", "vsearch_core.cli", *args], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 300
+        logs = []
+        while time.monotonic() < deadline and driver.poll() is None:
+            logs = [p for p in sweep.glob("*/progress.csv") if len(p.read_text().splitlines()) >= 3]
+            if logs:
+                break
+            time.sleep(0.5)
+        assert logs, "no trial trained two iterations within 300 s"
+        driver.send_signal(signal.SIGTERM)
+        _, err = driver.communicate(timeout=180)
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    assert driver.returncode == 0, err
+    (running,) = [p.parent for p in logs]
+    steps = [int(row.split(",")[0]) for row in (running / "progress.csv").read_text().splitlines()[1:]]
+    # written at the stop, from the last iteration's state, and the budget is not reached
+    assert load_checkpoint(running / "checkpoint.pt")["global_step"] == steps[-1]
+    assert not (running / "result.json").exists()
+    others = [p for p in sweep.iterdir() if p.is_dir() and p != running]
+    assert all(not (p / "checkpoint.pt").exists() for p in others)
+    statuses = {r["trial"]: r["status"] for r in json.loads((sweep / "sweep.json").read_text())}
+    assert statuses[running.name] == "interrupted"
+    assert sorted(statuses.values()) == ["interrupted", "not started"]
 
 
 def test_sweep_recipes_are_checked_before_any_trial_starts(tmp_path):

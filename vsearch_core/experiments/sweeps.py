@@ -81,15 +81,32 @@ def run_sweep(trials: list[dict], out_dir: Path, *, address: str | None = None, 
     if not ray.is_initialized():
         local = {"num_cpus": int(parallel * cpus_per_trial)} if parallel and address is None else {}
         ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False, **local)
+    from ..agents.training_run import StopFlag
+
     remote = ray.remote(num_cpus=cpus_per_trial)(run_trial)
     pending = {remote.remote(cfg, str(out_dir / trial_name(cfg))): cfg for cfg in trials}
     results = []
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        for ref in ready:
-            pending.pop(ref)
-            results.append(ray.get(ref))
-            if progress is not None:
-                progress(results[-1])
+    # SIGTERM/SIGINT to the sweep ends its piece: a queued trial never starts, and a running one
+    # is interrupted (Ray raises the interrupt in the task, where the trainer's StopFlag turns it
+    # into a checkpoint and a return), so the next piece resumes every trial where it stopped
+    with StopFlag() as stop:
+        cancelled = False
+        while pending:
+            if stop.raised is not None and not cancelled:
+                for ref in pending:
+                    ray.cancel(ref)
+                cancelled = True
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+            for ref in ready:
+                cfg = pending.pop(ref)
+                try:
+                    results.append(ray.get(ref))
+                except ray.exceptions.TaskCancelledError:
+                    # a trial's files say where it stands: a checkpoint, or nothing if it never started
+                    name = trial_name(cfg)
+                    started = (out_dir / name / "checkpoint.pt").is_file()
+                    results.append({"trial": name, "status": "interrupted" if started else "not started"})
+                if progress is not None:
+                    progress(results[-1])
     (out_dir / "sweep.json").write_text(json.dumps(results, indent=2, default=str))
     return results
