@@ -44,20 +44,22 @@ def test_the_rule_takes_the_shortest_seed_with_the_bars_success(row, monkeypatch
     # known answers: per seed and file, the validation figures the rule orders
     fixed = {
         ("gaussian_temporal_s21", "best.pt"): {"spl": 0.30, "success": 0.97, "length": 90.0},
-        ("gaussian_temporal_s21", "checkpoint.pt"): {"spl": 0.20, "success": 0.96, "length": 80.0},
+        ("gaussian_temporal_s21", "agent.pt"): {"spl": 0.20, "success": 0.96, "length": 80.0},
         ("gaussian_temporal_s22", "best.pt"): {"spl": 0.50, "success": 0.90, "length": 40.0},  # below 0.95
-        ("gaussian_temporal_s22", "checkpoint.pt"): {"spl": 0.40, "success": 0.80, "length": 50.0},
+        ("gaussian_temporal_s22", "agent.pt"): {"spl": 0.40, "success": 0.80, "length": 50.0},
         ("gaussian_temporal_s23", "best.pt"): {"spl": 0.25, "success": 0.99, "length": 85.0},
-        ("gaussian_temporal_s23", "checkpoint.pt"): {"spl": 0.10, "success": 0.90, "length": 30.0},
+        ("gaussian_temporal_s23", "agent.pt"): {"spl": 0.10, "success": 0.90, "length": 30.0},
     }
     monkeypatch.setattr(seeds_module, "validation_score", lambda spec, path, levels: fixed[(path.parent.name, path.name)])
     result = score_row(row, validation_episodes=3)
     by_seed = {s["seed"]: s for s in result["seeds"]}
+    # by default a final seed's files are its best validation weights and those at its budget
+    assert all(set(s["candidates"]) == {"best.pt", "agent.pt"} for s in result["seeds"])
     # each seed stands by its shortest file with the bar's success (0.95 for a temporal row) ...
-    assert by_seed[21]["file"] == "checkpoint.pt" and by_seed[23]["file"] == "best.pt"
+    assert by_seed[21]["file"] == "agent.pt" and by_seed[23]["file"] == "best.pt"
     # ... or, with none, by its best SPL, and it cannot ship
     assert by_seed[22]["file"] == "best.pt" and not by_seed[22]["meets_success"]
-    assert result["ships"]["seed"] == 21 and result["ships"]["file"] == "checkpoint.pt"
+    assert result["ships"]["seed"] == 21 and result["ships"]["file"] == "agent.pt"
     # the row's figures: mean and population std over the three seeds' own figures
     length = result["validation"]["length"]
     assert length["n"] == 3 and length["mean"] == pytest.approx((80 + 40 + 85) / 3)
@@ -71,9 +73,9 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     import vsearch_core.research.campaign as campaign
 
     # 32-step policies are far from the bar: fix their validation figures so that s22's
-    # checkpoint.pt is the rule's pick; the test play below is real
+    # agent.pt is the rule's pick; the test play below is real
     def fixed(spec, path, levels):
-        if (path.parent.name, path.name) == ("gaussian_temporal_s22", "checkpoint.pt"):
+        if (path.parent.name, path.name) == ("gaussian_temporal_s22", "agent.pt"):
             return {"spl": 0.3, "success": 1.0, "length": 50.0}
         return {"spl": 0.2, "success": 0.96, "length": 60.0}
 
@@ -84,9 +86,9 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     table = tmp_path / "table-4-1.json"
     table.write_text(json.dumps({"levels": 2, "runs": 1, "rows": [{"env": "gaussian", "agent": "temporal", "note": "old"}]}))
     result = ship_row(row, shipped_dir=shipped, episodes=2, runs=1, validation_episodes=2, table_json=table)
-    assert result["shipped"] and result["seed"] == 22 and "checkpoint.pt" in result["chosen_on"]
+    assert result["shipped"] and result["seed"] == 22 and "agent.pt" in result["chosen_on"]
     entry = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
-    assert entry["seed"] == 22 and entry["seeds"]["ships"] == {"run": str(row[1]), "seed": 22, "file": "checkpoint.pt"}
+    assert entry["seed"] == 22 and entry["seeds"]["ships"] == {"run": str(row[1]), "seed": 22, "file": "agent.pt"}
     recorded = entry["seeds"]
     assert [s["seed"] for s in recorded["seeds"]] == [21, 22, 23] and recorded["final"]
     # every seed played the test levels once, and the row's test figure is the spread over them
@@ -97,7 +99,7 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     assert entry["test"]["spl"]["mean"] == pytest.approx(recorded["seeds"][1]["test"]["spl"]["mean"])
     # the shipped README lists each seed's figures under the policies' table
     readme = (shipped / "README.md").read_text()
-    assert "| gaussian_temporal | s22 (ships) | checkpoint.pt at 32 | 50.0 (1.000) |" in readme
+    assert "| gaussian_temporal | s22 (ships) | agent.pt at 32 | 50.0 (1.000) |" in readme
     assert "| gaussian_temporal | mean ± std over 3 seeds |" in readme
     # Table 4.1's row is the spread over seeds, its SE formed as the thesis's (seeds' std/√3, levels' sd/√levels)
     (table_row,) = json.loads(table.read_text())["rows"]

@@ -363,7 +363,7 @@ def cmd_campaign_seeds(args: argparse.Namespace) -> int:
     runs = campaign_run_dirs(args.run_dirs)
     pin_evaluation_threads()
     # the bar counts candidate files scored on validation (the test play of --ship follows)
-    with tqdm(total=len(runs) * len(args.candidates), desc="seeds on validation", unit="file", file=sys.stderr,
+    with tqdm(total=len(runs) * (len(args.candidates) if args.candidates else 2), desc="seeds on validation", unit="file", file=sys.stderr,
               disable=args.quiet) as bar:
         kwargs = {"candidates": args.candidates, "validation_episodes": args.validation_episodes,
                   "on_scored": bar.update}
@@ -471,8 +471,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     se = camp_sub.add_parser("seeds", help="a row's training seeds on the validation levels: each seed's figures, their "
                                             "mean ± std, and the seed the shipping rule picks; --ship ships it")
     se.add_argument("run_dirs", nargs="+", help="the row's seed runs, one recipe, e.g. campaign/gaussian_spatial_s2?")
-    se.add_argument("--candidates", nargs="+", default=["best.pt", "checkpoint.pt"], metavar="FILE",
-                    help="each seed's files to score; a seed stands by its best (default best.pt checkpoint.pt)")
+    se.add_argument("--candidates", nargs="+", default=None, metavar="FILE",
+                    help="each seed's files to score; a seed stands by its best (default: best.pt and its latest "
+                         "weights, agent.pt once the seed is at its budget, else checkpoint.pt)")
     se.add_argument("--validation-episodes", type=int, default=300,
                     help="validation levels each file plays (default 300, the shipping rule's)")
     se.add_argument("--ship", action="store_true",

@@ -82,7 +82,14 @@ def check_row(run_dirs: Sequence[str | Path]) -> list:
     return statuses
 
 
-def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] = ("best.pt", "checkpoint.pt"),
+def seed_files(run: Path) -> list[str]:
+    """A seed's files to score by default: its best validation weights and its latest ones (agent.pt,
+    the weights at its budget, once it is final; checkpoint.pt while it trains)."""
+    latest = "agent.pt" if (run / "agent.pt").is_file() else "checkpoint.pt"
+    return ["best.pt", latest]
+
+
+def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | None = None,
               validation_episodes: int = SEED_VALIDATION_EPISODES,
               on_scored: Callable[[], None] | None = None) -> dict:
     """Score each seed's candidate files on the same validation levels (sampled play, one run).
@@ -95,7 +102,7 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] = ("b
     from ..agents.checkpoint import load_checkpoint
     from ..envs.specs import validation_levels
 
-    bad = [c for c in candidates if Path(c).name != c]
+    bad = [c for c in candidates or () if Path(c).name != c]
     if bad:
         raise SpecError(f"--candidates takes names of files in each seed's run, e.g. best.pt checkpoint.pt; not {', '.join(bad)}")
     statuses = check_row(run_dirs)
@@ -107,10 +114,11 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] = ("b
     seeds = []
     for status in statuses:
         run = status.run_dir
-        present = [c for c in candidates if (run / c).is_file()]
+        wanted = list(candidates) if candidates else seed_files(run)
+        present = [c for c in wanted if (run / c).is_file()]
         if not present:
-            raise SpecError(f"{run} has none of {', '.join(candidates)}: an archived run's files come back with "
-                            f"vsearch campaign restore {run} --files {' '.join(candidates)}")
+            raise SpecError(f"{run} has none of {', '.join(wanted)}: an archived run's files come back with "
+                            f"vsearch campaign restore {run} --files {' '.join(wanted)}")
         scores = {}
         for name in present:
             scores[name] = {**validation_score(spec, run / name, levels),
@@ -130,7 +138,8 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] = ("b
     return {
         "env": env, "agent": agent, "recipe": config.get("recipe"),
         "rule": (f"the shortest mean validation length among the seeds with success >= {need_success} "
-                 f"(each seed by the best of {', '.join(candidates)}, in the same order)"),
+                 f"(each seed by the best of {', '.join(candidates or ['best.pt', 'its latest weights'])}, "
+                 "in the same order)"),
         "validation_levels": f"{levels[0]}..{levels[-1]}", "validation_episodes": len(levels),
         "final": all(s["final"] for s in seeds) and len(seeds) >= ROW_SEEDS,
         "seeds": seeds,
