@@ -11,7 +11,7 @@ from vsearch_core.agents.ppo import PPOConfig, train
 from vsearch_core.cli import main
 from vsearch_core.envs.specs import SpecError
 from vsearch_core.research import seeds as seeds_module
-from vsearch_core.research.seeds import check_row, over_seeds, score_row, ship_row
+from vsearch_core.research.seeds import budget_steps, check_row, over_seeds, score_row, ship_row
 
 
 def _seed_run(root, seed, **overrides):
@@ -107,6 +107,12 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     assert cell["n_seeds"] == 3 and cell["mean"] == pytest.approx(recorded["test"]["spl"]["mean"])
     assert cell["se"] == pytest.approx((cell["std"] ** 2 / 3 + cell["sd_levels"] ** 2 / cell["n_levels"]) ** 0.5)
     assert table_row["note"].startswith("mean ± std over 3 training seeds (s21, s22, s23)") and "ships s22" in table_row["note"]
+
+
+def test_a_seed_is_final_at_the_last_whole_batch_of_its_budget():
+    # the gaussian spatial recipe's 64 x 16 batches: 8M steps end at 7,812 iterations
+    assert budget_steps({"env": "gaussian", "agent": "spatial", "total_timesteps": 8_000_000, "num_envs": 64,
+                         "num_steps": 16}) == 7_999_488
 
 
 def test_over_seeds_forms_a_cell_as_the_thesis_forms_its_own():

@@ -59,6 +59,15 @@ def over_seeds(cells: Sequence[dict], episodes: int) -> dict:
     return {**spread, "se": se, "sd_levels": sd_levels, "n_levels": n_levels, "n_seeds": spread["n"]}
 
 
+def budget_steps(config: dict) -> int:
+    """The steps a run's training ends at: whole iterations of its batch, so 8M steps of 1,024-step
+    batches end at 7,999,488."""
+    from ..agents.config import PPOConfig
+
+    ppo = PPOConfig.from_dict(config)
+    return ppo.num_iterations * ppo.batch_size
+
+
 def check_row(run_dirs: Sequence[str | Path]) -> list:
     """The runs' statuses, after checking they are one row's seeds: the same env, agent and
     recipe, every PPO setting equal but the seed, and no seed twice."""
@@ -126,10 +135,10 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
             if on_scored:
                 on_scored()
         chosen = max(scores, key=lambda n: _merit(scores[n], need_success))
-        budget = config.get("total_timesteps")
+        budget = budget_steps(config)
         seeds.append({
             "run": str(run), "seed": status.seed, "trained_steps": status.global_step, "budget": budget,
-            "final": budget is not None and status.global_step >= budget,
+            "final": status.global_step >= budget,
             "file": chosen, "validation": scores[chosen], "candidates": scores,
             "meets_success": bool(_merit(scores[chosen], need_success)[0]),
         })
@@ -161,7 +170,7 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
 
     # refuse before any level is played
     statuses = check_row(run_dirs)
-    budget = json.loads((statuses[0].run_dir / "config.json").read_text()).get("total_timesteps") or 0
+    budget = budget_steps(json.loads((statuses[0].run_dir / "config.json").read_text()))
     unfinished = [f"{s.run_dir} ({s.global_step:,} of {budget:,} steps)" for s in statuses if s.global_step < budget]
     if unfinished:
         raise SpecError("a row ships once its seeds are final; still training: " + ", ".join(unfinished))
