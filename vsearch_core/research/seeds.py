@@ -191,6 +191,8 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
     entry = ship(chosen["run"], shipped_dir=shipped_dir, force=True, episodes=episodes, runs=runs,
                  table_json=None, candidates=[chosen["file"]], by="length",
                  validation_episodes=row["validation_episodes"])
+    if not entry["shipped"]:  # the same levels and seed as the rule's scores: not expected, but never record over it
+        return {**entry, "seeds": row}
     name = f"{row['env']}_{row['agent']}"
     if table_json is not None:
         from ..experiments.table import record_row
