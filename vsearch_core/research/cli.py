@@ -369,7 +369,7 @@ def cmd_campaign_seeds(args: argparse.Namespace) -> int:
                   "on_scored": bar.update}
         if args.ship:
             result = ship_row(runs, runs=args.runs, table_json=None if args.no_table else SHIPPED_TABLE, **kwargs)
-            row = result["seeds"] if result.get("shipped") else result
+            row = result["seeds"] if isinstance(result.get("seeds"), dict) else result
         else:
             result = row = score_row(runs, **kwargs)
     if args.json:
