@@ -179,20 +179,24 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
     row = score_row(run_dirs, **score_kwargs)
     if row["ships"] is None:
         return {"shipped": False, "reason": f"no seed reaches the bar's success on {row['validation_levels']}", **row}
-    spec = make_spec(row["env"])
-    for s in row["seeds"]:
-        policy = load_policy(str(Path(s["run"]) / s["file"]), spec)
-        summary = evaluate(spec, policy, episodes=episodes, runs=runs,
-                           on_episode_done=(lambda *_: progress()) if progress else None).summary(level_uncertainty=True)
-        s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
-    row["test"] = {m: over_seeds([s["test"][m] for s in row["seeds"]], episodes) for m in METRICS}
     chosen = row["ships"]
-    # the rule, not a comparison with the file shipped before (another recipe), decides: force
+    # the rule, not a comparison with the file shipped before (another recipe), decides: force.
+    # The ship plays the chosen seed on the test levels; the loop below plays the others.
     entry = ship(chosen["run"], shipped_dir=shipped_dir, force=True, episodes=episodes, runs=runs,
                  table_json=None, candidates=[chosen["file"]], by="length",
                  validation_episodes=row["validation_episodes"])
     if not entry["shipped"]:  # the same levels and seed as the rule's scores: not expected, but never record over it
         return {**entry, "seeds": row}
+    spec = make_spec(row["env"])
+    for s in row["seeds"]:
+        if s["seed"] == chosen["seed"]:
+            s["test"] = entry["test"]
+            continue
+        policy = load_policy(str(Path(s["run"]) / s["file"]), spec)
+        summary = evaluate(spec, policy, episodes=episodes, runs=runs,
+                           on_episode_done=(lambda *_: progress()) if progress else None).summary(level_uncertainty=True)
+        s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
+    row["test"] = {m: over_seeds([s["test"][m] for s in row["seeds"]], episodes) for m in METRICS}
     name = f"{row['env']}_{row['agent']}"
     if table_json is not None:
         from ..experiments.table import record_row
