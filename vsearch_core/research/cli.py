@@ -16,6 +16,7 @@ from ..agents.config import PPOConfig
 from ..agents.kinds import AGENT_KINDS
 from ..cli import (
     CliError,
+    _fmt,
     add_env_args,
     add_json_option,
     add_protocol_args,
@@ -348,10 +349,6 @@ def _num(value: float | None, digits: int) -> str:
     return "-" if value is None or value != value else f"{value:.{digits}f}"
 
 
-def _fmt_spread(stat: dict, digits: int) -> str:
-    return "-" if stat["mean"] is None else f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
-
-
 def cmd_campaign_seeds(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -385,12 +382,12 @@ def cmd_campaign_seeds(args: argparse.Namespace) -> int:
         print(f"{Path(s['run']).name:<28}{s['seed']:>5}{s['trained_steps']:>12,}{s['budget'] or 0:>12,}  {s['file']:<14}"
               f"{v['spl']:>7.3f}{v['success']:>9.3f}{_num(v['length'], 1):>8}{test}")
     val = row["validation"]
-    print(f"over {len(row['seeds'])} seeds (mean ± std): SPL {_fmt_spread(val['spl'], 3)}, success "
-          f"{_fmt_spread(val['success'], 3)}, length {_fmt_spread(val['length'], 1)}")
+    print(f"over {len(row['seeds'])} seeds (mean ± std): SPL {_fmt(val['spl'], 3)}, success "
+          f"{_fmt(val['success'], 3)}, length {_fmt(val['length'], 1)}")
     if "test" in row:
         t = row["test"]
-        print(f"test, over seeds: SPL {_fmt_spread(t['spl'], 3)}, success {_fmt_spread(t['success'], 3)}, "
-              f"length {_fmt_spread(t['length'], 1)}")
+        print(f"test, over seeds: SPL {_fmt(t['spl'], 3)}, success {_fmt(t['success'], 3)}, "
+              f"length {_fmt(t['length'], 1)}")
     ships = row["ships"]
     print(f"rule: {row['rule']}")
     print("ships: " + ("none (no seed has the bar's success)" if ships is None else
