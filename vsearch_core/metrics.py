@@ -54,14 +54,19 @@ def run_metrics(successes: Iterable[bool], steps: Iterable[int], shortest: Itera
     return RunMetrics(float(spl.mean()), float(s.mean()), length)
 
 
+def mean_std(values: Iterable[float | None]) -> dict[str, float | None]:
+    """Mean and population std (numpy's default, the thesis's ±) of the finite values, and how many
+    there were: a length is NaN (or None, read back from JSON) where a run won no episode."""
+    finite = np.array([v for v in values if v is not None and np.isfinite(v)], dtype=np.float64)
+    if not finite.size:
+        return {"mean": None, "std": None, "n": 0}
+    return {"mean": float(finite.mean()), "std": float(finite.std()), "n": int(finite.size)}
+
+
 def summarise(runs: list[RunMetrics]) -> dict[str, dict[str, float]]:
     """mean ± std across runs for each metric (population std, as numpy's default)."""
     out = {}
     for field in RunMetrics._fields:
-        values = np.array([getattr(r, field) for r in runs], dtype=np.float64)
-        finite = values[np.isfinite(values)]
-        out[field] = {
-            "mean": float(finite.mean()) if finite.size else None,
-            "std": float(finite.std()) if finite.size else None,
-        }
+        stats = mean_std(getattr(r, field) for r in runs)
+        out[field] = {"mean": stats["mean"], "std": stats["std"]}
     return out

@@ -47,6 +47,15 @@ BAR_BASELINE = {
 }
 
 
+
+def bar_merit(score: dict[str, float], need_success: float) -> tuple[bool, float]:
+    """The bar's order for weights, higher first (docs/RULES.md §4.5): those with the bar's success
+    before those without; among the first the shorter mean length, among the second the higher SPL.
+    Both `campaign ship --by length` and `campaign seeds` choose by it."""
+    length = score["length"]
+    ok = score["success"] >= need_success and length is not None and not math.isnan(length)
+    return (True, -length) if ok else (False, score["spl"])
+
 def _float(value: str | None) -> float:
     try:
         return float(value) if value not in (None, "") else math.nan
@@ -312,13 +321,9 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
 
     need_success = BAR_BASELINE[(status.env, status.agent)][1]
 
-    def merit(score: dict[str, float]) -> float:
-        """Higher is better. By length, the bar's own measure: the mean length of the successful
-        episodes, among weights that reach the bar's success (the bars of BAR_BASELINE); by SPL, the thesis's."""
-        if by == "spl":
-            return score["spl"]
-        ok = score["success"] >= need_success and not math.isnan(score["length"])
-        return -score["length"] if ok else -math.inf
+    def merit(score: dict[str, float]) -> tuple[bool, float]:
+        """Higher is better: by length, the bar's order (`bar_merit`); by SPL, the thesis's measure."""
+        return (True, score["spl"]) if by == "spl" else bar_merit(score, need_success)
 
     def describe(score: dict[str, float]) -> str:
         if by == "spl":
@@ -348,7 +353,7 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
                         "length": status.best["sampled_length"]}
         chosen_on = f"{levels_text}, sampled {describe(chosen_score)}"
     extra = {"chosen_by": by, **({"validation_candidates": scores} if scores else {})}
-    if merit(chosen_score) == -math.inf:
+    if not merit(chosen_score)[0]:
         return {"shipped": False, "reason": f"no candidate reaches success {need_success} on {levels_text}: "
                 f"{chosen.name} has sampled {describe(chosen_score)}", **extra}
     if target.is_file() and not force:

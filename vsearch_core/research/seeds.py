@@ -18,7 +18,17 @@ from pathlib import Path
 import numpy as np
 
 from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
-from .campaign import BAR_BASELINE, SHIPPED_DIR, _exclusive, run_status, ship, validation_score, write_readme_table
+from ..metrics import mean_std
+from .campaign import (
+    BAR_BASELINE,
+    SHIPPED_DIR,
+    _exclusive,
+    bar_merit,
+    run_status,
+    ship,
+    validation_score,
+    write_readme_table,
+)
 
 ROW_SEEDS = 3  # the thesis's Table 4.1 rows are over 3 training seeds
 SEED_VALIDATION_EPISODES = 300  # the shipping rule's validation levels (campaign/README)
@@ -27,28 +37,11 @@ _PER_SEED = {"seed", "init_from"}
 METRICS = ("spl", "success", "length")
 
 
-def _merit(score: dict[str, float], need_success: float) -> tuple[bool, float]:
-    """The rule's order, higher first: weights with the bar's success before those without;
-    among the first the shorter mean length, among the second the higher SPL."""
-    length = score["length"]
-    ok = score["success"] >= need_success and length is not None and not math.isnan(length)
-    return (True, -length) if ok else (False, score["spl"])
-
-
-def _spread(values: Sequence[float]) -> dict[str, float | None]:
-    """Mean and population std (the thesis's ±, as Table 4.1's other rows) of the values there are
-    (a length is None or NaN where a seed won no episode)."""
-    finite = [v for v in values if v is not None and not math.isnan(v)]
-    if not finite:
-        return {"mean": None, "std": None, "n": 0}
-    return {"mean": float(np.mean(finite)), "std": float(np.std(finite)), "n": len(finite)}
-
-
 def over_seeds(cells: Sequence[dict], episodes: int) -> dict:
     """One Table 4.1 cell from each seed's test cell: the mean and std over seeds (the thesis's ±),
     and the standard error of that mean as docs/RULES.md §4.3 forms the thesis's own: the seeds'
     spread over √n and the levels' (their mean per-level sd over √levels)."""
-    spread = _spread([c["mean"] for c in cells])
+    spread = mean_std([c["mean"] for c in cells])
     levels_sd = [c["sd_levels"] for c in cells if c.get("sd_levels") is not None]
     if spread["mean"] is None or not levels_sd:
         return {**spread, "se": None, "sd_levels": None}
@@ -134,16 +127,16 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
                             "env_steps": int(load_checkpoint(run / name)["global_step"])}
             if on_scored:
                 on_scored()
-        chosen = max(scores, key=lambda n: _merit(scores[n], need_success))
+        chosen = max(scores, key=lambda n: bar_merit(scores[n], need_success))
         budget = budget_steps(config)
         seeds.append({
             "run": str(run), "seed": status.seed, "trained_steps": status.global_step, "budget": budget,
             "final": status.global_step >= budget,
             "file": chosen, "validation": scores[chosen], "candidates": scores,
-            "meets_success": bool(_merit(scores[chosen], need_success)[0]),
+            "meets_success": bool(bar_merit(scores[chosen], need_success)[0]),
         })
     eligible = [s for s in seeds if s["meets_success"]]
-    shipping = max(eligible, key=lambda s: _merit(s["validation"], need_success)) if eligible else None
+    shipping = max(eligible, key=lambda s: bar_merit(s["validation"], need_success)) if eligible else None
     return {
         "env": env, "agent": agent, "recipe": config.get("recipe"),
         "rule": (f"the shortest mean validation length among the seeds with success >= {need_success} "
@@ -152,7 +145,7 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
         "validation_levels": f"{levels[0]}..{levels[-1]}", "validation_episodes": len(levels),
         "final": all(s["final"] for s in seeds) and len(seeds) >= ROW_SEEDS,
         "seeds": seeds,
-        "validation": {m: _spread([s["validation"][m] for s in seeds]) for m in METRICS},
+        "validation": {m: mean_std([s["validation"][m] for s in seeds]) for m in METRICS},
         "ships": None if shipping is None else {"run": shipping["run"], "seed": shipping["seed"], "file": shipping["file"]},
     }
 
