@@ -74,7 +74,10 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
 
     # 32-step policies are far from the bar: fix their validation figures so that s22's
     # agent.pt is the rule's pick; the test play below is real
+    played = []
+
     def fixed(spec, path, levels):
+        played.append((path.parent.name, path.name))
         if (path.parent.name, path.name) == ("gaussian_temporal_s22", "agent.pt"):
             return {"spl": 0.3, "success": 1.0, "length": 50.0}
         return {"spl": 0.2, "success": 0.96, "length": 60.0}
@@ -85,8 +88,14 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     shipped.mkdir()
     table = tmp_path / "table-4-1.json"
     table.write_text(json.dumps({"levels": 2, "runs": 1, "rows": [{"env": "gaussian", "agent": "temporal", "note": "old"}]}))
-    result = ship_row(row, shipped_dir=shipped, episodes=2, runs=1, validation_episodes=2, table_json=table)
+    test_episodes = []
+    result = ship_row(row, shipped_dir=shipped, episodes=2, runs=1, validation_episodes=2, table_json=table,
+                      progress=test_episodes.append)
     assert result["shipped"] and result["seed"] == 22 and "agent.pt" in result["chosen_on"]
+    # each seed's two files were played on validation once: the ship reuses the rule's score of its file
+    assert sorted(played) == sorted((r.name, f) for r in row for f in ("best.pt", "agent.pt"))
+    # the progress callback counts every seed's sampled test episodes, the ship's own included
+    assert sum(test_episodes) == 3 * 2 * 1
     entry = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
     assert entry["seed"] == 22 and entry["seeds"]["ships"] == {"run": str(row[1]), "seed": 22, "file": "agent.pt"}
     recorded = entry["seeds"]
@@ -150,3 +159,26 @@ def test_campaign_seeds_cli_prints_each_seed_and_the_rows_spread(row, capsys):
     for bad, message in ((["--validation-episodes", "0"], "at least 1"), (["--candidates", "../best.pt"], "names of files")):
         assert main(["campaign", "seeds", *map(str, row), "--quiet", *bad]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_campaign_seeds_cli_ships_with_a_bar_for_the_test_play(row, tmp_path, monkeypatch, capsys):
+    import vsearch_core.research.campaign as campaign
+
+    def fixed(spec, path, levels):  # as above: s22's agent.pt is the pick
+        if (path.parent.name, path.name) == ("gaussian_temporal_s22", "agent.pt"):
+            return {"spl": 0.3, "success": 1.0, "length": 50.0}
+        return {"spl": 0.2, "success": 0.96, "length": 60.0}
+
+    monkeypatch.setattr(seeds_module, "validation_score", fixed)
+    monkeypatch.setattr(campaign, "validation_score", fixed)
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    real_ship_row = seeds_module.ship_row
+    # never the package's shipped/ from a test: the same ship into a temporary folder, on 2 test levels
+    monkeypatch.setattr(seeds_module, "ship_row", lambda run_dirs, **kw: real_ship_row(
+        run_dirs, **{**kw, "shipped_dir": shipped, "episodes": 2, "table_json": None}))
+    assert main(["campaign", "seeds", *map(str, row), "--validation-episodes", "2", "--runs", "1", "--ship"]) == 0
+    captured = capsys.readouterr()
+    assert "seeds on validation" in captured.err and "seeds on test" in captured.err
+    assert "ships: gaussian_temporal_s22/agent.pt" in captured.out and "test, over seeds" in captured.out
+    assert json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]["seed"] == 22

@@ -286,7 +286,8 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, **kwargs) -> d
 
 def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
           runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None,
-          candidates: Sequence[str] = (), validation_episodes: int | None = None, by: str = "spl") -> dict:
+          candidates: Sequence[str] = (), validation_episodes: int | None = None, by: str = "spl",
+          scored: dict[str, dict[str, float]] | None = None) -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
 
     `by` is what "beats" means: "spl" (the thesis's measure, and what picks best.pt during
@@ -296,6 +297,8 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
     `candidates` (files of the run, e.g. best.pt and checkpoint.pt) are scored afresh on
     `validation_episodes` validation levels and the best of them stands instead: more
     levels than training's checks pick with less luck. The test levels are never used to choose.
+    `scored` gives candidates' scores already measured on those same levels (`campaign seeds`
+    has just played them), which are then not played again.
     Then measure the chosen weights on the test levels (sampled play, `runs` runs, and argmax
     play) and record metrics.json, the curve figure and the README table, and, given
     `table_json` (a saved Table 4.1), its row there. Returns its metrics entry.
@@ -337,7 +340,7 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
         if bad:
             raise SpecError(f"--candidates takes names of files in {run}, e.g. best.pt checkpoint.pt; "
                             f"not {', '.join(bad)}")
-        scores = {p.name: validation_score(spec, p, val_levels) for p in paths}
+        scores = {p.name: (scored or {}).get(p.name) or validation_score(spec, p, val_levels) for p in paths}
         chosen = run / max(scores, key=lambda name: merit(scores[name]))
         chosen_score = scores[chosen.name]
         chosen_on = (f"{levels_text}, sampled {describe(chosen_score)} ({chosen.name}, best of "

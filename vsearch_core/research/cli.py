@@ -365,7 +365,23 @@ def cmd_campaign_seeds(args: argparse.Namespace) -> int:
         kwargs = {"candidates": args.candidates, "validation_episodes": args.validation_episodes,
                   "on_scored": bar.update}
         if args.ship:
-            result = ship_row(runs, runs=args.runs, table_json=None if args.no_table else SHIPPED_TABLE, **kwargs)
+            test_bar = None
+
+            def on_test_episodes(n: int) -> None:
+                # the test play starts once validation is done: its own bar, every seed's sampled episodes
+                nonlocal test_bar
+                if test_bar is None:
+                    bar.close()
+                    test_bar = tqdm(total=len(runs) * NUM_TEST_LEVELS * args.runs, desc="seeds on test", unit="ep",
+                                    file=sys.stderr, disable=args.quiet)
+                test_bar.update(n)
+
+            try:
+                result = ship_row(runs, runs=args.runs, table_json=None if args.no_table else SHIPPED_TABLE,
+                                  progress=on_test_episodes, **kwargs)
+            finally:
+                if test_bar is not None:
+                    test_bar.close()
             row = result["seeds"] if isinstance(result.get("seeds"), dict) else result
         else:
             result = row = score_row(runs, **kwargs)

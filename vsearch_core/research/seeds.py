@@ -96,7 +96,7 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
               on_scored: Callable[[], None] | None = None) -> dict:
     """Score each seed's candidate files on the same validation levels (sampled play, one run).
 
-    Each seed stands by its best candidate in the rule's order (`_merit`), and the row's
+    Each seed stands by its best candidate in the rule's order (`campaign.bar_merit`), and the row's
     figures are the mean ± std of those over the seeds. The seed that ships is the best of
     them in the same order, if any has the bar's success. `final` says whether every seed has
     reached its step budget, which `ship_row` needs.
@@ -152,11 +152,12 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
 
 def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR, episodes: int = NUM_TEST_LEVELS,
              runs: int = NUM_TEST_RUNS, table_json: Path | None = None, min_seeds: int = ROW_SEEDS,
-             progress: Callable[[], None] | None = None, **score_kwargs) -> dict:
+             progress: Callable[[int], None] | None = None, **score_kwargs) -> dict:
     """Once a row's seeds are final: ship the seed the rule picks and measure every seed's test figures once.
 
     The shipped file's entry in metrics.json gains a `seeds` key: each seed's validation and
-    test figures and their mean ± std over seeds (the thesis's ±).
+    test figures and their mean ± std over seeds (the thesis's ±). `progress(n)` is told of every n
+    sampled test episodes that end, over all the seeds.
     """
     from ..agents.policy import load_policy
     from ..evaluation import evaluate
@@ -177,7 +178,9 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
     # The ship plays the chosen seed on the test levels; the loop below plays the others.
     entry = ship(chosen["run"], shipped_dir=shipped_dir, force=True, episodes=episodes, runs=runs,
                  table_json=None, candidates=[chosen["file"]], by="length",
-                 validation_episodes=row["validation_episodes"])
+                 validation_episodes=row["validation_episodes"],
+                 scored={chosen["file"]: next(s["validation"] for s in row["seeds"] if s["seed"] == chosen["seed"])},
+                 progress=progress)
     if not entry["shipped"]:  # the same levels and seed as the rule's scores: not expected, but never record over it
         return {**entry, "seeds": row}
     spec = make_spec(row["env"])
@@ -187,7 +190,7 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
             continue
         policy = load_policy(str(Path(s["run"]) / s["file"]), spec)
         summary = evaluate(spec, policy, episodes=episodes, runs=runs,
-                           on_episode_done=(lambda *_: progress()) if progress else None).summary(level_uncertainty=True)
+                           on_episode_done=progress).summary(level_uncertainty=True)
         s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
     row["test"] = {m: over_seeds([s["test"][m] for s in row["seeds"]], episodes) for m in METRICS}
     name = f"{row['env']}_{row['agent']}"
