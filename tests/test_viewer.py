@@ -297,6 +297,28 @@ def test_quick_key_presses_step_in_the_order_they_arrived(open_viewer, gaussian)
     assert viewer.replay.actions == [int(a) for a in presses]
 
 
+
+def test_close_lets_a_press_underway_finish_before_the_server_stops(open_viewer, gaussian):
+    """A press still drawing after close() would write to a stopped server (viser warns, and the
+    warning lands on whichever test runs next)."""
+    viewer = open_viewer(gaussian)
+    viewer.start_playing_yourself()
+    drawn, slow = [], viewer.layer.set_positions
+
+    def slow_draw(*args):
+        time.sleep(0.3)
+        slow(*args)
+        drawn.append(time.monotonic())
+
+    viewer.layer.set_positions = slow_draw
+    started = viewer._keys.submit(viewer.act, Action.INDICATE)
+    queued = viewer._keys.submit(viewer.act, Action.INDICATE)
+    time.sleep(0.05)  # the first press is drawing
+    viewer.close()
+    closed = time.monotonic()
+    assert started.done() and len(drawn) == 1 and drawn[0] <= closed
+    assert queued.cancelled()
+
 class FakePicker:
     def __init__(self, replays: dict[str, Replay]):
         self.replays = replays

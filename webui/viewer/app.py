@@ -394,10 +394,13 @@ class ReplayViewer:
         return len(data)
 
     def close(self) -> None:
-        """Stop the playback clock (the caller stops the server)."""
+        """Stop the playback clock and the key presses (the caller stops the server).
+
+        A press underway finishes first and queued ones are dropped: a press still drawing
+        after the caller stops the server would write to a closed connection (viser warns)."""
         self._stop.set()
         self._clock.join(timeout=2.0)
-        self._keys.shutdown(wait=False, cancel_futures=True)
+        self._keys.shutdown(wait=True, cancel_futures=True)
 
 
 class ViewerHub:
