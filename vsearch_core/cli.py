@@ -109,11 +109,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from .compare import compare_values, per_level_values
-    from .engine import ScenePool
-    from .evaluation import evaluate
-    from .generated import generated_by
-    from .policies import make_policy
+    from .compare import compare_agents
 
     levels, label = protocol_levels(args)
     spec = make_spec(args.env, args.grid, reference_camera_heights=args.reference_camera_heights)
@@ -122,26 +118,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     first, second = args.agents
     groups = [[str(p) for s in args.seeds for p in _seed_files(s)] if args.seeds else _seed_files(first), _seed_files(second)]
     pin_evaluation_threads()
-    policies = [[make_policy(name, spec, deterministic=args.deterministic, device=args.device) for name in g] for g in groups]
-    pool = ScenePool(spec, len(levels) + 1)  # each scene built once for every agent and seed
-    values: list[list[dict]] = [[], []]
     with tqdm(total=len(levels) * args.runs * sum(map(len, groups)), desc=f"{spec.name} compare", unit="ep",
               file=sys.stderr, disable=args.quiet) as bar:
-        for side, group in enumerate(policies):
-            for policy in group:
-                result = evaluate(spec, policy, runs=args.runs, levels=levels, seed=args.seed,
-                                  on_episode_done=bar.update, pool=pool)
-                values[side].append(per_level_values(result))
-    rows = compare_values(values[0], values[1], resamples=args.resamples, seed=args.seed)
-    report = {
-        "generated_by": generated_by(shlex.join(["vsearch", "compare", "--env", spec.name, "--agents", first, second,
-                                                 "--runs", str(args.runs), "--out", str(args.out)])),
-        "env": spec.name, "grid": list(spec.grid), "levels": label, "level_ids": [str(v) for v in levels],
-        "runs": args.runs, "deterministic": args.deterministic, "resamples": args.resamples,
-        "a": {"agent": first, "seeds": groups[0]}, "b": {"agent": second, "seeds": groups[1]},
-        "metrics": {r.metric: r.as_dict() for r in rows},
-        "per_level": {side: [{m: v[m].tolist() for m in v} for v in values[i]] for i, side in enumerate(("a", "b"))},
-    }
+        rows, report = compare_agents(
+            spec, groups, levels, labels=(first, second), levels_label=label, runs=args.runs, seed=args.seed,
+            resamples=args.resamples, deterministic=args.deterministic, device=args.device, progress=bar.update,
+            command=shlex.join(["vsearch", "compare", "--env", spec.name, "--agents", first, second,
+                                "--runs", str(args.runs), "--out", str(args.out)]))
     if args.out:
         from pathlib import Path
 

@@ -8,7 +8,7 @@ training seeds, its seeds as well). The verdict reads that interval, not the two
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,3 +100,38 @@ def compare_values(a: Sequence[dict[str, np.ndarray]], b: Sequence[dict[str, np.
     """Every metric's paired difference; `a` and `b` hold one `per_level_values` per training seed."""
     return [paired_bootstrap(np.stack([s[m] for s in a]), np.stack([s[m] for s in b]), metric=m,
                              resamples=resamples, seed=seed) for m in METRICS]
+
+
+def compare_agents(spec, groups: Sequence[Sequence[str]], levels: Sequence[int], *, labels: tuple[str, str],
+                   levels_label: str, runs: int = 3, seed: int = 0, resamples: int = RESAMPLES,
+                   deterministic: bool = False, device: str = "cpu", command: str = "",
+                   progress: Callable[[int], None] | None = None) -> tuple[list[PairedDifference], dict]:
+    """Play both sides on the same levels and report their paired differences (`vsearch compare`).
+
+    `groups` holds each side's agents: a baseline or policy name, or one checkpoint per training
+    seed. Every agent plays `runs` runs (seeds seed..seed+runs-1) of every level, each scene built
+    once for all of them. Returns the differences and the report that `vsearch compare --out`
+    writes: per-level values, the level ids and, as `generated_by`, `command`.
+    """
+    from .engine import ScenePool
+    from .evaluation import evaluate
+    from .generated import generated_by
+    from .policies import make_policy
+
+    policies = [[make_policy(name, spec, deterministic=deterministic, device=device) for name in g] for g in groups]
+    pool = ScenePool(spec, len(levels) + 1)
+    values: list[list[dict]] = [[], []]
+    for side, group in enumerate(policies):
+        for policy in group:
+            result = evaluate(spec, policy, runs=runs, levels=levels, seed=seed, on_episode_done=progress, pool=pool)
+            values[side].append(per_level_values(result))
+    rows = compare_values(values[0], values[1], resamples=resamples, seed=seed)
+    report = {
+        "generated_by": generated_by(command),
+        "env": spec.name, "grid": list(spec.grid), "levels": levels_label, "level_ids": [str(v) for v in levels],
+        "runs": runs, "deterministic": deterministic, "resamples": resamples,
+        "a": {"agent": labels[0], "seeds": list(groups[0])}, "b": {"agent": labels[1], "seeds": list(groups[1])},
+        "metrics": {r.metric: r.as_dict() for r in rows},
+        "per_level": {side: [{m: v[m].tolist() for m in v} for v in values[i]] for i, side in enumerate(("a", "b"))},
+    }
+    return rows, report
