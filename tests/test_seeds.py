@@ -89,13 +89,15 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     table = tmp_path / "table-4-1.json"
     table.write_text(json.dumps({"levels": 2, "runs": 1, "rows": [{"env": "gaussian", "agent": "temporal", "note": "old"}]}))
     test_episodes = []
+    verdicts = tmp_path / "verdicts"
     result = ship_row(row, shipped_dir=shipped, episodes=2, runs=1, validation_episodes=2, table_json=table,
-                      progress=test_episodes.append)
+                      verdicts_dir=verdicts, fresh_episodes=3, progress=test_episodes.append)
     assert result["shipped"] and result["seed"] == 22 and "agent.pt" in result["chosen_on"]
     # each seed's two files were played on validation once: the ship reuses the rule's score of its file
     assert sorted(played) == sorted((r.name, f) for r in row for f in ("best.pt", "agent.pt"))
-    # the progress callback counts every seed's sampled test episodes, the ship's own included
-    assert sum(test_episodes) == 3 * 2 * 1
+    # the progress callback counts every sampled episode: each seed's test play (the ship's own
+    # included), then the seeds and the bar baseline on the test levels and on the fresh block
+    assert sum(test_episodes) == 3 * 2 * 1 + 4 * 2 * 1 + 4 * 3 * 1
     entry = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
     assert entry["seed"] == 22 and entry["seeds"]["ships"] == {"run": str(row[1]), "seed": 22, "file": "agent.pt"}
     recorded = entry["seeds"]
@@ -116,6 +118,16 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     assert cell["n_seeds"] == 3 and cell["mean"] == pytest.approx(recorded["test"]["spl"]["mean"])
     assert cell["se"] == pytest.approx((cell["std"] ** 2 / 3 + cell["sd_levels"] ** 2 / cell["n_levels"]) ** 0.5)
     assert table_row["note"].startswith("mean ± std over 3 training seeds (s21, s22, s23)") and "ships s22" in table_row["note"]
+    # the row against its bar (greedy for a temporal gaussian row), paired, on both blocks: each report where
+    # Table 4.1's bar section reads it, its verdicts in the row
+    from vsearch_core.experiments.verdicts import load_bar_verdicts
+
+    bars = {e["block"]: e for e in load_bar_verdicts(verdicts)}
+    assert set(bars) == {"test", "fresh"} and all(e["bar"] == "greedy" and e["seeds"] == 3 for e in bars.values())
+    assert bars["test"]["levels"] == "the 2 test levels" and bars["fresh"]["levels"] == "the 3 fresh levels"
+    assert recorded["verdicts"]["fresh"]["length"] == bars["fresh"]["metrics"]["length"]
+    # the test block replays the seeds' test episodes: the same mean SPL as their test play
+    assert bars["test"]["metrics"]["spl"]["a"] == pytest.approx(recorded["test"]["spl"]["mean"])
 
 
 def test_a_seed_is_final_at_the_last_whole_batch_of_its_budget():
@@ -176,9 +188,12 @@ def test_campaign_seeds_cli_ships_with_a_bar_for_the_test_play(row, tmp_path, mo
     real_ship_row = seeds_module.ship_row
     # never the package's shipped/ from a test: the same ship into a temporary folder, on 2 test levels
     monkeypatch.setattr(seeds_module, "ship_row", lambda run_dirs, **kw: real_ship_row(
-        run_dirs, **{**kw, "shipped_dir": shipped, "episodes": 2, "table_json": None}))
+        run_dirs, **{**kw, "shipped_dir": shipped, "episodes": 2, "table_json": None,
+                     "verdicts_dir": tmp_path / "verdicts", "fresh_episodes": 2}))
     assert main(["campaign", "seeds", *map(str, row), "--validation-episodes", "2", "--runs", "1", "--ship"]) == 0
     captured = capsys.readouterr()
     assert "seeds on validation" in captured.err and "seeds on test" in captured.err
     assert "ships: gaussian_temporal_s22/agent.pt" in captured.out and "test, over seeds" in captured.out
+    assert "against greedy on the 2 test levels (paired, 95 % CI): length " in captured.out
+    assert "against greedy on the 2 fresh levels" in captured.out
     assert json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]["seed"] == 22

@@ -3,7 +3,8 @@
 Each file `results/verdicts/<env>_<agent>_<block>.json` is the report of one
 `vsearch compare --env ENV --agents AGENT BAR --levels BLOCK --runs 3 --out FILE`
 (docs/RULES.md §4.5): the shipped policy against the baseline that sets its bar, level by
-level. This module reads them back for Table 4.1's bar section and `/results`.
+level. A row shipped over its training seeds (`vsearch campaign seeds RUN... --ship`) writes
+both of its blocks itself, its seeds as agent A. This module reads them back for Table 4.1's bar section and `/results`.
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ def load_bar_verdicts(directory: Path | None = None) -> list[dict]:
     return sorted(out, key=lambda e: (e["env"], e["agent"], order.get(e["block"], len(order))))
 
 
-def _cell(m: dict, digits: int) -> str:
+def difference_text(m: dict, digits: int) -> str:
+    """"+1.2 [-0.3, +2.8] tie": a paired difference, its 95 % interval and its verdict."""
     low, high = m["ci95"]
     return f"{m['difference']:+.{digits}f} [{low:+.{digits}f}, {high:+.{digits}f}] {m['verdict']}"
 
@@ -73,6 +75,6 @@ def bars_markdown(entries: list[dict]) -> str:
         m = e["metrics"]
         lines.append(
             f"| {e['env']} | {e['agent']} | {e['bar']} | {e['block']}: {e['levels']} × {e['runs']} runs | {e['seeds']} | "
-            f"{m['length']['a']:.1f}, {m['length']['b']:.1f} | {_cell(m['length'], 1)} | {_cell(m['spl'], 3)} | "
-            f"{_cell(m['success'], 3)} |")
+            f"{m['length']['a']:.1f}, {m['length']['b']:.1f} | {difference_text(m['length'], 1)} | {difference_text(m['spl'], 3)} | "
+            f"{difference_text(m['success'], 3)} |")
     return "\n".join(lines) + "\n"

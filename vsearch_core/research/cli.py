@@ -24,7 +24,7 @@ from ..cli import (
     pin_evaluation_threads,
     protocol_levels,
 )
-from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS
+from ..envs.specs import NUM_FRESH_LEVELS, NUM_TEST_LEVELS, NUM_TEST_RUNS
 
 # flags that read better than the field name; everything else is --field-name
 _ALIASES = {"total_timesteps": "--steps"}
@@ -352,6 +352,7 @@ def _num(value: float | None, digits: int) -> str:
 def cmd_campaign_seeds(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from ..experiments.verdicts import difference_text
     from ..thesis import SHIPPED_TABLE
     from .seeds import score_row, ship_row
 
@@ -368,12 +369,14 @@ def cmd_campaign_seeds(args: argparse.Namespace) -> int:
             test_bar = None
 
             def on_test_episodes(n: int) -> None:
-                # the test play starts once validation is done: its own bar, every seed's sampled episodes
+                # the test play starts once validation is done: its own bar over every sampled episode, each
+                # seed's test play, then the seeds and the bar baseline paired on the test and the fresh block
                 nonlocal test_bar
                 if test_bar is None:
                     bar.close()
-                    test_bar = tqdm(total=len(runs) * NUM_TEST_LEVELS * args.runs, desc="seeds on test", unit="ep",
-                                    file=sys.stderr, disable=args.quiet)
+                    total = (len(runs) * NUM_TEST_LEVELS + (len(runs) + 1) * (NUM_TEST_LEVELS + NUM_FRESH_LEVELS)) * args.runs
+                    test_bar = tqdm(total=total, desc="seeds on test and fresh", unit="ep", file=sys.stderr,
+                                    disable=args.quiet)
                 test_bar.update(n)
 
             try:
@@ -404,6 +407,9 @@ def cmd_campaign_seeds(args: argparse.Namespace) -> int:
         t = row["test"]
         print(f"test, over seeds: SPL {_fmt(t['spl'], 3)}, success {_fmt(t['success'], 3)}, "
               f"length {_fmt(t['length'], 1)}")
+    for v in row.get("verdicts", {}).values():
+        print(f"against {v['bar']} on {v['levels']} (paired, 95 % CI): "
+              + "; ".join(f"{m} {difference_text(v[m], 1 if m == 'length' else 3)}" for m in ("length", "spl", "success")))
     ships = row["ships"]
     print(f"rule: {row['rule']}")
     print("ships: " + ("none (no seed has the bar's success)" if ships is None else

@@ -17,7 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..envs.specs import NUM_TEST_LEVELS, NUM_TEST_RUNS, SpecError, make_spec
+from ..envs.specs import (
+    NUM_FRESH_LEVELS,
+    NUM_TEST_LEVELS,
+    NUM_TEST_RUNS,
+    SpecError,
+    fresh_levels,
+    make_spec,
+    test_levels,
+)
 from ..metrics import mean_std
 from .campaign import (
     BAR_BASELINE,
@@ -150,14 +158,46 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
     }
 
 
+def bar_verdicts(row: dict, run_dirs: Sequence[str | Path], *, episodes: int, fresh_episodes: int, runs: int,
+                 verdicts_dir: Path | None = None, progress: Callable[[int], None] | None = None) -> dict:
+    """The row's seeds (each by its file) against the row's bar baseline on the test levels and the fresh
+    block, paired: each block's report written where Table 4.1's bar section reads it. The test block
+    replays the seeds' test episodes exactly (same levels and run seeds), beside the baseline's."""
+    import shlex
+
+    from ..compare import compare_agents
+    from ..experiments.verdicts import verdict_file
+
+    env, agent = row["env"], row["agent"]
+    bar = BAR_BASELINE[(env, agent)][0]
+    spec = make_spec(env)
+    files = [str(Path(s["run"]) / s["file"]) for s in row["seeds"]]
+    command = shlex.join(["vsearch", "campaign", "seeds", *map(str, run_dirs), "--ship", "--runs", str(runs)])
+    verdicts = {}
+    for block, levels in (("test", test_levels(episodes)), ("fresh", fresh_levels(fresh_episodes))):
+        _, report = compare_agents(spec, [files, [bar]], levels, labels=(agent, bar), runs=runs, command=command,
+                                   levels_label=f"the {len(levels)} {block} levels", progress=progress)
+        path = verdict_file(env, agent, block, verdicts_dir)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(report, indent=1) + "\n")
+        verdicts[block] = {"file": str(path), "bar": bar, "levels": report["levels"], "runs": runs,
+                           **{m: {k: d[k] for k in ("a", "b", "difference", "ci95", "verdict")}
+                              for m, d in report["metrics"].items()}}
+    return verdicts
+
+
 def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR, episodes: int = NUM_TEST_LEVELS,
              runs: int = NUM_TEST_RUNS, table_json: Path | None = None, min_seeds: int = ROW_SEEDS,
+             verdicts_dir: Path | None = None, fresh_episodes: int = NUM_FRESH_LEVELS,
              progress: Callable[[int], None] | None = None, **score_kwargs) -> dict:
-    """Once a row's seeds are final: ship the seed the rule picks and measure every seed's test figures once.
+    """Once a row's seeds are final: ship the seed the rule picks and measure the row once, on test and fresh levels.
 
-    The shipped file's entry in metrics.json gains a `seeds` key: each seed's validation and
-    test figures and their mean ± std over seeds (the thesis's ±). `progress(n)` is told of every n
-    sampled test episodes that end, over all the seeds.
+    Every seed plays the test levels once. The shipped file's entry in metrics.json gains a
+    `seeds` key: each seed's validation and test figures and their mean ± std over seeds (the
+    thesis's ±). Then the row's seeds against its bar baseline, paired (`vsearch compare`, docs/RULES.md
+    §4.5), on the test levels and on the fresh block: each report goes to
+    `verdicts_dir/ENV_AGENT_BLOCK.json` (default: the one Table 4.1 and /results read), and its
+    differences and verdicts into the row. `progress(n)` is told of every n sampled episodes that end.
     """
     from ..agents.policy import load_policy
     from ..evaluation import evaluate
@@ -193,6 +233,8 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
                            on_episode_done=progress).summary(level_uncertainty=True)
         s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
     row["test"] = {m: over_seeds([s["test"][m] for s in row["seeds"]], episodes) for m in METRICS}
+    row["verdicts"] = bar_verdicts(row, run_dirs, episodes=episodes, fresh_episodes=fresh_episodes, runs=runs,
+                                   verdicts_dir=verdicts_dir, progress=progress)
     name = f"{row['env']}_{row['agent']}"
     if table_json is not None:
         from ..experiments.table import record_row
