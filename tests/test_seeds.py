@@ -29,6 +29,25 @@ def row(tmp_path_factory):
     return [_seed_run(root, s) for s in (21, 22, 23)]
 
 
+@pytest.fixture
+def s22_agent_picked(monkeypatch):
+    """32-step policies are far from the bar: their validation figures fixed so that s22's agent.pt is
+    the rule's pick (test and fresh play stay real). Yields the (run, file) pairs scored."""
+    import vsearch_core.research.campaign as campaign
+
+    played = []
+
+    def fixed(spec, path, levels):
+        played.append((path.parent.name, path.name))
+        if (path.parent.name, path.name) == ("gaussian_temporal_s22", "agent.pt"):
+            return {"spl": 0.3, "success": 1.0, "length": 50.0}
+        return {"spl": 0.2, "success": 0.96, "length": 60.0}
+
+    monkeypatch.setattr(seeds_module, "validation_score", fixed)
+    monkeypatch.setattr(campaign, "validation_score", fixed)
+    return played
+
+
 def test_a_rows_seeds_share_one_recipe_and_differ_in_the_seed(row, tmp_path):
     assert [s.seed for s in check_row(row)] == [21, 22, 23]
     other = _seed_run(tmp_path, 24, ent_coef=0.02)
@@ -69,21 +88,9 @@ def test_the_rule_takes_the_shortest_seed_with_the_bars_success(row, monkeypatch
     assert score_row(row, validation_episodes=3)["ships"] is None
 
 
-def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path, monkeypatch):
-    import vsearch_core.research.campaign as campaign
+def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path, s22_agent_picked):
 
-    # 32-step policies are far from the bar: fix their validation figures so that s22's
-    # agent.pt is the rule's pick; the test play below is real
-    played = []
-
-    def fixed(spec, path, levels):
-        played.append((path.parent.name, path.name))
-        if (path.parent.name, path.name) == ("gaussian_temporal_s22", "agent.pt"):
-            return {"spl": 0.3, "success": 1.0, "length": 50.0}
-        return {"spl": 0.2, "success": 0.96, "length": 60.0}
-
-    monkeypatch.setattr(seeds_module, "validation_score", fixed)
-    monkeypatch.setattr(campaign, "validation_score", fixed)
+    played = s22_agent_picked
     shipped = tmp_path / "shipped"
     shipped.mkdir()
     table = tmp_path / "table-4-1.json"
@@ -173,16 +180,7 @@ def test_campaign_seeds_cli_prints_each_seed_and_the_rows_spread(row, capsys):
         assert message in capsys.readouterr().err
 
 
-def test_campaign_seeds_cli_ships_with_a_bar_for_the_test_play(row, tmp_path, monkeypatch, capsys):
-    import vsearch_core.research.campaign as campaign
-
-    def fixed(spec, path, levels):  # as above: s22's agent.pt is the pick
-        if (path.parent.name, path.name) == ("gaussian_temporal_s22", "agent.pt"):
-            return {"spl": 0.3, "success": 1.0, "length": 50.0}
-        return {"spl": 0.2, "success": 0.96, "length": 60.0}
-
-    monkeypatch.setattr(seeds_module, "validation_score", fixed)
-    monkeypatch.setattr(campaign, "validation_score", fixed)
+def test_campaign_seeds_cli_ships_with_a_bar_for_the_test_play(row, tmp_path, monkeypatch, capsys, s22_agent_picked):
     shipped = tmp_path / "shipped"
     shipped.mkdir()
     real_ship_row = seeds_module.ship_row
