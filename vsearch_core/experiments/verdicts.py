@@ -4,7 +4,8 @@ Each file `results/verdicts/<env>_<agent>_<block>.json` is the report of one
 `vsearch compare --env ENV --agents AGENT BAR --levels BLOCK --runs 3 --out FILE`
 (docs/RULES.md §4.5): the shipped policy against the baseline that sets its bar, level by
 level. A row shipped over its training seeds (`vsearch campaign seeds RUN... --ship`) writes
-both of its blocks itself, its seeds as agent A. This module reads them back for Table 4.1's bar section and `/results`.
+both of its blocks itself, its seeds as agent A. This module reads them back for Table 4.1's
+bar section and `/results`.
 """
 
 from __future__ import annotations

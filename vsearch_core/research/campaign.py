@@ -47,7 +47,6 @@ BAR_BASELINE = {
 }
 
 
-
 def bar_merit(score: dict[str, float], need_success: float) -> tuple[bool, float]:
     """The bar's order for weights, higher first (docs/RULES.md §4.5): those with the bar's success
     before those without; among the first the shorter mean length, among the second the higher SPL.
@@ -55,6 +54,7 @@ def bar_merit(score: dict[str, float], need_success: float) -> tuple[bool, float
     length = score["length"]
     ok = score["success"] >= need_success and length is not None and not math.isnan(length)
     return (True, -length) if ok else (False, score["spl"])
+
 
 def _float(value: str | None) -> float:
     try:
