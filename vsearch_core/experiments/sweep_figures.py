@@ -182,7 +182,8 @@ def draw(trials: list[Trial], figure: str, out_dir: Path, *, smooth_steps: int =
         return None
     plt = pyplot()
     cells = grouped(trials, figure)
-    fig, axes = plt.subplots(2, len(cells), figsize=(3.6 * len(cells), 6), squeeze=False, sharex="col")
+    # at least 8 inches wide: the two-line title (figure and budget) must fit over a single column
+    fig, axes = plt.subplots(2, len(cells), figsize=(max(3.6 * len(cells), 8.0), 6), squeeze=False, sharex="col")
     for col, (cell, agents) in enumerate(cells.items()):
         for agent, ts in agents.items():
             colour = AGENT_COLOURS.get(agent)
