@@ -7,7 +7,7 @@ import pytest
 from plots import check_figure
 
 from vsearch_core.envs.specs import SpecError
-from vsearch_core.experiments.sweep_figures import caption, plot_sweeps, still_improving
+from vsearch_core.experiments.sweep_figures import caption, plot_sweeps, reference_curve, still_improving
 
 STEPS = list(range(100, 1001, 100))
 
@@ -69,3 +69,40 @@ def test_the_caption_gives_the_budget_and_what_has_not_finished_or_converged(tmp
     assert text.startswith("Fig. 4.1: size of the search space (gaussian): 0.001M/3M steps per trial × 1 seed(s) per cell "
                            "(the thesis: 25M × 4)")
     assert text.endswith("; still training: 10 spatial; still improving at the end (not converged): 10 spatial")
+
+
+def test_the_thesis_curve_is_drawn_beside_ours_and_read_where_ours_ends(tmp_path):
+    sweep = tmp_path / "scaling"
+    trial = sweep / "gaussian-temporal-g10-nall-s1"
+    trial.mkdir(parents=True)
+    (trial / "config.json").write_text(json.dumps({"env": "gaussian", "agent": "temporal", "seed": 1, "grid": 10,
+                                                   "total_timesteps": 3_000_000}))
+    steps = [65536 * i for i in range(1, 9)]  # to 524,288, the end of the authors' second 262,144-step window
+    (trial / "progress.csv").write_text("global_step,iteration,episode_length,success\n"
+                                        + "".join(f"{s},{i + 1},500,0.8\n" for i, s in enumerate(steps)))
+    plot_sweeps([sweep], tmp_path / "figs", smooth_steps=0)
+    (cell,) = json.loads((tmp_path / "figs" / "figure-4-1.json").read_text())["cells"]
+    # the authors' four 10x10 temporal runs averaged 735.62 steps (success 0.5...) over that window
+    assert cell["thesis_train"]["at_steps"] == 524288 and cell["thesis_train"]["seeds"] == 4
+    assert cell["thesis_train"]["length"] == pytest.approx(735.62)
+    ref = reference_curve("figure-4-1", 10, "temporal", 524288)
+    assert list(ref["step"]) == [262144, 524288]  # drawn only to the budget's experience, not to their 25M
+    assert reference_curve("figure-4-2", None, "spatial", 3_000_000)["seeds"][0] == 3  # the unlimited terrain cell
+    check_figure(tmp_path / "figs" / "figure-4-1.png", colours=("blue",))
+
+
+def test_the_reference_table_is_the_mean_and_std_over_the_authors_seeds():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "reference_sweeps.py"
+    spec = importlib.util.spec_from_file_location("reference_sweeps", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    row = lambda experiment, setting, seed, length: {"experiment": experiment, "env": "gaussian", "setting": setting,  # noqa: E731
+                                                      "agent": "spatial", "seed": seed, "step": "262144",
+                                                      "length": length, "success": "1.0"}
+    out = module.aggregate([row("scaling", "15", 0, "100"), row("scaling", "15", 1, "200"),
+                            row("generalization", "null", 0, "50"), row("table", "", 0, "70")])
+    assert [(r["figure"], r["cell"], r["seeds"], r["length_mean"], r["length_std"]) for r in out] == [
+        ("figure-4-1", "15", 2, 150.0, 50.0), ("figure-4-2", "unlimited", 1, 50.0, 0.0)]

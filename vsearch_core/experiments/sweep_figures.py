@@ -2,7 +2,9 @@
 
 Both figures are drawn as the thesis draws them: episode length (top) and success rate
 (bottom) against environment steps, one column per cell, one colour per agent, the mean
-± std over the cell's seeds.
+± std over the cell's seeds. Dotted beside each: the thesis authors' own training curve of
+that cell (mean over their seeds, `reference_sweeps.csv`), drawn to our budget, so that a
+reader compares the two at the same experience; the JSON gives its value where ours ends.
 - Fig. 4.1 (`vsearch experiment scaling`): one column per gaussian grid side; the curve is
   training play (progress.csv).
 - Fig. 4.2 (`vsearch experiment generalization`): one column per terrain training-set size;
@@ -43,6 +45,19 @@ POINTS = 120
 SMOOTH_STEPS = HELDOUT_EVERY
 """training curves are smoothed over this many env steps: the held-out cadence"""
 AGENT_COLOURS = {"temporal": "tab:blue", "spatial": "tab:orange"}
+REFERENCE_SWEEPS = Path(__file__).with_name("reference_sweeps.csv")
+"""The thesis authors' own Fig. 4.1/4.2 training curves, mean ± std over their seeds per cell
+(scripts/reference_sweeps.py made it from their logs): drawn dotted beside ours, to our budget."""
+
+
+def reference_curve(figure: str, cell, agent: str, until: int) -> dict[str, np.ndarray] | None:
+    """The thesis's training curve of one cell and agent up to `until` env steps, or None where it has none."""
+    key = "unlimited" if cell in (None, "unlimited") else str(cell)
+    rows = [r for r in csv_rows(REFERENCE_SWEEPS)
+            if r["figure"] == figure and r["cell"] == key and r["agent"] == agent and int(r["step"]) <= until]
+    if not rows:
+        return None
+    return {k: np.array([float(r[k]) for r in rows]) for k in ("step", "length_mean", "length_std", "success_mean", "seeds")}
 
 
 @dataclass
@@ -155,6 +170,13 @@ def summarise(trials: list[Trial], figure: str, smooth_steps: int) -> dict:
                      "steps_done": [t.steps_done for t in ts],
                      "steps_budget": [int(t.config.get("total_timesteps", 0)) for t in ts],
                      "recipe": sorted({str(t.config.get("recipe")) for t in ts})}
+            ref = reference_curve(figure, cell, agent, max(entry["steps_done"]))
+            if ref is not None and ref["step"][0] <= min(entry["steps_done"]):
+                # the thesis's runs at the experience ours reached, read off their curve as ours is (a window mean)
+                at = min(entry["steps_done"])
+                entry["thesis_train"] = {"at_steps": at, "seeds": int(ref["seeds"][0]),
+                                         "length": round(float(np.interp(at, ref["step"], ref["length_mean"])), 2),
+                                         "success": round(float(np.interp(at, ref["step"], ref["success_mean"])), 3)}
             for part in ("train", "heldout"):
                 curves = [getattr(t, part)["episode_length"] for t in ts if getattr(t, part).get("episode_length")]
                 if len(curves) < len(ts):
@@ -198,6 +220,13 @@ def draw(trials: list[Trial], figure: str, out_dir: Path, *, smooth_steps: int =
                     ax = axes[row][col]
                     ax.fill_between(steps / 1e6, mean - std, mean + std, color=colour, alpha=0.2)
                     ax.plot(steps / 1e6, mean, style, color=colour, label=label, linewidth=1.8)
+            budget = max(int(t.config.get("total_timesteps", 0)) for t in ts)
+            ref = reference_curve(figure, cell, agent, budget)
+            if ref is not None:
+                for row, metric in enumerate(("length_mean", "success_mean")):
+                    axes[row][col].plot(ref["step"] / 1e6, ref[metric], ":", color=AGENT_COLOURS.get(agent), linewidth=1.4,
+                                        alpha=0.8, label=f"thesis {agent} (n={int(ref['seeds'][0])})"
+                                        + (", training levels" if figure == "figure-4-2" else ""))
         axes[0][col].set_title(_cell_label(figure, cell))
         drawn = ("train", "heldout") if figure == "figure-4-2" else ("train",)
         flagged = [f"{c['agent']}{' held-out' if part == 'heldout' else ''}" for c in summary["cells"] if c["cell"] == cell
