@@ -87,6 +87,9 @@ def test_the_thesis_curve_is_drawn_beside_ours_and_read_where_ours_ends(tmp_path
     assert cell["thesis_train"]["length"] == pytest.approx(735.62)
     ref = reference_curve("figure-4-1", 10, "temporal", 524288)
     assert list(ref["step"]) == [262144, 524288]  # drawn only to the budget's experience, not to their 25M
+    # read between two windows where a trial ends between them: at 3M, between 2,883,584 and 3,145,728
+    ref = reference_curve("figure-4-1", 10, "temporal", 3_000_000)
+    assert list(ref["step"][-2:]) == [2883584, 3145728]
     assert reference_curve("figure-4-2", None, "spatial", 3_000_000)["seeds"][0] == 3  # the unlimited terrain cell
     check_figure(tmp_path / "figs" / "figure-4-1.png", colours=("blue",))
 

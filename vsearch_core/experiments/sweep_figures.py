@@ -51,10 +51,11 @@ REFERENCE_SWEEPS = Path(__file__).with_name("reference_sweeps.csv")
 
 
 def reference_curve(figure: str, cell, agent: str, until: int) -> dict[str, np.ndarray] | None:
-    """The thesis's training curve of one cell and agent up to `until` env steps, or None where it has none."""
+    """The thesis's training curve of one cell and agent to `until` env steps (through the first window
+    that ends there or later, so that it can be read at `until`), or None where it has none."""
     key = "unlimited" if cell in (None, "unlimited") else str(cell)
-    rows = [r for r in csv_rows(REFERENCE_SWEEPS)
-            if r["figure"] == figure and r["cell"] == key and r["agent"] == agent and int(r["step"]) <= until]
+    rows = [r for r in csv_rows(REFERENCE_SWEEPS) if r["figure"] == figure and r["cell"] == key and r["agent"] == agent]
+    rows = [r for r in rows if int(r["step"]) < until] + [r for r in rows if int(r["step"]) >= until][:1]
     if not rows:
         return None
     return {k: np.array([float(r[k]) for r in rows]) for k in ("step", "length_mean", "length_std", "success_mean", "seeds")}
