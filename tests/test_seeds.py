@@ -133,8 +133,12 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     assert set(bars) == {"test", "fresh"} and all(e["bar"] == "greedy" and e["seeds"] == 3 for e in bars.values())
     assert bars["test"]["levels"] == "the 2 test levels" and bars["fresh"]["levels"] == "the 3 fresh levels"
     assert recorded["verdicts"]["fresh"]["length"] == bars["fresh"]["metrics"]["length"]
-    # the test block replays the seeds' test episodes: the same mean SPL as their test play
-    assert bars["test"]["metrics"]["spl"]["a"] == pytest.approx(recorded["test"]["spl"]["mean"])
+    # the test block replays each seed's test episodes with the weights they were played with (the shipped
+    # seed's as shipped): each seed's mean SPL is its test play's
+    report = json.loads((verdicts / "gaussian_temporal_test.json").read_text())
+    assert report["a"]["seeds"][1] == str(shipped / "gaussian_temporal.pt")
+    assert [sum(v["spl"]) / len(v["spl"]) for v in report["per_level"]["a"]] == pytest.approx(
+        [s["test"]["spl"]["mean"] for s in recorded["seeds"]])
 
 
 def test_a_seed_is_final_at_the_last_whole_batch_of_its_budget():

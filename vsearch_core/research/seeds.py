@@ -158,11 +158,12 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
     }
 
 
-def bar_verdicts(row: dict, run_dirs: Sequence[str | Path], *, episodes: int, fresh_episodes: int, runs: int,
-                 verdicts_dir: Path | None = None, progress: Callable[[int], None] | None = None) -> dict:
-    """The row's seeds (each by its file) against the row's bar baseline on the test levels and the fresh
-    block, paired: each block's report written where Table 4.1's bar section reads it. The test block
-    replays the seeds' test episodes exactly (same levels and run seeds), beside the baseline's."""
+def bar_verdicts(row: dict, files: Sequence[str], run_dirs: Sequence[str | Path], *, episodes: int, fresh_episodes: int,
+                 runs: int, verdicts_dir: Path | None = None, progress: Callable[[int], None] | None = None) -> dict:
+    """The row's seeds (`files`: each seed's weights, as its test figures played them) against the row's bar
+    baseline on the test levels and the fresh block, paired: each block's report written where Table 4.1's
+    bar section reads it. The test block replays the seeds' test episodes exactly (same weights, levels
+    and run seeds), beside the baseline's."""
     import shlex
 
     from ..compare import compare_agents
@@ -171,7 +172,6 @@ def bar_verdicts(row: dict, run_dirs: Sequence[str | Path], *, episodes: int, fr
     env, agent = row["env"], row["agent"]
     bar = BAR_BASELINE[(env, agent)][0]
     spec = make_spec(env)
-    files = [str(Path(s["run"]) / s["file"]) for s in row["seeds"]]
     command = shlex.join(["vsearch", "campaign", "seeds", *map(str, run_dirs), "--ship", "--runs", str(runs)])
     verdicts = {}
     for block, levels in (("test", test_levels(episodes)), ("fresh", fresh_levels(fresh_episodes))):
@@ -224,16 +224,19 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
     if not entry["shipped"]:  # the same levels and seed as the rule's scores: not expected, but never record over it
         return {**entry, "seeds": row}
     spec = make_spec(row["env"])
-    for s in row["seeds"]:
+    # the weights each seed's test figures come from: the shipped seed's as shipped (the ship played its export)
+    files = [str(shipped_dir / entry["file"]) if s["seed"] == chosen["seed"] else str(Path(s["run"]) / s["file"])
+             for s in row["seeds"]]
+    for s, file in zip(row["seeds"], files):
         if s["seed"] == chosen["seed"]:
             s["test"] = entry["test"]
             continue
-        policy = load_policy(str(Path(s["run"]) / s["file"]), spec)
+        policy = load_policy(file, spec)
         summary = evaluate(spec, policy, episodes=episodes, runs=runs,
                            on_episode_done=progress).summary(level_uncertainty=True)
         s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
     row["test"] = {m: over_seeds([s["test"][m] for s in row["seeds"]], episodes) for m in METRICS}
-    row["verdicts"] = bar_verdicts(row, run_dirs, episodes=episodes, fresh_episodes=fresh_episodes, runs=runs,
+    row["verdicts"] = bar_verdicts(row, files, run_dirs, episodes=episodes, fresh_episodes=fresh_episodes, runs=runs,
                                    verdicts_dir=verdicts_dir, progress=progress)
     name = f"{row['env']}_{row['agent']}"
     if table_json is not None:
