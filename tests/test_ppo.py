@@ -310,3 +310,41 @@ def test_gae_stops_at_a_termination_and_a_truncated_step_keeps_its_bootstrap():
     torch.testing.assert_close(advantages, torch.tensor([[0.75, 1.0], [-1.0, -0.5], [2.0, -2.0]]))
     torch.testing.assert_close(returns, advantages + values)
     torch.testing.assert_close(returns[0], torch.tensor([1.25, 2.0]))
+
+
+def _one_rollout(config: PPOConfig):
+    """A real rollout of a tiny run, and what `update` needs to learn from it."""
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.ppo import RewardNormalizer, Rollout, Storage, compute_gae
+    from vsearch_core.engine import SearchEngine
+    from vsearch_core.envs.specs import make_spec
+
+    torch.manual_seed(config.seed)
+    spec = make_spec(config.env)
+    agent = make_agent(config.agent, spec.grid, **config.arch())
+    engine = SearchEngine(spec, config.num_envs, train_levels=config.train_levels, seed=config.seed)
+    rollout = Rollout(config, spec, engine, agent, RewardNormalizer(config.num_envs, config.gamma), torch.device("cpu"), None)
+    storage = Storage(config.num_steps, config.num_envs, torch.device("cpu"))
+    rollout.collect(storage)
+    advantages, returns = compute_gae(storage.rewards, storage.values, storage.dones, rollout.next_value(),
+                                      config.gamma, config.gae_lambda)
+    return agent, storage, advantages, returns
+
+
+def test_target_kl_ends_an_update_before_the_step_of_the_minibatch_that_exceeds_it():
+    """A learning rate of 0.05 throws the policy far in one step: the next minibatch's KL is over the
+    bound, so its step is never taken, and the update reports that KL and the one step it took."""
+    from vsearch_core.agents.ppo import update
+
+    base = dict(env="gaussian", agent="temporal", num_envs=4, num_steps=16, num_minibatches=2, update_epochs=2,
+                total_timesteps=64, train_levels=4, seed=5)
+    for target_kl, expected_steps in ((None, 4), (0.01, 1)):
+        config = PPOConfig(**base, target_kl=target_kl)
+        agent, storage, advantages, returns = _one_rollout(config)
+        optimizer = torch.optim.Adam(agent.parameters(), lr=0.05, eps=1e-5)
+        taken = []
+        optimizer.register_step_post_hook(lambda *_, taken=taken: taken.append(1))
+        stats = update(config, agent, optimizer, storage, advantages, returns)
+        assert stats.minibatch_steps == len(taken) == expected_steps
+        if target_kl is not None:
+            assert stats.approx_kl > target_kl  # the KL that ended it, read before its step

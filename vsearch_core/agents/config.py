@@ -55,7 +55,7 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     """global gradient-norm clip"""
     target_kl: float | None = None
-    """stop the epochs early above this approximate KL; None never stops"""
+    """end an update before a minibatch's step once that minibatch's approximate KL exceeds this; None never"""
     norm_reward: bool = True
     """divide rewards by a running std of the discounted return"""
     map_channels: int = 32

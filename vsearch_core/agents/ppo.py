@@ -299,13 +299,15 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
 
 
 class LossStats(NamedTuple):
-    """The last minibatch's losses of an update, and the mean clip fraction over all of them."""
+    """The last minibatch's losses of an update, the mean clip fraction over all of them, and how many
+    minibatch steps the update took (fewer than epochs × minibatches where `target_kl` ended it)."""
 
     value_loss: float
     policy_loss: float
     entropy: float
     approx_kl: float
     clipfrac: float
+    minibatch_steps: int
 
 
 def update(config: PPOConfig, agent: ActorCritic, optimizer: torch.optim.Optimizer, storage: Storage,
@@ -313,10 +315,14 @@ def update(config: PPOConfig, agent: ActorCritic, optimizer: torch.optim.Optimiz
     """Epochs over minibatches of whole env sequences, each replayed from the rollout's start state.
 
     Replaying an env's whole segment rebuilds its memory exactly as the rollout had it.
+    With `target_kl`, each minibatch's approximate KL to the rollout's policy is read before
+    its step, and the update ends there once it exceeds the bound (the check SB3 makes): the
+    steps already taken stay, and no further one compounds them. The first minibatch replays
+    the rollout's policy (exactly, to float rounding), so its KL is ~0 and one step is always taken.
     """
     n_envs, size = config.num_envs, config.envs_per_minibatch
     env_order = np.arange(n_envs)
-    clipfracs, approx_kl = [], torch.tensor(0.0)
+    clipfracs, approx_kl, steps = [], torch.tensor(0.0), 0
     pg_loss = v_loss = entropy_loss = torch.tensor(0.0)
     for _epoch in range(config.update_epochs):
         env_order = env_order[torch.randperm(n_envs).numpy()]
@@ -330,15 +336,20 @@ def update(config: PPOConfig, agent: ActorCritic, optimizer: torch.optim.Optimiz
                 config, new_logits, new_value, storage.actions[:, mb], storage.logprobs[:, mb], advantages[:, mb],
                 returns[:, mb], storage.values[:, mb],
             )
+            if config.target_kl is not None and approx_kl > config.target_kl:
+                return _loss_stats(v_loss, pg_loss, entropy_loss, approx_kl, clipfracs, steps)
             clipfracs.append(clipfrac)
             optimizer.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(agent.parameters(), config.max_grad_norm)
             optimizer.step()
-        if config.target_kl is not None and approx_kl > config.target_kl:
-            break
+            steps += 1
+    return _loss_stats(v_loss, pg_loss, entropy_loss, approx_kl, clipfracs, steps)
+
+
+def _loss_stats(v_loss, pg_loss, entropy_loss, approx_kl, clipfracs: list[float], steps: int) -> LossStats:
     return LossStats(v_loss.item(), pg_loss.item(), entropy_loss.item(), approx_kl.item(),
-                     float(np.mean(clipfracs)) if clipfracs else 0.0)
+                     float(np.mean(clipfracs)) if clipfracs else 0.0, steps)
 
 
 def ppo_loss(config: PPOConfig, logits, value, actions, old_logprobs, advantages, returns, old_values):

@@ -148,7 +148,7 @@ class RunLogger:
         self.tensorboard.add_scalar("charts/SPS", stats["sps"], step)
         for key in ("rollout_sps", "rollout_s", "update_s"):
             self.tensorboard.add_scalar(f"time/{key}", stats[key], step)
-        for key in ("value_loss", "policy_loss", "entropy", "approx_kl", "clipfrac", "explained_variance"):
+        for key in ("value_loss", "policy_loss", "entropy", "approx_kl", "clipfrac", "explained_variance", "minibatch_steps"):
             self.tensorboard.add_scalar(f"losses/{key}", stats[key], step)
 
     def validation(self, run: RunState, row: dict[str, float]) -> None:
