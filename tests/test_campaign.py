@@ -368,3 +368,35 @@ def test_restore_brings_an_archived_checkpoint_back_byte_for_byte(tmp_path, monk
     assert restore_run(run, show=lambda commit, path: b"") == [], "a file in the tree is left as it is"
     with pytest.raises(SpecError, match="does not list it"):
         restore_run(run, ["best.pt"], show=lambda commit, path: b"")
+
+
+def test_a_finished_runs_checkpoint_is_deleted_not_archived(tmp_path, monkeypatch, capsys):
+    """At its budget a run has agent.pt and resumes nothing: its 14 MB checkpoint.pt never needs a commit,
+    and the entry of the pause before (which campaign.sh would restore and resume from) goes too."""
+    from vsearch_core.agents.actor_critic import make_agent
+    from vsearch_core.agents.checkpoint import save_checkpoint
+    from vsearch_core.research.campaign import archive_run, read_archive
+
+    monkeypatch.chdir(tmp_path)
+    run = Path("campaign/gaussian_spatial_s23")
+    config = {"env": "gaussian", "agent": "spatial", "seed": 23}
+    save_checkpoint(run / "checkpoint.pt", make_agent("spatial", (10, 10)), env="gaussian", train_levels=None,
+                    global_step=2_048, config=config)
+    (run / "config.json").write_text(json.dumps(config))
+    archive_run(run, commit_of=lambda path: "c0ffee")  # a pause between pieces
+    assert set(read_archive(run)) == {"checkpoint.pt"}
+    for name in ("checkpoint.pt", "best.pt", "agent.pt"):  # the next piece reaches the budget
+        save_checkpoint(run / name, make_agent("spatial", (10, 10)), env="gaussian", train_levels=None,
+                        global_step=4_096, config=config)
+    with pytest.raises(SpecError, match="commit it first"):  # the weights it archives still need their commit
+        archive_run(run, commit_of=lambda path: None)
+    assert (run / "checkpoint.pt").is_file() and set(read_archive(run)) == {"checkpoint.pt"}, "a refusal removes nothing"
+    assert archive_run(run, keep=["best.pt", "agent.pt"], commit_of=lambda path: None) == {}
+    assert not (run / "checkpoint.pt").exists() and (run / "agent.pt").is_file() and (run / "best.pt").is_file()
+    assert read_archive(run) == {}, "no entry restores a mid-training state into a finished run"
+    # through the CLI, which says what it did
+    save_checkpoint(run / "checkpoint.pt", make_agent("spatial", (10, 10)), env="gaussian", train_levels=None,
+                    global_step=4_096, config=config)
+    assert main(["campaign", "archive", str(run), "--keep", "best.pt", "agent.pt"]) == 0
+    assert "checkpoint.pt deleted, not archived: the run is finished" in capsys.readouterr().out
+    assert not (run / "checkpoint.pt").exists()

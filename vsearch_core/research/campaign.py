@@ -471,6 +471,11 @@ def archive_run(run_dir: str | Path, *, keep: Sequence[str] = (), commit_of=None
     the config facts a warm-start chain follows, its size and SHA-256, and the commit that holds
     it, from which `git show COMMIT:PATH > PATH` restores it byte for byte. `commit_of(path)`
     names that commit (the last one that touched the file; it must hold this very version).
+
+    A finished run (its agent.pt, which training writes only at its budget, is there) resumes
+    nothing: its checkpoint.pt is deleted, not archived, so it need never be committed, and an
+    entry of an earlier one (a pause between pieces) is dropped, since restoring it would resume
+    a mid-training state over the finished run's CSVs.
     """
     from ..agents.checkpoint import load_checkpoint
 
@@ -478,9 +483,10 @@ def archive_run(run_dir: str | Path, *, keep: Sequence[str] = (), commit_of=None
     if not (run / "config.json").is_file():
         raise SpecError(f"{run} has no config.json; is it a training run directory?")
     entries = read_archive(run)
+    drop_checkpoint = ((run / "agent.pt").is_file() or "agent.pt" in entries) and "checkpoint.pt" not in keep
     for name in ARCHIVED_FILES:
         path = run / name
-        if name in keep or not path.is_file():
+        if name in keep or not path.is_file() or (name == "checkpoint.pt" and drop_checkpoint):
             continue
         data = path.read_bytes()
         commit = commit_of(path) if commit_of else None
@@ -492,6 +498,9 @@ def archive_run(run_dir: str | Path, *, keep: Sequence[str] = (), commit_of=None
                          "config": {k: config.get(k) for k in _ARCHIVED_CONFIG if k in config},
                          "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest(), "commit": commit,
                          "restore": f"git show {commit}:{path.as_posix()} > {path.as_posix()}"}
+    if drop_checkpoint:  # only once every file to archive has its commit: a refusal removes nothing
+        entries.pop("checkpoint.pt", None)
+        (run / "checkpoint.pt").unlink(missing_ok=True)
     body = {"written_by": "vsearch campaign archive (vsearch_core/research/campaign.py, archive_run)",
             "files": dict(sorted(entries.items()))}
     (run / ARCHIVE_NAME).write_text(json.dumps(body, indent=1) + "\n")

@@ -282,9 +282,12 @@ def cmd_campaign_archive(args: argparse.Namespace) -> int:
 
     runs = campaign_run_dirs(args.run_dirs)
     for run in runs:
+        resumable = (Path(run) / "checkpoint.pt").is_file()
         entries = archive_run(run, keep=args.keep, commit_of=_committed_version)
         freed = sum(e["bytes"] for e in entries.values())
         print(f"{run}: {', '.join(sorted(entries)) or 'nothing'} archived ({freed / 1e6:.1f} MB out of the tree)")
+        if resumable and not (Path(run) / "checkpoint.pt").exists() and "checkpoint.pt" not in entries:
+            print(f"{run}: checkpoint.pt deleted, not archived: the run is finished (agent.pt) and resumes nothing")
     return 0
 
 
