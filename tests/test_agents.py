@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 import torch
 
@@ -217,3 +218,27 @@ def test_bf16_is_float32_where_the_hardware_would_emulate_it(kind, monkeypatch):
     half = make_agent(kind, GRID, bf16=True)
     obs, start = _obs(4, 5), torch.ones(4, dtype=torch.bool)
     assert torch.equal(full(obs, full.initial_state(4), start)[0], half(obs, half.initial_state(4), start)[0])
+
+
+@pytest.mark.parametrize(("env", "kind", "deterministic"), [
+    ("gaussian", "spatial", False), ("gaussian", "temporal", False), ("gaussian", "spatial", True), ("camera", "temporal", False),
+])
+def test_a_compacted_batch_plays_exactly_the_full_batchs_episodes(env, kind, deterministic):
+    """Running the network only for the episodes still playing changes nothing: every action, path,
+    length and memory map equals the full batch's. A 150-step cap lets some episodes end at the cap
+    while others end early, so the batch shrinks on the way, down to the padded floor and below it."""
+    spec = dataclasses.replace(make_spec(env), max_steps=150)
+    levels = list(range(5_000_000, 5_000_024))  # more than the floor of 16 rows, or nothing is compacted
+    played = {}
+    for compact in (False, True):
+        policy = load_policy(kind, spec, deterministic=deterministic)
+        played[compact] = evaluate(spec, policy, levels=levels, runs=1, seed=7, compact=compact,
+                                   record_memory=kind == "spatial").records
+    full, compacted = played[False], played[True]
+    lengths = sorted(e.steps for run in full for e in run)
+    assert lengths[len(levels) - policy.SUBSET_FLOOR] < lengths[-1], f"the batch must fall below the floor: {lengths}"
+    for run_full, run_compact in zip(full, compacted):
+        for a, b in zip(run_full, run_compact):
+            assert (a.actions, a.positions, a.steps, a.success) == (b.actions, b.positions, b.steps, b.success)
+            if kind == "spatial":
+                assert np.array_equal(a.memory, b.memory)

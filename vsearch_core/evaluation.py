@@ -41,8 +41,14 @@ def play_episodes(
     *,
     record_memory: bool = False,
     on_episode_done: ProgressFn | None = None,
+    compact: bool = True,
 ) -> list[Replay]:
-    """Play one episode per level in parallel (engine batch = len(levels)) until all end."""
+    """Play one episode per level in parallel (engine batch = len(levels)) until all end.
+
+    The batch runs until its longest episode ends (often the step limit), so with `compact` a
+    policy that can (`plays_a_subset`) is asked to act for the episodes still playing only: the
+    same actions, without running a network for episodes already over.
+    """
     spec = engine.spec
     assert engine.num_envs == len(levels), "the engine batch must equal the number of levels"
     image, position = engine.reset(levels=list(levels))
@@ -56,8 +62,12 @@ def play_episodes(
     memory_log = [] if record_memory and hasattr(policy, "memory") else None
     finished_at = np.full(b, -1, dtype=np.int64)
     first = np.ones(b, dtype=bool)
+    subsets = compact and getattr(policy, "plays_a_subset", False)
     while (finished_at < 0).any():
-        actions = policy.act(searcher, image, position, first)
+        if subsets:
+            actions = policy.act(searcher, image, position, first, active=finished_at < 0)
+        else:
+            actions = policy.act(searcher, image, position, first)
         if memory_log is not None:  # the map after this step's write, [B, C, H, W]
             memory_log.append(np.asarray(policy.memory()).copy())
         result = engine.step(actions)
@@ -205,6 +215,7 @@ def evaluate(
     on_episode_done: ProgressFn | None = None,
     on_run_done: Callable[[int, list[Replay]], None] | None = None,
     pool: ScenePool | None = None,
+    compact: bool = True,
 ) -> Evaluation:
     """Run the protocol: the same levels in every run, runs differing only in the policy seed.
 
@@ -219,7 +230,8 @@ def evaluate(
     per_run, all_records = [], []
     for run in range(runs):
         records = play_episodes(
-            engine, policy, levels, seed + run, record_memory=record_memory, on_episode_done=on_episode_done
+            engine, policy, levels, seed + run, record_memory=record_memory, on_episode_done=on_episode_done,
+            compact=compact,
         )
         per_run.append(run_metrics([r.success for r in records], [r.steps for r in records], [r.shortest for r in records]))
         all_records.append(records)

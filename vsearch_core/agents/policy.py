@@ -40,18 +40,51 @@ class TrainedPolicy:
         self.state = self.agent.initial_state(searcher.num_envs, self.device)
         self.generator.manual_seed(0 if seed is None else int(seed))
 
+    # play_episodes may pass `active`: the network then runs on the episodes still playing only
+    plays_a_subset = True
+    # ... but on at least this many rows: torch's CPU kernels round a batch of 1-3 rows differently
+    # from a larger one (measured on this machine; 4 and up are bit-equal), so the rows left at the
+    # end of a batch are padded with finished ones, whose outputs are thrown away
+    SUBSET_FLOOR = 16
+
     @torch.no_grad()
-    def act(self, searcher: SearcherView, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+    def act(self, searcher: SearcherView, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray,
+            active: np.ndarray | None = None) -> np.ndarray:
+        """One action per episode. With `active` (a bool per episode), only those rows run through
+        the network (with finished rows as padding up to SUBSET_FLOOR) and advance their memory; the
+        others keep theirs and get an action drawn from a uniform stand-in. Every row still takes its
+        own one draw from the generator, so the active rows' actions and memory are bit for bit those
+        of a full-batch call (tests/test_agents.py checks it)."""
         if self.state is None or self.state[0].shape[0] != len(image):
             self.state = self.agent.initial_state(len(image), self.device)
+        if active is not None and len(image) > self.SUBSET_FLOOR and not np.all(active):
+            rows = np.flatnonzero(active)
+            if len(rows) < self.SUBSET_FLOOR:
+                rows = np.sort(np.concatenate([rows, np.flatnonzero(~active)[: self.SUBSET_FLOOR - len(rows)]]))
+            return self._act_on(rows, image, position, episode_start)
         obs = (torch.as_tensor(image, device=self.device), torch.as_tensor(position, device=self.device))
         start = torch.as_tensor(episode_start, dtype=torch.bool, device=self.device)
         logits, _, self.state = self.agent(obs, self.state, start)
+        return self._choose(logits)
+
+    def _act_on(self, rows: np.ndarray, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+        idx = torch.as_tensor(rows, device=self.device)
+        obs = (torch.as_tensor(image[rows], device=self.device), torch.as_tensor(position[rows], device=self.device))
+        start = torch.as_tensor(episode_start[rows], dtype=torch.bool, device=self.device)
+        sub_logits, _, sub_state = self.agent(obs, tuple(s[idx] for s in self.state), start)
+        for full, part in zip(self.state, sub_state):
+            full[idx] = part
+        logits = torch.zeros((len(image), sub_logits.shape[1]), dtype=sub_logits.dtype, device=self.device)
+        logits[idx] = sub_logits
+        return self._choose(logits)
+
+    def _choose(self, logits: torch.Tensor) -> np.ndarray:
         if self.deterministic:
             actions = logits.argmax(dim=1)
         else:
             actions = torch.multinomial(torch.softmax(logits, dim=1), 1, generator=self.generator).squeeze(1)
         return actions.cpu().numpy().astype(np.int64)
+
 
 class SpatialPolicy(TrainedPolicy):
     """A TrainedPolicy whose map can be shown: `memory()` is the map after the latest write."""
