@@ -57,7 +57,8 @@ class TrainedPolicy:
         of a full-batch call (tests/test_agents.py checks it)."""
         if self.state is None or self.state[0].shape[0] != len(image):
             self.state = self.agent.initial_state(len(image), self.device)
-        if active is not None and len(image) > self.SUBSET_FLOOR and not np.all(active):
+        # CPU only: the draw-per-row and rounding checks were made on torch's CPU kernels
+        if active is not None and self.device.type == "cpu" and len(image) > self.SUBSET_FLOOR and not np.all(active):
             rows = np.flatnonzero(active)
             if len(rows) < self.SUBSET_FLOOR:
                 rows = np.sort(np.concatenate([rows, np.flatnonzero(~active)[: self.SUBSET_FLOOR - len(rows)]]))
