@@ -109,3 +109,21 @@ def test_the_reference_table_is_the_mean_and_std_over_the_authors_seeds():
                             row("generalization", "null", 0, "50"), row("table", "", 0, "70")])
     assert [(r["figure"], r["cell"], r["seeds"], r["length_mean"], r["length_std"]) for r in out] == [
         ("figure-4-1", "15", 2, 150.0, 50.0), ("figure-4-2", "unlimited", 1, 50.0, 0.0)]
+
+
+def test_a_trial_that_ran_other_settings_than_its_recipe_holds_now_is_named(tmp_path):
+    """A recipe changed after a cell's trial ran (Fig. 4.1's temporal cells predate target_kl): the JSON
+    names the trial and each setting, the trial's value beside the recipe's, and the caption says so."""
+    recipe = tmp_path / "gaussian_temporal.toml"
+    recipe.write_text('[config]\nenv = "gaussian"\nagent = "temporal"\ntotal_timesteps = 8_000_000\n'
+                      'num_steps = 128\ntarget_kl = 0.05\n')
+    sweep = tmp_path / "scaling"
+    common = {"env": "gaussian", "agent": "temporal", "seed": 1, "num_steps": 128, "recipe": str(recipe)}
+    write_trial(sweep, "old-g10", {**common, "grid": 10, "target_kl": None}, [80] * 10)
+    write_trial(sweep, "new-g15", {**common, "grid": 15, "target_kl": 0.05}, [80] * 10)
+    plot_sweeps([sweep], tmp_path / "figs", smooth_steps=0)
+    summary = json.loads((tmp_path / "figs" / "figure-4-1.json").read_text())
+    g10, g15 = summary["cells"]
+    assert g10["unlike_recipe"] == {"old-g10": {"target_kl": [None, 0.05]}}, "the budget and the cell are the sweep's"
+    assert "unlike_recipe" not in g15
+    assert caption(summary).endswith("; ran before its recipe's target_kl: 10 temporal")

@@ -152,6 +152,29 @@ def grouped(trials: list[Trial], figure: str) -> dict:
     return {c: dict(sorted(cells[c].items())) for c in order}
 
 
+# what a sweep sets per trial over its recipe: the cell, the seed and the budget
+_SET_BY_THE_SWEEP = ("env", "agent", "grid", "train_levels", "total_timesteps", "seed")
+
+
+def unlike_recipe(trials: list[Trial]) -> dict[str, dict[str, list]]:
+    """{trial folder: {setting: [the trial's value, its recipe's now]}} for each trial that ran other
+    settings than its recipe file holds today (a recipe changed after the trial ran, or the sweep
+    overrode it), so that a figure never passes one recipe off as another. Paths resolve from the
+    current directory, as the sweep named them; a recipe that is not there is passed over."""
+    import tomllib
+
+    found: dict[str, dict[str, list]] = {}
+    for t in trials:
+        path = Path(str(t.config.get("recipe") or ""))
+        if not t.config.get("recipe") or not path.is_file():
+            continue
+        recipe = tomllib.loads(path.read_text()).get("config", {})
+        differ = {k: [t.config.get(k), v] for k, v in recipe.items() if k not in _SET_BY_THE_SWEEP and t.config.get(k) != v}
+        if differ:
+            found[t.path.name] = differ
+    return found
+
+
 def summarise(trials: list[Trial], figure: str, smooth_steps: int) -> dict:
     """The figure's numbers: per cell and agent, the seeds, their steps and each curve's end and convergence."""
     cells = grouped(trials, figure)
@@ -171,6 +194,8 @@ def summarise(trials: list[Trial], figure: str, smooth_steps: int) -> dict:
                      "steps_done": [t.steps_done for t in ts],
                      "steps_budget": [int(t.config.get("total_timesteps", 0)) for t in ts],
                      "recipe": sorted({str(t.config.get("recipe")) for t in ts})}
+            if differ := unlike_recipe(ts):
+                entry["unlike_recipe"] = differ
             ref = reference_curve(figure, cell, agent, max(entry["steps_done"]))
             if ref is not None and ref["step"][0] <= min(entry["steps_done"]):
                 # the thesis's runs at the experience ours reached, read off their curve as ours is (a window mean)
@@ -272,6 +297,10 @@ def caption(summary: dict) -> str:
         text += f"; still training: {', '.join(unfinished)}"
     if improving:
         text += f"; still improving at the end (not converged): {', '.join(improving)}"
+    stale = [f"{c['cell']} {c['agent']}" for c in summary["cells"] if c.get("unlike_recipe")]
+    if stale:
+        settings = sorted({k for c in summary["cells"] for d in c.get("unlike_recipe", {}).values() for k in d})
+        text += f"; ran before its recipe's {', '.join(settings)}: {', '.join(stale)}"
     return text
 
 
