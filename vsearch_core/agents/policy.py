@@ -44,7 +44,7 @@ class TrainedPolicy:
     plays_a_subset = True
     # ... but on at least this many rows: torch's CPU kernels round a batch of 1-3 rows differently
     # from a larger one (measured on this machine; 4 and up are bit-equal), so the rows left at the
-    # end of a batch are padded with finished ones, whose outputs are thrown away
+    # end of a batch are padded with finished ones (their actions and memory past their end are never read)
     SUBSET_FLOOR = 16
 
     @torch.no_grad()
