@@ -41,7 +41,8 @@ def test_fig_4_2_reports_the_mean_and_std_over_seeds_and_flags_a_curve_still_imp
     (n500, unlimited) = summary["cells"]
     assert (n500["cell"], n500["agent"], n500["seeds"]) == (500, "spatial", [1, 2])
     assert n500["train"] == {"final_length": 60.0, "final_length_std": 10.0, "final_success": 1.0, "still_improving": False}
-    assert n500["heldout"] == {"final_length": 90.0, "final_length_std": 10.0, "final_success": 0.5, "still_improving": False}
+    # held-out length counts a failure at the 1,000-step cap, as training does: 0.5 × 80 + 0.5 × 1,000 and 0.5 × 100 + 500
+    assert n500["heldout"] == {"final_length": 545.0, "final_length_std": 5.0, "final_success": 0.5, "still_improving": False}
     assert (unlimited["cell"], unlimited["agent"]) == ("unlimited", "temporal")
     assert unlimited["train"]["still_improving"] is True and unlimited["heldout"]["still_improving"] is False
 

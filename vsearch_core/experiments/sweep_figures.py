@@ -78,6 +78,25 @@ def _curves(rows: list[dict[str, str]], names: dict[str, str]) -> dict[str, tupl
     return {ours: c for ours, column in names.items() if len((c := curve(rows, column))[0])}
 
 
+def _failures_counted(rows: list[dict[str, str]], config: dict) -> list[dict[str, str]]:
+    """Validation rows with `length_all`: the mean length of every episode, a failure at the step cap, as
+    the training curve counts it. validation.csv's `sampled_length` averages successful episodes
+    only, and a held-out curve drawn from it would sit below the training one for that reason
+    alone. Exact: a validation episode fails only by reaching the cap."""
+    from ..envs.specs import make_spec
+
+    cap = make_spec(config.get("env", "gaussian"), config.get("grid")).max_steps
+    out = []
+    for row in rows:
+        success = row.get("sampled_success")
+        if success in (None, "", "nan"):
+            continue
+        won, length = float(success), row.get("sampled_length")
+        mean_won = float(length) if won > 0 and length not in (None, "", "nan") else 0.0
+        out.append({**row, "length_all": str(won * mean_won + (1 - won) * cap)})
+    return out
+
+
 def read_trial(path: Path) -> Trial:
     config_path = path / "config.json"
     if not config_path.is_file():
@@ -85,7 +104,8 @@ def read_trial(path: Path) -> Trial:
     trial = Trial(path, json.loads(config_path.read_text()))
     progress = csv_rows(path / "progress.csv")
     trial.train = _curves(progress, {"episode_length": "episode_length", "success": "success"})
-    trial.heldout = _curves(csv_rows(path / "validation.csv"), {"episode_length": "sampled_length", "success": "sampled_success"})
+    trial.heldout = _curves(_failures_counted(csv_rows(path / "validation.csv"), trial.config),
+                            {"episode_length": "length_all", "success": "sampled_success"})
     trial.steps_done = int(float(progress[-1]["global_step"])) if progress else 0
     return trial
 
