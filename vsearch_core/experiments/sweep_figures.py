@@ -181,14 +181,14 @@ def unlike_recipe(trials: list[Trial]) -> dict[str, dict[str, list]]:
     settings than its recipe file holds today (a recipe changed after the trial ran, or the sweep
     overrode it), so that a figure never passes one recipe off as another. Paths resolve from the
     current directory, as the sweep named them; a recipe that is not there is passed over."""
-    import tomllib
+    from ..research.cli import load_recipe
 
     found: dict[str, dict[str, list]] = {}
     for t in trials:
         path = Path(str(t.config.get("recipe") or ""))
         if not t.config.get("recipe") or not path.is_file():
             continue
-        recipe = tomllib.loads(path.read_text()).get("config", {})
+        recipe = load_recipe(path)  # the one reader of a recipe's [config], which the sweep also read
         differ = {k: [t.config.get(k), v] for k, v in recipe.items() if k not in _SET_BY_THE_SWEEP and t.config.get(k) != v}
         if differ:
             found[t.path.name] = differ
