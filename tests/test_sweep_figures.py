@@ -127,4 +127,4 @@ def test_a_trial_that_ran_other_settings_than_its_recipe_holds_now_is_named(tmp_
     g10, g15 = summary["cells"]
     assert g10["unlike_recipe"] == {"old-g10": {"target_kl": [None, 0.05]}}, "the budget and the cell are the sweep's"
     assert "unlike_recipe" not in g15
-    assert caption(summary).endswith("; ran before its recipe's target_kl: 10 temporal")
+    assert caption(summary).endswith("; ran with other target_kl than its recipe holds now: 10 temporal")

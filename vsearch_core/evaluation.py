@@ -64,10 +64,8 @@ def play_episodes(
     first = np.ones(b, dtype=bool)
     subsets = compact and getattr(policy, "plays_a_subset", False)
     while (finished_at < 0).any():
-        if subsets:
-            actions = policy.act(searcher, image, position, first, active=finished_at < 0)
-        else:
-            actions = policy.act(searcher, image, position, first)
+        live = {"active": finished_at < 0} if subsets else {}
+        actions = policy.act(searcher, image, position, first, **live)
         if memory_log is not None:  # the map after this step's write, [B, C, H, W]
             memory_log.append(np.asarray(policy.memory()).copy())
         result = engine.step(actions)

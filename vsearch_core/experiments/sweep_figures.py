@@ -18,6 +18,7 @@ curve that was still improving at its end is flagged there: the figures never ex
 
 from __future__ import annotations
 
+import functools
 import json
 import shlex
 from dataclasses import dataclass, field
@@ -50,11 +51,17 @@ REFERENCE_SWEEPS = Path(__file__).with_name("reference_sweeps.csv")
 (scripts/reference_sweeps.py made it from their logs): drawn dotted beside ours, to our budget."""
 
 
+@functools.cache
+def _reference_rows() -> tuple[dict[str, str], ...]:
+    """reference_sweeps.csv, read once per process: every cell of a figure looks it up."""
+    return tuple(csv_rows(REFERENCE_SWEEPS))
+
+
 def reference_curve(figure: str, cell, agent: str, until: int) -> dict[str, np.ndarray] | None:
     """The thesis's training curve of one cell and agent to `until` env steps (through the first window
     that ends there or later, so that it can be read at `until`), or None where it has none."""
     key = "unlimited" if cell in (None, "unlimited") else str(cell)
-    rows = [r for r in csv_rows(REFERENCE_SWEEPS) if r["figure"] == figure and r["cell"] == key and r["agent"] == agent]
+    rows = [r for r in _reference_rows() if r["figure"] == figure and r["cell"] == key and r["agent"] == agent]
     rows = [r for r in rows if int(r["step"]) < until] + [r for r in rows if int(r["step"]) >= until][:1]
     if not rows:
         return None
@@ -320,7 +327,7 @@ def caption(summary: dict) -> str:
     stale = [f"{c['cell']} {c['agent']}" for c in summary["cells"] if c.get("unlike_recipe")]
     if stale:
         settings = sorted({k for c in summary["cells"] for d in c.get("unlike_recipe", {}).values() for k in d})
-        text += f"; ran before its recipe's {', '.join(settings)}: {', '.join(stale)}"
+        text += f"; ran with other {', '.join(settings)} than its recipe holds now: {', '.join(stale)}"
     return text
 
 
