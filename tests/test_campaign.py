@@ -280,6 +280,35 @@ def test_status_sets_a_run_from_scratch_beside_the_reference_at_the_same_steps(t
     assert main(["campaign", "status", str(tmp_path / "README.md")]) == 2
 
 
+def test_a_sweep_trial_is_set_beside_its_cells_reference_has_no_bar_and_cannot_ship(tmp_path, capsys):
+    import numpy as np
+
+    from vsearch_core.experiments.sweep_figures import reference_curve as cell_reference
+
+    steps = [1_000_000, 1_500_000, 2_000_000]
+    g15 = run_status(_fake_run(tmp_path / "g15", steps, env="gaussian", agent="temporal", grid=15))
+    ref = cell_reference("figure-4-1", 15, "temporal", steps[-1])
+    assert g15.cell == ("figure-4-1", 15)
+    assert g15.reference_length == pytest.approx(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
+    # the thesis's 15x15 runs, some 900 steps there, not its Table 4.1 (10x10) run's some 200
+    assert g15.reference_length > 1.5 * run_status(_fake_run(tmp_path / "g10", steps, env="gaussian", agent="temporal",
+                                                              grid=10)).reference_length
+    levels = run_status(_fake_run(tmp_path / "n500", steps, agent="temporal", train_levels=500))
+    assert levels.cell == ("figure-4-2", 500) and levels.reference_length is not None
+    # Table 4.1's setting, named or not, is no cell: a 10x10 gaussian trial and an unlimited terrain one
+    assert run_status(tmp_path / "g10").cell is None
+    assert run_status(_fake_run(tmp_path / "nall", steps, train_levels=None)).cell is None
+    assert main(["campaign", "status", str(tmp_path / "g15"), str(tmp_path / "n500")]) == 0
+    out = capsys.readouterr().out
+    assert "none: a cell of figure-4-1 (15×15 grid)" in out and "none: a cell of figure-4-2 (500 training levels)" in out
+    assert "greedy" not in out
+    # and its figure sets it beside that cell's reference curve too
+    check_figure(plot_run(tmp_path / "g15", tmp_path / "g15.png"), size=(11, 4), dpi=110, colours=("gray",), min_pixels=20)
+    with pytest.raises(SpecError, match="cannot ship as that row"):
+        ship(tmp_path / "n500", shipped_dir=tmp_path / "shipped")
+    assert not (tmp_path / "shipped").exists()
+
+
 def test_status_and_plot_set_a_warm_start_beside_the_reference_after_its_chains_steps(tmp_path):
     import numpy as np
 

@@ -39,6 +39,8 @@ FIGURES = {
                    "title": "Fig. 4.2: number of training levels (terrain)"},
 }
 THESIS_STEPS = 25_000_000
+REFERENCE_STEPS_END = 2**62
+"""`reference_curve(..., until=REFERENCE_STEPS_END)`: the thesis's whole curve"""
 STILL_IMPROVING = 0.03
 """A curve whose mean length over the last tenth of its steps is more than 3 % below the tenth
 before it is flagged "still improving": it had not converged when its budget ran out."""

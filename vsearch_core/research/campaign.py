@@ -93,6 +93,9 @@ class RunStatus:
     reference_length: float | None = None
     """The reference run's training length (mean of its seeds) averaged over the same steps of
     experience as `train_length` (a warm start's counted from the start of its chain)."""
+    cell: tuple[str, int] | None = None
+    """The Fig. 4.1/4.2 cell of a sweep trial that is not Table 4.1's setting (`figure_cell`): it has no
+    Table 4.1 bar, and its reference is the thesis's run of that cell."""
     steps_before: int | None = 0
     """Env steps behind a warm start (`--init-from`), every run of its chain counted; None where the
     start's checkpoint is not there to read them from."""
@@ -102,6 +105,18 @@ class RunStatus:
 
     def as_dict(self) -> dict:
         return {k: (str(v) if isinstance(v, Path) else v) for k, v in self.__dict__.items()}
+
+
+def figure_cell(config: dict) -> tuple[str, int] | None:
+    """("figure-4-1", grid side) or ("figure-4-2", training levels) for a run trained on another setting
+    than Table 4.1's (a gaussian grid other than the env's own, a limited training set); None for a run
+    on Table 4.1's. Such a run is a sweep trial: it cannot stand for a Table 4.1 row."""
+    if config.get("train_levels"):
+        return ("figure-4-2", int(config["train_levels"]))
+    grid = config.get("grid")
+    if grid is not None and make_spec(config["env"], grid).grid != make_spec(config["env"]).grid:
+        return ("figure-4-1", int(grid[0] if isinstance(grid, list) else grid))
+    return None
 
 
 def run_status(run_dir: str | Path) -> RunStatus:
@@ -116,6 +131,7 @@ def run_status(run_dir: str | Path) -> RunStatus:
     lengths = [_float(r["episode_length"]) for r in recent]
     best = max(validation, key=lambda r: _float(r["sampled_spl"]), default={})
     before = steps_behind(config.get("init_from"))
+    cell = figure_cell(config)
     return RunStatus(
         run_dir=run, env=config["env"], agent=config["agent"], seed=int(config["seed"]),
         global_step=int(progress[-1]["global_step"]) if progress else 0,
@@ -124,7 +140,8 @@ def run_status(run_dir: str | Path) -> RunStatus:
         validation={k: _float(v) for k, v in (validation[-1] if validation else {}).items()},
         best={k: _float(v) for k, v in best.items()},
         reference_length=None if before is None or not recent else reference_length_over(
-            config["env"], config["agent"], [before + _float(r["global_step"]) for r in recent]),
+            config["env"], config["agent"], [before + _float(r["global_step"]) for r in recent], cell),
+        cell=cell,
         steps_before=before,
         hours_left=hours_to_budget(progress[-50:], config.get("total_timesteps")),
     )
@@ -151,13 +168,39 @@ def hours_to_budget(rows: list[dict[str, str]], total_steps: int | None) -> floa
     return max(0.0, total_steps - _float(rows[-1]["global_step"])) / (steps / seconds) / 3600
 
 
-def reference_length_over(env: str, agent: str, steps: list[float]) -> float | None:
+def cell_reference(env: str, agent: str, cell: tuple[str, int]) -> dict[str, np.ndarray]:
+    """The thesis's runs of a Fig. 4.1/4.2 cell in `reference_curve`'s form (min and max: mean ∓ std over
+    their seeds); empty where they have none (another env than the figure's)."""
+    from ..experiments.sweep_figures import FIGURES, REFERENCE_STEPS_END
+    from ..experiments.sweep_figures import reference_curve as cell_curve
+
+    ref = cell_curve(cell[0], cell[1], agent, REFERENCE_STEPS_END) if FIGURES[cell[0]]["env"] == env else None
+    if ref is None:
+        return {k: np.array([]) for k in ("step", "length_mean", "length_min", "length_max", "success_mean")}
+    return {"step": ref["step"], "length_mean": ref["length_mean"], "length_min": ref["length_mean"] - ref["length_std"],
+            "length_max": ref["length_mean"] + ref["length_std"], "success_mean": ref["success_mean"]}
+
+
+def reference_length_over(env: str, agent: str, steps: list[float], cell: tuple[str, int] | None = None) -> float | None:
     """The reference run's mean training length at each of `steps` (linear between its points), averaged;
-    None where the reference has no curve or a step lies outside it."""
-    ref = reference_curve(env, agent)
+    None where the reference has no curve or a step lies outside it. A sweep trial's `cell` is set
+    beside the thesis's runs of that cell (Figs 4.1, 4.2), not beside its Table 4.1 run."""
+    ref = reference_curve(env, agent) if cell is None else cell_reference(env, agent, cell)
     if not ref["step"].size or min(steps) < ref["step"][0] or max(steps) > ref["step"][-1]:
         return None
     return float(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
+
+
+def _cell_text(cell: tuple[str, int]) -> str:
+    return f"{cell[1]}×{cell[1]} grid" if cell[0] == "figure-4-1" else f"{cell[1]:,} training levels"
+
+
+def bar_text(status: RunStatus) -> str:
+    """The bar a run is trained toward, as `vsearch campaign status` prints it; a sweep trial's cell instead."""
+    if status.cell is not None:
+        return f"none: a cell of {status.cell[0]} ({_cell_text(status.cell)})"
+    baseline, bar, success = bar_for(status.env, status.agent)
+    return f"length < {baseline} {bar:.1f}, success >= {success}" if bar is not None else f"beat {baseline}"
 
 
 @dataclass
@@ -204,11 +247,13 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
     segments = history(run, config.get("init_from")) or [
         Segment(run.name, 0, csv_rows(run / "progress.csv"), csv_rows(run / "validation.csv"))]
     offset = segments[-1].offset
-    ref = reference_curve(status.env, status.agent)
+    ref = reference_curve(status.env, status.agent) if status.cell is None else cell_reference(status.env, status.agent, status.cell)
     fig, (ax_len, ax_ok) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for ax, key, ref_key in ((ax_len, "episode_length", "length_mean"), (ax_ok, "success", "success_mean")):
         if ref["step"].size:
-            ax.plot(ref["step"] / 1e6, ref[ref_key], color="tab:gray", label="reference run (mean of seeds)")
+            ax.plot(ref["step"] / 1e6, ref[ref_key], color="tab:gray",
+                    label="reference run (mean of seeds)" if status.cell is None else
+                    f"the thesis's runs of this cell ({_cell_text(status.cell)}; mean ± std of seeds)")
             if key == "episode_length":
                 ax.fill_between(ref["step"] / 1e6, ref["length_min"], ref["length_max"], color="tab:gray", alpha=0.2)
     for i, seg in enumerate(segments):
@@ -240,9 +285,10 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
             ax.axvline((offset + shipped_step) / 1e6, color="tab:purple", ls=":", lw=1,
                        label=f"shipped weights ({(offset + shipped_step) / 1e6:.2f}M)")
     baseline, bar, _ = bar_for(status.env, status.agent)
-    if bar is not None:
+    if bar is not None and status.cell is None:  # a sweep trial's setting has no Table 4.1 bar
         ax_len.axhline(bar, color="tab:red", ls="--", lw=1, label=f"{baseline} (vsearch, test) {bar:.1f}")
-    title = f"{status.env} {status.agent} s{status.seed}: {status.global_step / 1e6:.2f}M steps, {status.wall_hours:.1f} h"
+    where = status.env if status.cell is None else f"{status.env} ({_cell_text(status.cell)})"
+    title = f"{where} {status.agent} s{status.seed}: {status.global_step / 1e6:.2f}M steps, {status.wall_hours:.1f} h"
     if offset:  # and with its warm start: each earlier segment's log ends where its successor started
         before = ", ".join(seg.name.rsplit("_", 1)[-1] for seg in segments[:-1])
         known = all(seg.progress for seg in segments)  # a partial sum would pass for the whole
@@ -315,6 +361,10 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
         # our addition to its read (docs/RULES.md §6), like the other off-thesis options
         raise SpecError(f"{run} reads its map with the position plane (read_position true), which the thesis's "
                         f"spatial agent does not: it cannot ship as that row. Score it with "
+                        f"vsearch evaluate --agent {run}/best.pt --split validation instead")
+    if status.cell is not None:
+        raise SpecError(f"{run} trained a cell of {status.cell[0]} ({_cell_text(status.cell)}), not Table 4.1's "
+                        f"{status.env}: it cannot ship as that row. Score it with "
                         f"vsearch evaluate --agent {run}/best.pt --split validation instead")
     spec = make_spec(status.env)
     name = f"{status.env}_{status.agent}"

@@ -239,7 +239,7 @@ def campaign_run_dirs(paths: list[str]) -> list[str]:
 
 
 def cmd_campaign_status(args: argparse.Namespace) -> int:
-    from .campaign import bar_for, run_status
+    from .campaign import bar_text, run_status
 
     statuses = [run_status(d) for d in campaign_run_dirs(args.run_dirs)]
     if args.json:
@@ -253,14 +253,12 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
         v = s.validation
         val = "-" if not v else f"{v['sampled_length']:.1f} ({v['sampled_success']:.2f})"
         arg = "-" if not v else f"{v['argmax_length']:.1f} ({v['argmax_success']:.2f})"
-        baseline, bar, success = bar_for(s.env, s.agent)
-        bar_text = f"length < {baseline} {bar:.1f}, success >= {success}" if bar is not None else f"beat {baseline}"
         best = f"{s.best['sampled_spl']:.3f}" if s.best else "-"
         ref = "-" if s.reference_length is None else f"{s.reference_length:.1f}"
         to_go = "-" if s.hours_left is None else f"{s.hours_left:.1f}"
         experience = "?" if s.steps_before is None else f"{(s.steps_before + s.global_step) / 1e6:.2f}M"
         print(f"{s.run_dir.name:<28}{s.global_step:>10,}{experience:>8}{s.wall_hours:>7.2f}{to_go:>7}{s.train_length:>10.1f}{ref:>8}{val:>16}{arg:>19}"
-              f"{best:>9}  {bar_text}")
+              f"{best:>9}  {bar_text(s)}")
     return 0
 
 
