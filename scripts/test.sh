@@ -23,4 +23,4 @@ npm install --no-audit --no-fund --loglevel=error  # eslint for the pages (packa
 npx eslint webui/static tests/js
 npm run --silent typecheck  # tsc checks the pages' JSDoc types (jsconfig.json, tests/js/jsconfig.json); no build step
 node --import ./tests/js/static_paths.mjs --test tests/js/
-python -m pytest -q "$@"
+python -m pytest -q --durations=15 "$@"  # the slowest 15 tests, to keep the suite near its 15-minute budget
