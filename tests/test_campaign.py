@@ -283,7 +283,7 @@ def test_status_sets_a_run_from_scratch_beside_the_reference_at_the_same_steps(t
 def test_a_sweep_trial_is_set_beside_its_cells_reference_has_no_bar_and_cannot_ship(tmp_path, capsys):
     import numpy as np
 
-    from vsearch_core.experiments.sweep_figures import reference_curve as cell_reference
+    from vsearch_core.experiments.thesis_sweeps import reference_curve as cell_reference
 
     steps = [1_000_000, 1_500_000, 2_000_000]
     g15 = run_status(_fake_run(tmp_path / "g15", steps, env="gaussian", agent="temporal", grid=15))

@@ -18,7 +18,6 @@ curve that was still improving at its end is flagged there: the figures never ex
 
 from __future__ import annotations
 
-import functools
 import json
 import shlex
 from dataclasses import dataclass, field
@@ -31,16 +30,9 @@ from ..extras import pyplot
 from ..generated import generated_by, png_metadata
 from .curves import csv_rows, curve, smoothed
 from .sweeps import HELDOUT_EVERY
+from .thesis_sweeps import FIGURES, reference_curve
 
-FIGURES = {
-    "figure-4-1": {"env": "gaussian", "cell": "grid", "thesis_runs": 4,
-                   "title": "Fig. 4.1: size of the search space (gaussian)"},
-    "figure-4-2": {"env": "terrain", "cell": "train_levels", "thesis_runs": 3,
-                   "title": "Fig. 4.2: number of training levels (terrain)"},
-}
 THESIS_STEPS = 25_000_000
-REFERENCE_STEPS_END = 2**62
-"""`reference_curve(..., until=REFERENCE_STEPS_END)`: the thesis's whole curve"""
 STILL_IMPROVING = 0.03
 """A curve whose mean length over the last tenth of its steps is more than 3 % below the tenth
 before it is flagged "still improving": it had not converged when its budget ran out."""
@@ -48,26 +40,6 @@ POINTS = 120
 SMOOTH_STEPS = HELDOUT_EVERY
 """training curves are smoothed over this many env steps: the held-out cadence"""
 AGENT_COLOURS = {"temporal": "tab:blue", "spatial": "tab:orange"}
-REFERENCE_SWEEPS = Path(__file__).with_name("reference_sweeps.csv")
-"""The thesis authors' own Fig. 4.1/4.2 training curves, mean ± std over their seeds per cell
-(scripts/reference_sweeps.py made it from their logs): drawn dotted beside ours, to our budget."""
-
-
-@functools.cache
-def _reference_rows() -> tuple[dict[str, str], ...]:
-    """reference_sweeps.csv, read once per process: every cell of a figure looks it up."""
-    return tuple(csv_rows(REFERENCE_SWEEPS))
-
-
-def reference_curve(figure: str, cell, agent: str, until: int) -> dict[str, np.ndarray] | None:
-    """The thesis's training curve of one cell and agent to `until` env steps (through the first window
-    that ends there or later, so that it can be read at `until`), or None where it has none."""
-    key = "unlimited" if cell in (None, "unlimited") else str(cell)
-    rows = [r for r in _reference_rows() if r["figure"] == figure and r["cell"] == key and r["agent"] == agent]
-    rows = [r for r in rows if int(r["step"]) < until] + [r for r in rows if int(r["step"]) >= until][:1]
-    if not rows:
-        return None
-    return {k: np.array([float(r[k]) for r in rows]) for k in ("step", "length_mean", "length_std", "success_mean", "seeds")}
 
 
 @dataclass

@@ -171,8 +171,8 @@ def hours_to_budget(rows: list[dict[str, str]], total_steps: int | None) -> floa
 def cell_reference(env: str, agent: str, cell: tuple[str, int]) -> dict[str, np.ndarray]:
     """The thesis's runs of a Fig. 4.1/4.2 cell in `reference_curve`'s form (min and max: mean ∓ std over
     their seeds); empty where they have none (another env than the figure's)."""
-    from ..experiments.sweep_figures import FIGURES, REFERENCE_STEPS_END
-    from ..experiments.sweep_figures import reference_curve as cell_curve
+    from ..experiments.thesis_sweeps import FIGURES, REFERENCE_STEPS_END
+    from ..experiments.thesis_sweeps import reference_curve as cell_curve
 
     ref = cell_curve(cell[0], cell[1], agent, REFERENCE_STEPS_END) if FIGURES[cell[0]]["env"] == env else None
     if ref is None:
