@@ -1,6 +1,7 @@
 """Issue 7: reproduce table / figures and a Ray sweep, at toy budgets through the real CLI."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -98,6 +99,8 @@ def test_scaling_sweep_on_local_ray_trains_from_a_recipe_resumes_and_plots_fig_4
     assert out.returncode == 0, out.stderr
     trials = sorted(p for p in sweep.iterdir() if p.is_dir())
     assert [t.name for t in trials] == ["gaussian-temporal-g5-nall-s1", "gaussian-temporal-g6-nall-s1"]
+    # the trials trained at this process's priority, not at Ray's default nice 15 for its workers
+    assert [r["niceness"] for r in json.loads((sweep / "sweep.json").read_text())] == [os.nice(0)] * 2
     for t, grid in zip(trials, (5, 6)):
         config = json.loads((t / "config.json").read_text())
         # the recipe's settings, the sweep's cell and budget, the held-out cadence

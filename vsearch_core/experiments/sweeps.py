@@ -13,6 +13,7 @@ only `checkpoint.pt` resumes, so an interrupted sweep picks up where it stopped.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -63,10 +64,11 @@ def run_trial(cfg: dict[str, Any], out_dir: str) -> dict[str, Any]:
     resume = (out / "checkpoint.pt").is_file()
     _, final, interrupted = train(config, out, resume=resume)
     result = {"config": asdict(config), "final": {k: final.get(k) for k in ("global_step", "episode_length", "success")}}
+    ran_at = {"niceness": os.nice(0)}  # the priority it trained at (run_sweep's worker_niceness)
     if interrupted:
-        return {"trial": out.name, "status": "interrupted", **result}
+        return {"trial": out.name, "status": "interrupted", **result, **ran_at}
     (out / "result.json").write_text(json.dumps(result))
-    return {"trial": out.name, "status": "resumed" if resume else "trained", **result}
+    return {"trial": out.name, "status": "resumed" if resume else "trained", **result, **ran_at}
 
 
 def run_sweep(trials: list[dict], out_dir: Path, *, address: str | None = None, cpus_per_trial: float = 1.0,
@@ -80,6 +82,11 @@ def run_sweep(trials: list[dict], out_dir: Path, *, address: str | None = None, 
     out_dir.mkdir(parents=True, exist_ok=True)
     if not ray.is_initialized():
         local = {"num_cpus": int(parallel * cpus_per_trial)} if parallel and address is None else {}
+        if address is None:
+            # Ray starts its workers at nice 15, so a trial got a sliver of a core beside anything at
+            # the default priority (a campaign seed's trainer, a test run: 200 steps/s, not 1,200);
+            # the trials are the work, so they run at the driver's own priority
+            local["_system_config"] = {"worker_niceness": 0}
         ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False, **local)
     from ..agents.training_run import StopFlag
 
