@@ -168,9 +168,11 @@ def hours_to_budget(rows: list[dict[str, str]], total_steps: int | None) -> floa
     return max(0.0, total_steps - _float(rows[-1]["global_step"])) / (steps / seconds) / 3600
 
 
-def cell_reference(env: str, agent: str, cell: tuple[str, int]) -> dict[str, np.ndarray]:
+def cell_reference(env: str, agent: str, cell: tuple[str, int] | None) -> dict[str, np.ndarray]:
     """The thesis's runs of a Fig. 4.1/4.2 cell in `reference_curve`'s form (min and max: mean ∓ std over
-    their seeds); empty where they have none (another env than the figure's)."""
+    their seeds); empty where they have none (another env than the figure's). No cell: the Table 4.1 run."""
+    if cell is None:
+        return reference_curve(env, agent)
     from ..experiments.thesis_sweeps import FIGURES, REFERENCE_STEPS_END
     from ..experiments.thesis_sweeps import reference_curve as cell_curve
 
@@ -185,7 +187,7 @@ def reference_length_over(env: str, agent: str, steps: list[float], cell: tuple[
     """The reference run's mean training length at each of `steps` (linear between its points), averaged;
     None where the reference has no curve or a step lies outside it. A sweep trial's `cell` is set
     beside the thesis's runs of that cell (Figs 4.1, 4.2), not beside its Table 4.1 run."""
-    ref = reference_curve(env, agent) if cell is None else cell_reference(env, agent, cell)
+    ref = cell_reference(env, agent, cell)
     if not ref["step"].size or min(steps) < ref["step"][0] or max(steps) > ref["step"][-1]:
         return None
     return float(np.mean(np.interp(steps, ref["step"], ref["length_mean"])))
@@ -247,7 +249,7 @@ def plot_run(run_dir: str | Path, out: str | Path, *, shipped_step: int | None =
     segments = history(run, config.get("init_from")) or [
         Segment(run.name, 0, csv_rows(run / "progress.csv"), csv_rows(run / "validation.csv"))]
     offset = segments[-1].offset
-    ref = reference_curve(status.env, status.agent) if status.cell is None else cell_reference(status.env, status.agent, status.cell)
+    ref = cell_reference(status.env, status.agent, status.cell)
     fig, (ax_len, ax_ok) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
     for ax, key, ref_key in ((ax_len, "episode_length", "length_mean"), (ax_ok, "success", "success_mean")):
         if ref["step"].size:
