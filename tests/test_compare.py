@@ -95,6 +95,26 @@ def test_evaluate_plays_exactly_the_levels_given(tmp_path):
     assert data["length"]["mean"] == direct.summary()["length"]["mean"]
 
 
+def test_a_play_given_to_compare_is_used_only_if_it_is_of_the_comparisons_levels_and_runs():
+    from vsearch_core.compare import compare_agents
+    from vsearch_core.envs.specs import make_spec
+    from vsearch_core.evaluation import evaluate
+    from vsearch_core.policies import make_policy
+
+    spec = make_spec("gaussian")
+    levels = list(range(3000000007, 3000000010))
+    greedy = evaluate(spec, make_policy("greedy", spec), levels=levels, runs=2)
+    kwargs = dict(labels=("greedy", "exhaustive"), runs=2, levels_label="3 fresh levels")
+    _, played = compare_agents(spec, [["greedy"], ["exhaustive"]], levels, played=[[greedy], [None]], **kwargs)
+    _, replayed = compare_agents(spec, [["greedy"], ["exhaustive"]], levels, **kwargs)
+    assert played["per_level"] == replayed["per_level"] and played["metrics"] == replayed["metrics"]
+    # another level, or another run seed, is refused rather than paired with the wrong episodes
+    for other in (evaluate(spec, make_policy("greedy", spec), levels=levels[::-1], runs=2),
+                  evaluate(spec, make_policy("greedy", spec), levels=levels, runs=2, seed=1)):
+        with pytest.raises(ValueError, match="not of these 3 levels"):
+            compare_agents(spec, [["greedy"], ["exhaustive"]], levels, played=[[other], [None]], **kwargs)
+
+
 def test_per_level_values_count_a_failure_at_its_steps():
     from vsearch_core.envs.specs import make_spec
     from vsearch_core.evaluation import evaluate

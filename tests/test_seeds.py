@@ -103,8 +103,9 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     # each seed's two files were played on validation once: the ship reuses the rule's score of its file
     assert sorted(played) == sorted((r.name, f) for r in row for f in ("best.pt", "agent.pt"))
     # the progress callback counts every sampled episode: each seed's test play (the ship's own
-    # included), then the seeds and the bar baseline on the test levels and on the fresh block
-    assert sum(test_episodes) == 3 * 2 * 1 + 4 * 2 * 1 + 4 * 3 * 1
+    # included), then the bar baseline on the test levels (the seeds' test plays are reused), then
+    # the seeds and the baseline on the fresh block
+    assert sum(test_episodes) == 3 * 2 * 1 + 1 * 2 * 1 + 4 * 3 * 1
     entry = json.loads((shipped / "metrics.json").read_text())["gaussian_temporal"]
     assert entry["seed"] == 22 and entry["seeds"]["ships"] == {"run": str(row[1]), "seed": 22, "file": "agent.pt"}
     recorded = entry["seeds"]
@@ -139,6 +140,13 @@ def test_ship_row_measures_each_seed_on_test_once_and_records_them(row, tmp_path
     assert report["a"]["seeds"][1] == str(shipped / "gaussian_temporal.pt")
     assert [sum(v["spl"]) / len(v["spl"]) for v in report["per_level"]["a"]] == pytest.approx(
         [s["test"]["spl"]["mean"] for s in recorded["seeds"]])
+    # and those reused episodes are the ones a fresh comparison plays: the report is the replay's, value for value
+    from vsearch_core.compare import compare_agents
+    from vsearch_core.envs.specs import make_spec, test_levels
+
+    _, replayed = compare_agents(make_spec("gaussian"), [report["a"]["seeds"], ["greedy"]], test_levels(2),
+                                 labels=("temporal", "greedy"), runs=1, levels_label="the 2 test levels")
+    assert replayed["per_level"] == report["per_level"] and replayed["metrics"] == report["metrics"]
 
 
 def test_a_seed_is_final_at_the_last_whole_batch_of_its_budget():

@@ -102,16 +102,30 @@ def compare_values(a: Sequence[dict[str, np.ndarray]], b: Sequence[dict[str, np.
                              resamples=resamples, seed=seed) for m in METRICS]
 
 
+def _check_played(result: Evaluation, name: str, levels: Sequence[int], runs: int, seed: int) -> None:
+    """Refuse an evaluation played on other levels or run seeds than the comparison's."""
+    got = [[(r.level, r.seed) for r in run] for run in result.records]
+    want = [[(int(level), seed + run) for level in levels] for run in range(runs)]
+    if got != want:
+        raise ValueError(f"the play given for {name} is not of these {len(levels)} levels and runs "
+                         f"{seed}..{seed + runs - 1}; leave it out to play it here")
+
+
 def compare_agents(spec, groups: Sequence[Sequence[str]], levels: Sequence[int], *, labels: tuple[str, str],
                    levels_label: str, runs: int = 3, seed: int = 0, resamples: int = RESAMPLES,
                    deterministic: bool = False, device: str = "cpu", command: str = "",
-                   progress: Callable[[int], None] | None = None) -> tuple[list[PairedDifference], dict]:
+                   progress: Callable[[int], None] | None = None,
+                   played: Sequence[Sequence[Evaluation | None]] | None = None) -> tuple[list[PairedDifference], dict]:
     """Play both sides on the same levels and report their paired differences (`vsearch compare`).
 
     `groups` holds each side's agents: a baseline or policy name, or one checkpoint per training
     seed. Every agent plays `runs` runs (seeds seed..seed+runs-1) of every level, each scene built
     once for all of them. Returns the differences and the report that `vsearch compare --out`
     writes: per-level values, the level ids and, as `generated_by`, `command`.
+
+    `played` (shaped like `groups`, None where an agent is still to play) holds evaluations
+    already played with these settings, e.g. a ship's test play, used instead of replaying them;
+    each is checked against the levels and run seeds it must have.
     """
     from .engine import ScenePool
     from .evaluation import evaluate
@@ -122,8 +136,12 @@ def compare_agents(spec, groups: Sequence[Sequence[str]], levels: Sequence[int],
     pool = ScenePool(spec, len(levels) + 1)
     values: list[list[dict]] = [[], []]
     for side, group in enumerate(policies):
-        for policy in group:
-            result = evaluate(spec, policy, runs=runs, levels=levels, seed=seed, on_episode_done=progress, pool=pool)
+        for i, policy in enumerate(group):
+            result = played[side][i] if played else None
+            if result is None:
+                result = evaluate(spec, policy, runs=runs, levels=levels, seed=seed, on_episode_done=progress, pool=pool)
+            else:
+                _check_played(result, groups[side][i], levels, runs, seed)
             values[side].append(per_level_values(result))
     rows = compare_values(values[0], values[1], resamples=resamples, seed=seed)
     report = {

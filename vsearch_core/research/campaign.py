@@ -335,7 +335,7 @@ def ship(run_dir: str | Path, *, shipped_dir: Path = SHIPPED_DIR, **kwargs) -> d
 def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = False, episodes: int = NUM_TEST_LEVELS,
           runs: int = NUM_TEST_RUNS, progress=None, table_json: Path | None = None,
           candidates: Sequence[str] = (), validation_episodes: int | None = None, by: str = "spl",
-          scored: dict[str, dict[str, float]] | None = None) -> dict:
+          scored: dict[str, dict[str, float]] | None = None, on_test_played=None) -> dict:
     """Ship a run's best.pt as shipped/ENV_AGENT.pt if it beats the shipped file on the validation levels.
 
     `by` is what "beats" means: "spl" (the thesis's measure, and what picks best.pt during
@@ -350,6 +350,7 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
     Then measure the chosen weights on the test levels (sampled play, `runs` runs, and argmax
     play) and record metrics.json, the curve figure and the README table, and, given
     `table_json` (a saved Table 4.1), its row there. Returns its metrics entry.
+    `on_test_played` is given the sampled test play (an `Evaluation`) once it ends.
     """
     from ..agents.checkpoint import export_policy, load_checkpoint
     from ..agents.policy import load_policy
@@ -418,8 +419,10 @@ def _ship(status: RunStatus, *, shipped_dir: Path = SHIPPED_DIR, force: bool = F
                     f"{chosen.name} {describe(chosen_score)}", **extra}
     export_policy(chosen, target)
     ckpt = load_checkpoint(target)
-    sampled = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs,
-                       on_episode_done=progress).summary(level_uncertainty=True)  # Table 4.1 shows the SE over levels
+    test_play = evaluate(spec, load_policy(str(target), spec), episodes=episodes, runs=runs, on_episode_done=progress)
+    if on_test_played:  # the caller pairs these episodes with a baseline's instead of replaying them
+        on_test_played(test_play)
+    sampled = test_play.summary(level_uncertainty=True)  # Table 4.1 shows the SE over levels
     argmax = evaluate(spec, load_policy(str(target), spec, deterministic=True), episodes=episodes, runs=1).summary()
     step_rows = [r for r in csv_rows(run / "progress.csv") if int(r["global_step"]) <= ckpt["global_step"]]
     # a warm-started run (--init-from) counts from 0: the policy's experience includes its start's

@@ -26,6 +26,7 @@ from ..envs.specs import (
     make_spec,
     test_levels,
 )
+from ..evaluation import Evaluation
 from ..metrics import mean_std
 from .campaign import (
     BAR_BASELINE,
@@ -159,11 +160,12 @@ def score_row(run_dirs: Sequence[str | Path], *, candidates: Sequence[str] | Non
 
 
 def bar_verdicts(row: dict, files: Sequence[str], run_dirs: Sequence[str | Path], *, episodes: int, fresh_episodes: int,
-                 runs: int, verdicts_dir: Path | None = None, progress: Callable[[int], None] | None = None) -> dict:
+                 runs: int, verdicts_dir: Path | None = None, progress: Callable[[int], None] | None = None,
+                 test_plays: Sequence[Evaluation] | None = None) -> dict:
     """The row's seeds (`files`: each seed's weights, as its test figures played them) against the row's bar
     baseline on the test levels and the fresh block, paired: each block's report written where Table 4.1's
-    bar section reads it. The test block replays the seeds' test episodes exactly (same weights, levels
-    and run seeds), beside the baseline's."""
+    bar section reads it. The test block pairs the seeds' test episodes (`test_plays`, one per file, as
+    each seed's test figures played them; replayed exactly when not given) with the baseline's."""
     import shlex
 
     from ..compare import compare_agents
@@ -175,8 +177,9 @@ def bar_verdicts(row: dict, files: Sequence[str], run_dirs: Sequence[str | Path]
     command = shlex.join(["vsearch", "campaign", "seeds", *map(str, run_dirs), "--ship", "--runs", str(runs)])
     verdicts = {}
     for block, levels in (("test", test_levels(episodes)), ("fresh", fresh_levels(fresh_episodes))):
+        played = [list(test_plays), [None]] if block == "test" and test_plays else None
         _, report = compare_agents(spec, [files, [bar]], levels, labels=(agent, bar), runs=runs, command=command,
-                                   levels_label=f"the {len(levels)} {block} levels", progress=progress)
+                                   levels_label=f"the {len(levels)} {block} levels", progress=progress, played=played)
         path = verdict_file(env, agent, block, verdicts_dir)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(report, indent=1) + "\n")
@@ -215,12 +218,14 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
         return {"shipped": False, "reason": f"no seed reaches the bar's success on {row['validation_levels']}", **row}
     chosen = row["ships"]
     # the rule, not a comparison with the file shipped before (another recipe), decides: force.
-    # The ship plays the chosen seed on the test levels; the loop below plays the others.
+    # The ship plays the chosen seed on the test levels; the loop below plays the others. Each play
+    # is kept: the test block's verdict pairs those same episodes with the bar's.
+    test_plays: dict[int, Evaluation] = {}
     entry = ship(chosen["run"], shipped_dir=shipped_dir, force=True, episodes=episodes, runs=runs,
                  table_json=None, candidates=[chosen["file"]], by="length",
                  validation_episodes=row["validation_episodes"],
                  scored={chosen["file"]: next(s["validation"] for s in row["seeds"] if s["seed"] == chosen["seed"])},
-                 progress=progress)
+                 progress=progress, on_test_played=lambda play: test_plays.__setitem__(chosen["seed"], play))
     if not entry["shipped"]:  # the same levels and seed as the rule's scores: not expected, but never record over it
         return {**entry, "seeds": row}
     spec = make_spec(row["env"])
@@ -231,13 +236,14 @@ def ship_row(run_dirs: Sequence[str | Path], *, shipped_dir: Path = SHIPPED_DIR,
         if s["seed"] == chosen["seed"]:
             s["test"] = entry["test"]
             continue
-        policy = load_policy(file, spec)
-        summary = evaluate(spec, policy, episodes=episodes, runs=runs,
-                           on_episode_done=progress).summary(level_uncertainty=True)
+        test_plays[s["seed"]] = evaluate(spec, load_policy(file, spec), episodes=episodes, runs=runs,
+                                         on_episode_done=progress)
+        summary = test_plays[s["seed"]].summary(level_uncertainty=True)
         s["test"] = {k: summary[k] for k in ("episodes", "runs", *METRICS)}
     row["test"] = {m: over_seeds([s["test"][m] for s in row["seeds"]], episodes) for m in METRICS}
     row["verdicts"] = bar_verdicts(row, files, run_dirs, episodes=episodes, fresh_episodes=fresh_episodes, runs=runs,
-                                   verdicts_dir=verdicts_dir, progress=progress)
+                                   verdicts_dir=verdicts_dir, progress=progress,
+                                   test_plays=[test_plays[s["seed"]] for s in row["seeds"]])
     name = f"{row['env']}_{row['agent']}"
     if table_json is not None:
         from ..experiments.table import record_row
