@@ -22,14 +22,14 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from vsearch_core.agents import encoder, spatial  # noqa: E402
+from vsearch_core.agents import encoder  # noqa: E402
 from vsearch_core.agents.actor_critic import make_agent  # noqa: E402
 
 
 def step_seconds(kind: str, batch: int, bf16: bool, repeats: int) -> float:
     """Median seconds of one forward step with the autocast forced `bf16`."""
     native = encoder.native_bf16
-    encoder.native_bf16 = spatial.native_bf16 = lambda _device: bf16
+    encoder.native_bf16 = lambda _device: bf16
     try:
         torch.manual_seed(0)
         agent = make_agent(kind, (10, 10), bf16=True).eval()
@@ -46,7 +46,7 @@ def step_seconds(kind: str, batch: int, bf16: bool, repeats: int) -> float:
                 times.append(time.perf_counter() - t)
         return sorted(times)[len(times) // 2]
     finally:
-        encoder.native_bf16 = spatial.native_bf16 = native
+        encoder.native_bf16 = native
 
 
 def main() -> int:

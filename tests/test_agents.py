@@ -12,7 +12,8 @@ from vsearch_core.agents.actor_critic import make_agent
 from vsearch_core.agents.checkpoint import agent_from_checkpoint, load_checkpoint, save_checkpoint
 from vsearch_core.agents.policy import load_policy, make_trained_policy, shipped_path
 from vsearch_core.envs.specs import SpecError, make_spec
-from vsearch_core.evaluation import evaluate
+from vsearch_core.engine import SearchEngine
+from vsearch_core.evaluation import evaluate, play_episodes
 
 GRID = (10, 10)
 # untrained agents wander for the full 1000 steps; a short cap keeps these tests fast
@@ -187,10 +188,9 @@ def test_shipped_policy_evaluates(env, kind):
 
 
 def _force_bf16(monkeypatch, native: bool) -> None:
-    from vsearch_core.agents import encoder, spatial
+    from vsearch_core.agents import encoder
 
     monkeypatch.setattr(encoder, "native_bf16", lambda _device: native)
-    monkeypatch.setattr(spatial, "native_bf16", lambda _device: native)
 
 
 @pytest.mark.parametrize("kind", ["temporal", "spatial"])
@@ -218,6 +218,33 @@ def test_bf16_is_float32_where_the_hardware_would_emulate_it(kind, monkeypatch):
     half = make_agent(kind, GRID, bf16=True)
     obs, start = _obs(4, 5), torch.ones(4, dtype=torch.bool)
     assert torch.equal(full(obs, full.initial_state(4), start)[0], half(obs, half.initial_state(4), start)[0])
+
+
+@pytest.mark.parametrize("kind", ["temporal", "spatial"])
+def test_a_trained_policy_plays_float32_even_where_bf16_is_native(kind, monkeypatch):
+    """bf16 rounding flips sampled actions, so a policy file plays float32 on every CPU (docs/RULES.md
+    §4.5): on a machine with native bf16, its actions and memory are those of the same weights built
+    without bf16, while the bare network, as training runs it, still rounds."""
+    from vsearch_core.agents.encoder import float32_only
+
+    _force_bf16(monkeypatch, True)  # as on an AVX-512 BF16 or AMX CPU
+    spec = make_spec("gaussian")
+    torch.manual_seed(0)
+    plain = make_agent(kind, spec.grid)
+    torch.manual_seed(0)
+    half = make_agent(kind, spec.grid, bf16=True)
+    obs, start = _obs(4, 5), torch.ones(4, dtype=torch.bool)
+    with torch.no_grad():
+        assert not torch.equal(plain(obs, plain.initial_state(4), start)[0], half(obs, half.initial_state(4), start)[0])
+        with float32_only():
+            assert torch.equal(plain(obs, plain.initial_state(4), start)[0], half(obs, half.initial_state(4), start)[0])
+    levels = list(range(12))
+    plays = [play_episodes(SearchEngine(dataclasses.replace(spec, max_steps=60), len(levels)),
+                           make_trained_policy(agent, "p"), levels, seed=3, record_memory=True) for agent in (plain, half)]
+    for a, b in zip(*plays):
+        assert np.array_equal(a.actions, b.actions)
+        if kind == "spatial":
+            assert np.array_equal(a.memory, b.memory)
 
 
 @pytest.mark.parametrize(("env", "kind", "deterministic"), [

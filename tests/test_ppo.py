@@ -228,6 +228,11 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, agent
         assert _strip(_csv(tmp_path / "straight" / name)) == _strip(_csv(tmp_path / "parts" / name)), name
     assert len(_csv(tmp_path / "parts" / "validation.csv")) == 3
     assert (tmp_path / "parts" / "best.pt").is_file()
+    # pieces.csv: one row per start, at the step it started from, with the arithmetic it ran
+    pieces = _csv(tmp_path / "parts" / "pieces.csv")
+    assert [(int(r["iteration"]), int(r["global_step"])) for r in pieces] == [(0, 0), (4, 4 * config.batch_size)]
+    assert len(_csv(tmp_path / "straight" / "pieces.csv")) == 1
+    assert {r["encoder_runs"] for r in pieces} <= {"float32", "bfloat16"} and all(r["cpu"] and r["torch"] for r in pieces)
 
 
 def test_learning_rate_schedule_is_fixed_by_the_first_budget(tmp_path):

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import threading
+from collections.abc import Iterator
 
 import numpy as np
 import torch
@@ -28,6 +31,31 @@ def native_bf16(device_type: str) -> bool:
     return any(bool(check()) for check in checks if check is not None)
 
 
+_plays = threading.local()  # autocast is per thread in torch, and so is this
+
+
+@contextlib.contextmanager
+def float32_only() -> Iterator[None]:
+    """Inside it, `bf16=True` layers run float32 whatever the hardware has.
+
+    A trained policy plays in float32 everywhere (`TrainedPolicy.act`, docs/RULES.md §4.5):
+    bfloat16 rounding flips sampled actions, so the same file would score differently on a
+    CPU with AVX-512 BF16 than on one without (measured: the shipped gaussian temporal policy,
+    40 levels, 121.9 against 137.8 steps). bfloat16 stays a training speed lever only.
+    """
+    before = getattr(_plays, "float32", False)
+    _plays.float32 = True
+    try:
+        yield
+    finally:
+        _plays.float32 = before
+
+
+def bf16_runs(device_type: str) -> bool:
+    """Whether a `bf16=True` layer runs bfloat16 here and now: natively, and not inside `float32_only`."""
+    return not getattr(_plays, "float32", False) and native_bf16(device_type)
+
+
 def layer_init(layer: nn.Module, std: float = float(np.sqrt(2)), bias: float = 0.0) -> nn.Module:
     """Orthogonal weights and constant bias, the PPO habit that keeps early updates sane."""
     nn.init.orthogonal_(layer.weight, std)
@@ -40,7 +68,7 @@ class NatureCNN(nn.Module):
 
     `bf16=True` runs the layers under bfloat16 autocast (weights stay float32, features come
     back float32): about twice as fast on CPUs with AMX/AVX-512 BF16 and on GPUs, and left
-    off where the hardware would emulate it (`native_bf16`).
+    off where the hardware would emulate it (`native_bf16`) and when a policy plays (`float32_only`).
     """
 
     def __init__(self, out_dim: int = 512, bf16: bool = False):
@@ -64,7 +92,7 @@ class NatureCNN(nn.Module):
         # scale in the image's own NHWC layout (contiguous, fast), then view it as NCHW: that
         # is channels_last memory, which the oneDNN convolutions prefer anyway
         x = image.float().div_(255.0).permute(0, 3, 1, 2)
-        if not (self.bf16 and native_bf16(x.device.type)):
+        if not (self.bf16 and bf16_runs(x.device.type)):
             return self.fc(self.convs(x))
         with torch.autocast(device_type=x.device.type, dtype=torch.bfloat16):
             y = self.fc(self.convs(x))

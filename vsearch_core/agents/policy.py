@@ -11,6 +11,7 @@ from ..engine import SearcherView
 from ..envs.specs import EnvSpec, SpecError
 from .actor_critic import AGENT_KINDS, ActorCritic, State
 from .checkpoint import agent_from_checkpoint, check_compatible, load_checkpoint
+from .encoder import float32_only
 
 SHIPPED_DIR = Path(__file__).parent / "shipped"
 
@@ -54,7 +55,12 @@ class TrainedPolicy:
         the network (with finished rows as padding up to SUBSET_FLOOR) and advance their memory; the
         others keep theirs and get an action drawn from a uniform stand-in. Every row still takes its
         own one draw from the generator, so the active rows' actions and memory are bit for bit those
-        of a full-batch call (tests/test_agents.py checks it)."""
+        of a full-batch call (tests/test_agents.py checks it). The network runs float32 even where
+        it trained under bfloat16 (`float32_only`), so a figure does not move with the CPU."""
+        with float32_only():
+            return self._act(image, position, episode_start, active)
+
+    def _act(self, image: np.ndarray, position: np.ndarray, episode_start: np.ndarray, active: np.ndarray | None) -> np.ndarray:
         if self.state is None or self.state[0].shape[0] != len(image):
             self.state = self.agent.initial_state(len(image), self.device)
         # CPU only: the draw-per-row and rounding checks were made on torch's CPU kernels

@@ -96,7 +96,7 @@ def train(
     resume: bool = False,
     on_iteration: Callable[[dict[str, float]], None] | None = None,
 ) -> TrainResult:
-    """Train an agent; writes config.json, progress.csv, validation.csv, tb/, checkpoint.pt, best.pt, agent.pt.
+    """Train an agent; writes config.json, progress.csv, validation.csv, pieces.csv, tb/, checkpoint.pt, best.pt, agent.pt.
 
     A resumed run continues exactly where checkpoint.pt left it: same episodes in flight,
     same recurrent state, optimiser, reward normaliser, RNGs and learning-rate schedule.
@@ -129,6 +129,7 @@ def train(
     interrupted = False
     wall_before, session_start = run.wall_s, time.perf_counter()
     with RunLogger(out, config, resume=resume, iterations_done=run.iteration) as logger, StopFlag() as stop:
+        logger.piece(run, device)
         for iteration in range(run.iteration, config.num_iterations):
             optimizer.param_groups[0]["lr"] = learning_rate_at(config, iteration, run.schedule_iterations)
             t0 = time.perf_counter()

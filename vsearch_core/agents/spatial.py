@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .encoder import layer_init, native_bf16
+from .encoder import bf16_runs, layer_init
 
 MapState = tuple[torch.Tensor]
 
@@ -95,7 +95,7 @@ class SpatialCore(nn.Module):
         w_z = first.weight[:, feature_dim + read_dim :]
         pre_y = F.linear(y, first.weight[:, :feature_dim], first.bias)  # [T, N, hidden]
         z = state[0]
-        bf16 = self.bf16 and native_bf16(z.device.type)
+        bf16 = self.bf16 and bf16_runs(z.device.type)
         rows = torch.arange(n, device=z.device)
         out = []
         for t in range(t_steps):

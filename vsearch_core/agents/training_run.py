@@ -3,7 +3,9 @@
 - `Checkpointer`: checkpoint.pt (the exact training state `--resume` continues from), best.pt,
   agent.pt, and when checkpoint.pt is due;
 - `RunLogger`: config.json, progress.csv, validation.csv and TensorBoard, with the CSV rows
-  written after the checkpoint dropped on resume (the resumed run writes them again, identically);
+  written after the checkpoint dropped on resume (the resumed run writes them again, identically),
+  and pieces.csv: one row per start or resume, saying on what machine and in what arithmetic
+  that piece trained (a run's pieces may run on different CPUs);
 - `StopFlag`: SIGTERM/SIGINT end the run after its iteration, with a checkpoint.
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import platform
 import signal
 import sys
 import threading
@@ -27,6 +30,7 @@ from ..envs.specs import EnvSpec, SpecError
 from .actor_critic import ActorCritic
 from .checkpoint import agent_from_checkpoint, load_checkpoint, save_checkpoint
 from .config import PPOConfig
+from .encoder import bf16_runs, native_bf16
 
 CSV_FIELDS = (
     "global_step", "iteration", "wall_s", "episodes", "episode_return", "episode_length", "success", "sps", "rollout_sps",
@@ -124,6 +128,7 @@ class RunLogger:
     """Writes config.json, one progress.csv row and TensorBoard scalars per iteration, and validation.csv."""
 
     def __init__(self, out: Path, config: PPOConfig, *, resume: bool, iterations_done: int):
+        self.out, self.config = out, config
         (out / "config.json").write_text(json.dumps(asdict(config), indent=2))
         self.tensorboard = _tensorboard(out / "tb")
         self.tensorboard.add_text("config", "\n".join(f"|{k}|{v}|" for k, v in asdict(config).items()))
@@ -151,11 +156,52 @@ class RunLogger:
         for key in ("value_loss", "policy_loss", "entropy", "approx_kl", "clipfrac", "explained_variance", "minibatch_steps"):
             self.tensorboard.add_scalar(f"losses/{key}", stats[key], step)
 
+    def piece(self, run: RunState, device: torch.device) -> None:
+        """Append this piece's row to pieces.csv: where it starts and what it runs on."""
+        path = self.out / "pieces.csv"
+        with path.open("a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=PIECE_FIELDS)
+            if f.tell() == 0:
+                writer.writeheader()
+            writer.writerow(piece_row(run, self.config, device))
+
     def validation(self, run: RunState, row: dict[str, float]) -> None:
         self._validation.writerow({"global_step": run.global_step, "iteration": run.iteration, "wall_s": round(run.wall_s, 2), **row})
         self._validation_file.flush()
         for key, value in row.items():
             self.tensorboard.add_scalar(f"validation/{key}", value, run.global_step)
+
+
+PIECE_FIELDS = ("started_utc", "iteration", "global_step", "device", "cpu", "cpu_capability", "native_bf16",
+                "encoder_runs", "threads", "torch")
+
+
+def piece_row(run: RunState, config: PPOConfig, device: torch.device) -> dict[str, Any]:
+    """What this piece of a run trains on. `encoder_runs` is the arithmetic of the layers that
+    `bf16=True` puts under autocast (the Nature CNN; the spatial read CNN): bfloat16 only where
+    the hardware has it natively (docs/PERFORMANCE.md measures why)."""
+    return {
+        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "iteration": run.iteration,
+        "global_step": run.global_step,
+        "device": str(device),
+        "cpu": _cpu_model(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "native_bf16": native_bf16(device.type),
+        "encoder_runs": "bfloat16" if config.bf16 and bf16_runs(device.type) else "float32",
+        "threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _open_csv(path: Path, fields: tuple[str, ...], resume: bool, iterations_done: int):
