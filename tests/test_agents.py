@@ -11,8 +11,8 @@ import torch
 from vsearch_core.agents.actor_critic import make_agent
 from vsearch_core.agents.checkpoint import agent_from_checkpoint, load_checkpoint, save_checkpoint
 from vsearch_core.agents.policy import load_policy, make_trained_policy, shipped_path
-from vsearch_core.envs.specs import SpecError, make_spec
 from vsearch_core.engine import SearchEngine
+from vsearch_core.envs.specs import SpecError, make_spec
 from vsearch_core.evaluation import evaluate, play_episodes
 
 GRID = (10, 10)
