@@ -8,9 +8,9 @@ is one env step; SPS counts rollout and update together, from the first rollout 
 (set-up such as building the model and the first scenes is left out on both sides). Ours is also split into
 rollout and update. The spatial agent has no sb3 peer, so its ratio is against sb3's
 temporal agent, the cheapest recurrent PPO that sb3-contrib offers. Every row is measured
-twice, in fp32 and with the encoder (and the spatial read CNN) under bfloat16 autocast,
-the setting the shipped policies train with (float32 where the CPU lacks native bf16);
-the sb3 peer stays fp32. The `spatial-read-only` row times the spatial read CNN's work
+twice, in fp32 (what every run trains in) and with the encoder (and the spatial read CNN)
+under bfloat16 autocast where the CPU has it natively (`train(bf16_where_native=True)`, the
+lever the campaign declines: docs/PERFORMANCE.md); the sb3 peer stays fp32. The `spatial-read-only` row times the spatial read CNN's work
 alone, which no exact speed-up removes: an upper bound on the spatial agent's SPS here.
 
     python benchmarks/train_throughput.py [--json] [--iterations 3] [--num-envs 16] [--num-steps 128]
@@ -98,7 +98,7 @@ def ours(agent: str, args: argparse.Namespace, bf16: bool = False, init_from: st
     ppo.Rollout.collect, ppo.compute_gae, ppo.update = recording_collect, timed("update", gae), timed("update", ppo_update)
     try:
         with tempfile.TemporaryDirectory() as out:
-            train(config, out, on_iteration=tally)
+            train(config, out, on_iteration=tally, bf16_where_native=bf16)
     finally:
         ppo.Rollout.collect, ppo.compute_gae, ppo.update = collect, gae, ppo_update
     rollout, update = (spent["rollout"], spent["update"]) if args.clock == "cpu" else (wall["rollout"], wall["update"])

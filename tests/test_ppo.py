@@ -235,6 +235,23 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, agent
     assert {r["encoder_runs"] for r in pieces} <= {"float32", "bfloat16"} and all(r["cpu"] and r["torch"] for r in pieces)
 
 
+def test_training_runs_float32_even_where_bf16_is_native(tmp_path, monkeypatch):
+    """A run's pieces land on CPUs drawn by chance, so `bf16=True` trains float32 on each: on a CPU with
+    native bf16 the weights equal those of the same run without bf16; only the benchmark's opt-in rounds."""
+    from vsearch_core.agents import encoder
+
+    monkeypatch.setattr(encoder, "native_bf16", lambda _device: True)  # as on an AVX-512 BF16 or AMX CPU
+    base = _tiny("temporal").__dict__
+    plain = train(PPOConfig(**{**base, "total_timesteps": 64}), tmp_path / "plain")
+    half = train(PPOConfig(**{**base, "total_timesteps": 64, "bf16": True}), tmp_path / "half")
+    rounded = train(PPOConfig(**{**base, "total_timesteps": 64, "bf16": True}), tmp_path / "rounded", bf16_where_native=True)
+    weights = [run.agent.state_dict() for run in (plain, half, rounded)]
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    assert not all(torch.equal(weights[0][k], weights[2][k]) for k in weights[0])
+    assert [r["encoder_runs"] for r in _csv(tmp_path / "half" / "pieces.csv")] == ["float32"]
+    assert [r["encoder_runs"] for r in _csv(tmp_path / "rounded" / "pieces.csv")] == ["bfloat16"]
+
+
 def test_learning_rate_schedule_is_fixed_by_the_first_budget(tmp_path):
     constant = train(PPOConfig(**{**_tiny("temporal").__dict__}), tmp_path / "c")
     assert {float(r["learning_rate"]) for r in _rows(tmp_path / "c")} == {5e-4}

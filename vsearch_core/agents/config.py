@@ -63,7 +63,8 @@ class PPOConfig:
     read_position: bool = True
     """spatial agent: give the read CNN the current cell as an extra input plane"""
     bf16: bool = False
-    """run the image encoder under bfloat16 autocast (about 2× faster on AMX CPUs and GPUs)"""
+    """build the agent for bfloat16 autocast of its encoder (and spatial read); training and play still run
+    float32 on every CPU (ppo.train, TrainedPolicy.act), so older runs keep it only as their record"""
     scene_reuse: float = 0.0
     """probability that a reset reuses a cached scene instead of generating one"""
     pool_capacity: int | None = None

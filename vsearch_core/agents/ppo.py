@@ -14,6 +14,7 @@ flags without importing torch.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -28,6 +29,7 @@ from ..envs.specs import EnvSpec, make_spec, validation_levels
 from .actor_critic import ActorCritic, State, make_agent
 from .checkpoint import load_checkpoint
 from .config import PPOConfig
+from .encoder import float32_only
 from .training_run import Checkpointer, RunLogger, RunState, StopFlag
 
 
@@ -95,11 +97,17 @@ def train(
     *,
     resume: bool = False,
     on_iteration: Callable[[dict[str, float]], None] | None = None,
+    bf16_where_native: bool = False,
 ) -> TrainResult:
     """Train an agent; writes config.json, progress.csv, validation.csv, pieces.csv, tb/, checkpoint.pt, best.pt, agent.pt.
 
     A resumed run continues exactly where checkpoint.pt left it: same episodes in flight,
     same recurrent state, optimiser, reward normaliser, RNGs and learning-rate schedule.
+
+    Training runs float32 on every CPU, whatever `config.bf16` says: a run's pieces land on
+    machines drawn by chance, and bfloat16 where one had it natively changed a resumed run's
+    arithmetic mid-run (docs/PERFORMANCE.md). `bf16_where_native` lets the throughput benchmark
+    time the autocast lever with the real trainer; it is not a setting a run keeps.
     """
     config.check()
     out = Path(out_dir)
@@ -128,7 +136,8 @@ def train(
     stats: dict[str, float] = {}
     interrupted = False
     wall_before, session_start = run.wall_s, time.perf_counter()
-    with RunLogger(out, config, resume=resume, iterations_done=run.iteration) as logger, StopFlag() as stop:
+    arithmetic = contextlib.nullcontext() if bf16_where_native else float32_only()
+    with RunLogger(out, config, resume=resume, iterations_done=run.iteration) as logger, StopFlag() as stop, arithmetic:
         logger.piece(run, device)
         for iteration in range(run.iteration, config.num_iterations):
             optimizer.param_groups[0]["lr"] = learning_rate_at(config, iteration, run.schedule_iterations)
