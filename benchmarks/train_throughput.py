@@ -47,6 +47,7 @@ import torch
 from vsearch_core.agents import ppo
 from vsearch_core.agents.actor_critic import make_agent
 from vsearch_core.agents.checkpoint import load_checkpoint
+from vsearch_core.agents.encoder import native_bf16
 from vsearch_core.agents.ppo import PPOConfig, train, warm_start
 from vsearch_core.envs.specs import make_spec
 
@@ -270,7 +271,8 @@ def checkpoint_arch(path: str) -> dict:
 
 
 def regimes(args: argparse.Namespace) -> list[dict]:
-    """Both trainers from random weights, then from the trained ones, fp32, every agent in its checkpoint's shape."""
+    """Both trainers from random weights, then from the trained ones, every agent in its checkpoint's shape:
+    fp32, and ours again under bf16 autocast where the CPU has it natively (unless --no-bf16)."""
     trained = trained_checkpoints(args.init_from)
     rows = []
     for regime in ("random", "trained"):
@@ -282,6 +284,12 @@ def regimes(args: argparse.Namespace) -> list[dict]:
             rows.append({"regime": regime, "agent": agent, **row(mine, peer),
                          "ours_distinct_views": round(mine["distinct_views"], 3),
                          "sb3_distinct_views": None if peer is None else round(peer["distinct_views"], 3)})
+            if not args.no_bf16:  # lever (c): the same trainer under bf16 autocast where the CPU has it
+                half = ours(agent, args, bf16=True, init_from=path if regime == "trained" else None,
+                            arch={k: v for k, v in arch.items() if k != "bf16"})
+                rows.append({"regime": regime, "agent": f"{agent}-bf16", **row(half, peer),
+                             "bf16_x_fp32": round(half["sps"] / mine["sps"], 2),
+                             "ours_distinct_views": round(half["distinct_views"], 3), "sb3_distinct_views": None})
     return rows
 
 
@@ -322,13 +330,16 @@ def main() -> None:
         if args.json:
             print(json.dumps(rows))
             return
-        print(f"training throughput by regime ({cfg}, fp32); env steps per {args.clock} second")
+        native = "native" if native_bf16("cpu") else "emulated, so float32"
+        print(f"training throughput by regime ({cfg}); env steps per {args.clock} second; -bf16 rows: bf16 {native}, "
+              f"x fp32 = against the fp32 row above it")
         print("ratio = ours / sb3-contrib RecurrentPPO (temporal, same regime); distinct = distinct views / views per rollout")
-        print(f"{'regime':<9}{'agent':<10}{'ours':>8}{'rollout':>9}{'update':>9}{'sb3':>8}{'ratio':>7}{'distinct':>10}{'sb3 dist.':>10}")
+        print(f"{'regime':<9}{'agent':<15}{'ours':>8}{'rollout':>9}{'update':>9}{'sb3':>8}{'ratio':>7}{'distinct':>10}{'sb3 dist.':>10}{'x fp32':>8}")
         for r in rows:
-            print(f"{r['regime']:<9}{r['agent']:<10}{r['ours_sps']:>8.0f}{r['ours_rollout_sps']:>9.0f}{r['ours_update_sps']:>9.0f}"
+            print(f"{r['regime']:<9}{r['agent']:<15}{r['ours_sps']:>8.0f}{r['ours_rollout_sps']:>9.0f}{r['ours_update_sps']:>9.0f}"
                   f"{fmt(r['sb3_sps']):>8}{'-' if r['ratio'] is None else format(r['ratio'], '.2f'):>7}"
-                  f"{r['ours_distinct_views']:>10.3f}{'-' if r['sb3_distinct_views'] is None else format(r['sb3_distinct_views'], '.3f'):>10}")
+                  f"{r['ours_distinct_views']:>10.3f}{'-' if r['sb3_distinct_views'] is None else format(r['sb3_distinct_views'], '.3f'):>10}"
+                  f"{'-' if r.get('bf16_x_fp32') is None else format(r['bf16_x_fp32'], '.2f'):>8}")
         return
 
     peer = None if args.no_sb3 else sb3(args)
