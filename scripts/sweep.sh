@@ -14,9 +14,9 @@
 # At the end of a piece: SIGTERM the sweep (`pkill -TERM -f "vsearch experiment"`; this script execs
 # it): the running trials checkpoint and return and no queued one starts (tests/test_experiments.py,
 # the sigterm test). Then commit their folders once, then `vsearch campaign archive campaign/sweeps/WHAT/*` and
-# commit again; `vsearch experiment plot campaign/sweeps/scaling campaign/sweeps/scaling-before-kl-bound
-# campaign/sweeps/generalization --out vsearch_core/experiments/results` (never campaign/sweeps/*: scaling-superseded/
-# holds a record of a cell that scaling/ has again, and a cell's trials are averaged)
+# commit again; `vsearch experiment plot campaign/sweeps/scaling campaign/sweeps/generalization
+# --out vsearch_core/experiments/results` (never campaign/sweeps/*: scaling-superseded/ holds the
+# records of cells that scaling/ has again, trained before the KL bound, and a cell's trials are averaged)
 # redraws the figures that /results shows.
 set -euo pipefail
 cd "$(dirname "$0")/.."
