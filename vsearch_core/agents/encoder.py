@@ -41,7 +41,9 @@ def float32_only() -> Iterator[None]:
     A trained policy plays in float32 everywhere (`TrainedPolicy.act`, docs/RULES.md §4.5):
     bfloat16 rounding flips sampled actions, so the same file would score differently on a
     CPU with AVX-512 BF16 than on one without (measured: the shipped gaussian temporal policy,
-    40 levels, 121.9 against 137.8 steps). bfloat16 stays a training speed lever only.
+    40 levels, 121.9 against 137.8 steps). `ppo.train` trains inside it too, so that a run's
+    arithmetic does not depend on the CPU its next piece draws; only the throughput benchmark
+    leaves it (`train(bf16_where_native=True)`).
     """
     before = getattr(_plays, "float32", False)
     _plays.float32 = True
@@ -67,8 +69,9 @@ class NatureCNN(nn.Module):
     """uint8 image [N, 64, 64, 3] → features [N, out_dim]; scaled by 1/255, ReLU after every layer.
 
     `bf16=True` runs the layers under bfloat16 autocast (weights stay float32, features come
-    back float32): about twice as fast on CPUs with AMX/AVX-512 BF16 and on GPUs, and left
-    off where the hardware would emulate it (`native_bf16`) and when a policy plays (`float32_only`).
+    back float32) where the hardware has it natively (`native_bf16`) and the caller is not inside
+    `float32_only`, which training and play always are: docs/PERFORMANCE.md measures the lever
+    (1.24-1.38x for the whole trainer on an AVX-512 BF16 EPYC) and says why it is declined.
     """
 
     def __init__(self, out_dim: int = 512, bf16: bool = False):

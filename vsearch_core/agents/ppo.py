@@ -105,8 +105,8 @@ def train(
     same recurrent state, optimiser, reward normaliser, RNGs and learning-rate schedule.
 
     Training runs float32 on every CPU, whatever `config.bf16` says: a run's pieces land on
-    machines drawn by chance, and bfloat16 where one had it natively changed a resumed run's
-    arithmetic mid-run (docs/PERFORMANCE.md). `bf16_where_native` lets the throughput benchmark
+    machines drawn by chance, and bfloat16 where one had it natively would make a run's
+    arithmetic depend on the draw (it changed one resumed run's mid-run: docs/PERFORMANCE.md). `bf16_where_native` lets the throughput benchmark
     time the autocast lever with the real trainer; it is not a setting a run keeps.
     """
     config.check()
