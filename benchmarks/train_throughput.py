@@ -285,8 +285,7 @@ def regimes(args: argparse.Namespace) -> list[dict]:
                          "ours_distinct_views": round(mine["distinct_views"], 3),
                          "sb3_distinct_views": None if peer is None else round(peer["distinct_views"], 3)})
             if not args.no_bf16:  # lever (c): the same trainer under bf16 autocast where the CPU has it
-                half = ours(agent, args, bf16=True, init_from=path if regime == "trained" else None,
-                            arch={k: v for k, v in arch.items() if k != "bf16"})
+                half = ours(agent, args, bf16=True, init_from=path if regime == "trained" else None, arch=arch)
                 rows.append({"regime": regime, "agent": f"{agent}-bf16", **row(half, peer),
                              "bf16_x_fp32": round(half["sps"] / mine["sps"], 2),
                              "ours_distinct_views": round(half["distinct_views"], 3), "sb3_distinct_views": None})

@@ -125,7 +125,8 @@ class Checkpointer:
 
 
 class RunLogger:
-    """Writes config.json, one progress.csv row and TensorBoard scalars per iteration, and validation.csv."""
+    """Writes config.json, one progress.csv row and TensorBoard scalars per iteration, validation.csv,
+    and one pieces.csv row per start or resume (`piece`)."""
 
     def __init__(self, out: Path, config: PPOConfig, *, resume: bool, iterations_done: int):
         self.out, self.config = out, config
