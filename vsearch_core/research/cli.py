@@ -289,6 +289,30 @@ def cmd_campaign_archive(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_campaign_health(args: argparse.Namespace) -> int:
+    """Is each network's memory still working? Numbers from its own play on validation levels."""
+    pin_evaluation_threads()
+    from .health import SATURATED, health_report
+
+    if args.episodes < 1 or args.steps < 1:
+        raise CliError("--episodes and --steps must be at least 1")
+    reports = health_report(args.paths, episodes=args.episodes, steps=args.steps)
+    if args.json:
+        print(json.dumps({"saturated_at": SATURATED, "episodes": args.episodes, "steps": args.steps,
+                          "files": [r.as_dict() for r in reports]}))
+        return 0
+    print(f"{args.episodes} validation levels x {args.steps} sampled steps; saturation: the share of the memory's "
+          f"gates (temporal) or write (spatial) with a derivative below 1 % of its peak; flagged at >= {SATURATED}")
+    print(f"{'file':<48} {'steps':>10} {'features':>8} {'live':>5} {'saturation':>10} {'policy spread':>13} "
+          f"{'value spread':>12} {'entropy':>7}")
+    for r in reports:
+        steps = f"{r.global_step:,}" if r.global_step is not None else "-"
+        flag = "  SATURATED" if r.saturated else ""
+        print(f"{r.source[-48:]:<48} {steps:>10} {r.feature_mean:>8.3f} {r.live_units:>5.2f} {r.saturation:>10.3f} "
+              f"{r.policy_spread:>13.4f} {r.value_spread:>12.4f} {r.entropy:>7.3f}{flag}")
+    return 0
+
+
 def _git_show(commit: str, path: str) -> bytes:
     import subprocess
 
@@ -510,6 +534,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ar.add_argument("--keep", nargs="+", default=[], metavar="FILE", choices=ARCHIVED_FILES_CHOICES,
                     help="files to leave in the tree (e.g. best.pt)")
     ar.set_defaults(func=cmd_campaign_archive)
+    he = camp_sub.add_parser("health", help="has a network's memory gone numb? encoder scale, the memory's saturated "
+                                            "nonlinearities and how much the policy depends on what it sees, beside an "
+                                            "untrained network (validation levels)")
+    he.add_argument("paths", nargs="+", help="weights files, or run directories (their best.pt, checkpoint.pt, agent.pt)")
+    he.add_argument("--episodes", type=int, default=32, help="validation levels played at once (default 32)")
+    he.add_argument("--steps", type=int, default=64, help="sampled steps on each (default 64)")
+    add_json_option(he)
+    he.set_defaults(func=cmd_campaign_health)
     rs = camp_sub.add_parser("restore", help="bring archived checkpoints back from the history (checked by SHA-256), "
                                              "e.g. a run paused between pieces; scripts/campaign.sh does it itself")
     rs.add_argument("run_dirs", nargs="+", help="campaign run directories with an archive.json")
