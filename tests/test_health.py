@@ -90,5 +90,6 @@ def test_cli_prints_json_and_refuses_bad_paths_in_one_line(tmp_path):
                       (tmp_path / "missing.pt", "no weights file")]:
         out = _cli(bad)
         assert out.returncode == 2 and says in out.stderr and "Traceback" not in out.stderr, out.stderr
-    out = _cli(path, "--steps", 0)
-    assert out.returncode == 2 and "at least 1" in out.stderr
+    for flag, value in [("--steps", 0), ("--episodes", 0), ("--episodes", 1_000_000), ("--steps", 10**9)]:
+        out = _cli(path, flag, value)
+        assert out.returncode == 2 and "--episodes must be 1..1000 and --steps 1..1000" in out.stderr, out.stderr

@@ -289,13 +289,18 @@ def cmd_campaign_archive(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_HEALTH_EPISODES, MAX_HEALTH_STEPS = 1000, 1000  # the step limit of an episode
+
+
 def cmd_campaign_health(args: argparse.Namespace) -> int:
     """Is each network's memory still working? Numbers from its own play on validation levels."""
     pin_evaluation_threads()
     from .health import SATURATED, health_report
 
-    if args.episodes < 1 or args.steps < 1:
-        raise CliError("--episodes and --steps must be at least 1")
+    # one engine plays every level at once, so the batch is bounded like a memory budget
+    if not (1 <= args.episodes <= MAX_HEALTH_EPISODES and 1 <= args.steps <= MAX_HEALTH_STEPS):
+        raise CliError(f"--episodes must be 1..{MAX_HEALTH_EPISODES} and --steps 1..{MAX_HEALTH_STEPS} "
+                       f"(got {args.episodes} and {args.steps})")
     reports = health_report(args.paths, episodes=args.episodes, steps=args.steps)
     if args.json:
         print(json.dumps({"saturated_at": SATURATED, "episodes": args.episodes, "steps": args.steps,
