@@ -157,3 +157,15 @@ def test_compare_takes_several_seeds_of_one_agent(tmp_path, capsys):
     assert report["metrics"]["length"]["seeds"] == [2, 1] and len(report["a"]["seeds"]) == 2
     assert main(["compare", "--env", "gaussian", "--agents", str(tmp_path), "exhaustive", "--levels", "1:3"]) == 2
     assert "without best.pt" in capsys.readouterr().err
+
+
+def test_reports_name_files_relative_to_the_working_directory(tmp_path, monkeypatch):
+    """A committed report must not carry the absolute path of the machine that wrote it."""
+    from vsearch_core.compare import shown_path
+
+    monkeypatch.chdir(tmp_path)
+    assert shown_path(str(tmp_path / "campaign" / "run" / "best.pt")) == "campaign/run/best.pt"
+    assert shown_path("greedy") == "greedy"
+    assert shown_path("campaign/run/best.pt") == "campaign/run/best.pt"
+    outside = str(tmp_path.parent / "elsewhere.pt")
+    assert shown_path(outside) == outside

@@ -111,6 +111,17 @@ def _check_played(result: Evaluation, name: str, levels: Sequence[int], runs: in
                          f"{seed}..{seed + runs - 1}; leave it out to play it here")
 
 
+def shown_path(name: str) -> str:
+    """An agent as a report names it: a file under the working directory by its relative path, so a
+    committed report does not carry the path of the machine that wrote it."""
+    from pathlib import Path
+
+    path = Path(name)
+    if path.is_absolute() and path.is_relative_to(Path.cwd()):
+        return str(path.relative_to(Path.cwd()))
+    return name
+
+
 def compare_agents(spec, groups: Sequence[Sequence[str]], levels: Sequence[int], *, labels: tuple[str, str],
                    levels_label: str, runs: int = 3, seed: int = 0, resamples: int = RESAMPLES,
                    deterministic: bool = False, device: str = "cpu", command: str = "",
@@ -148,7 +159,8 @@ def compare_agents(spec, groups: Sequence[Sequence[str]], levels: Sequence[int],
         "generated_by": generated_by(command),
         "env": spec.name, "grid": list(spec.grid), "levels": levels_label, "level_ids": [str(v) for v in levels],
         "runs": runs, "deterministic": deterministic, "resamples": resamples,
-        "a": {"agent": labels[0], "seeds": list(groups[0])}, "b": {"agent": labels[1], "seeds": list(groups[1])},
+        "a": {"agent": labels[0], "seeds": [shown_path(g) for g in groups[0]]},
+        "b": {"agent": labels[1], "seeds": [shown_path(g) for g in groups[1]]},
         "metrics": {r.metric: r.as_dict() for r in rows},
         "per_level": {side: [{m: v[m].tolist() for m in v} for v in values[i]] for i, side in enumerate(("a", "b"))},
     }

@@ -168,7 +168,7 @@ def bar_verdicts(row: dict, files: Sequence[str], run_dirs: Sequence[str | Path]
     each seed's test figures played them; replayed exactly when not given) with the baseline's."""
     import shlex
 
-    from ..compare import compare_agents
+    from ..compare import compare_agents, shown_path
     from ..experiments.verdicts import verdict_file
 
     env, agent = row["env"], row["agent"]
@@ -183,7 +183,7 @@ def bar_verdicts(row: dict, files: Sequence[str], run_dirs: Sequence[str | Path]
         path = verdict_file(env, agent, block, verdicts_dir)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(report, indent=1) + "\n")
-        verdicts[block] = {"file": str(path), "bar": bar, "levels": report["levels"], "runs": runs,
+        verdicts[block] = {"file": shown_path(str(path.resolve())), "bar": bar, "levels": report["levels"], "runs": runs,
                            **{m: {k: d[k] for k in ("a", "b", "difference", "ci95", "verdict")}
                               for m, d in report["metrics"].items()}}
     return verdicts
