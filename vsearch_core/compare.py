@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -114,8 +115,6 @@ def _check_played(result: Evaluation, name: str, levels: Sequence[int], runs: in
 def shown_path(name: str) -> str:
     """An agent as a report names it: a file under the working directory by its relative path, so a
     committed report does not carry the path of the machine that wrote it."""
-    from pathlib import Path
-
     path = Path(name)
     if path.is_absolute() and path.is_relative_to(Path.cwd()):
         return str(path.relative_to(Path.cwd()))

@@ -183,7 +183,7 @@ def bar_verdicts(row: dict, files: Sequence[str], run_dirs: Sequence[str | Path]
         path = verdict_file(env, agent, block, verdicts_dir)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(report, indent=1) + "\n")
-        verdicts[block] = {"file": shown_path(str(path.resolve())), "bar": bar, "levels": report["levels"], "runs": runs,
+        verdicts[block] = {"file": shown_path(str(path)), "bar": bar, "levels": report["levels"], "runs": runs,
                            **{m: {k: d[k] for k in ("a", "b", "difference", "ci95", "verdict")}
                               for m, d in report["metrics"].items()}}
     return verdicts
