@@ -169,3 +169,60 @@ def test_reports_name_files_relative_to_the_working_directory(tmp_path, monkeypa
     assert shown_path("campaign/run/best.pt") == "campaign/run/best.pt"
     outside = str(tmp_path.parent / "elsewhere.pt")
     assert shown_path(outside) == outside
+
+
+def _written_comparison(path, a_seeds, b):
+    """A report as `vsearch compare --out` writes it, from given per-level lengths (SPL and success fixed)."""
+    from vsearch_core.compare import compare_values
+
+    side = lambda lengths: {"length": np.asarray(lengths, float), "spl": np.full(len(lengths), 0.5),  # noqa: E731
+                            "success": np.ones(len(lengths))}
+    a, bb = [side(s) for s in a_seeds], [side(b)]
+    rows = compare_values(a, bb, resamples=2000, seed=0)
+    report = {"levels": f"the {len(b)} test levels", "runs": 3, "resamples": 2000, "bootstrap_seed": 0,
+              "a": {"agent": "temporal", "seeds": [f"run{i}/best.pt" for i in range(len(a_seeds))]},
+              "b": {"agent": "greedy", "seeds": ["greedy"]}, "metrics": {r.metric: r.as_dict() for r in rows},
+              "per_level": {"a": [{m: v[m].tolist() for m in v} for v in a], "b": [{m: v[m].tolist() for m in v} for v in bb]}}
+    path.write_text(json.dumps(report))
+    return report
+
+
+def test_a_written_comparison_is_reread_exactly_and_each_seed_judged_alone(tmp_path, capsys):
+    """Two seeds 10 steps either side of the baseline on every level: together a tie, alone one better, one worse."""
+    rng = np.random.default_rng(3)
+    b = rng.uniform(50, 150, size=40)
+    path = tmp_path / "cmp.json"
+    _written_comparison(path, [b - 10, b + 10], b)
+    assert main(["compare", "--report", str(path), "--by-seed", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["reproduces_written_intervals"] is True and got["metrics"]["length"]["verdict"] == "tie"
+    alone = [s["metrics"]["length"] for s in got["by_seed"]]
+    assert [s["file"] for s in got["by_seed"]] == ["run0/best.pt", "run1/best.pt"]
+    assert alone[0]["ci95"] == pytest.approx([-10, -10]) and alone[0]["verdict"] == "better"
+    assert alone[1]["ci95"] == pytest.approx([10, 10]) and alone[1]["verdict"] == "worse"
+    assert main(["compare", "--report", str(path), "--by-seed"]) == 0
+    printed = capsys.readouterr().out
+    assert "reproduced exactly" in printed and printed.count("alone against greedy") == 2
+
+
+def test_a_written_comparison_whose_intervals_do_not_match_its_values_is_named(tmp_path, capsys):
+    b = np.linspace(40, 120, 30)
+    path = tmp_path / "cmp.json"
+    report = _written_comparison(path, [b - 5], b)
+    report["metrics"]["length"]["ci95"] = [-9.0, -8.0]  # an edited interval
+    path.write_text(json.dumps(report))
+    assert main(["compare", "--report", str(path)]) == 0
+    assert "differ in length" in capsys.readouterr().out
+
+
+def test_rereading_refuses_bad_reports_with_a_clear_error(tmp_path, capsys):
+    junk, partial, good = tmp_path / "junk.json", tmp_path / "partial.json", tmp_path / "good.json"
+    junk.write_text("{not json")
+    partial.write_text(json.dumps({"resamples": 2000, "per_level": {"a": [{"length": [1, 2]}]}}))
+    _written_comparison(good, [[1.0, 2.0, 3.0]], [2.0, 3.0, 4.0])
+    for argv, message in ((["--report", str(junk)], "junk.json"), (["--report", str(partial)], "per-level values"),
+                          (["--report", str(tmp_path / "missing.json")], "cannot read"),
+                          (["--report", str(good), "--env", "gaussian"], "leave out --env"),
+                          (["--by-seed"], "--env and --agents are required")):
+        assert main(["compare", *argv]) == 2, argv
+        assert message in capsys.readouterr().err, argv

@@ -104,13 +104,25 @@ def _seed_files(agent: str) -> list[str]:
     return out
 
 
+def _print_differences(rows, first: str, second: str) -> None:
+    print(f"{'metric':<9}{first[:14]:>15}{second[:14]:>15}{'difference':>12}{'95 % CI (paired)':>22}  verdict")
+    for r in rows:
+        digits = 1 if r.metric == "length" else 3
+        print(f"{r.metric:<9}{r.a:>15.{digits}f}{r.b:>15.{digits}f}{r.difference:>+12.{digits}f}"
+              f"{f'[{r.low:+.{digits}f}, {r.high:+.{digits}f}]':>22}  {r.verdict}")
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     import shlex
 
     from tqdm import tqdm
 
-    from .compare import compare_agents
+    from .compare import compare_agents, reread_report
 
+    if args.report:
+        return _reread_comparison(args)
+    if args.env is None or args.agents is None:
+        raise CliError("--env and --agents are required (or --report FILE, to reread a written comparison)")
     levels, label = protocol_levels(args)
     spec = make_spec(args.env, args.grid, reference_camera_heights=args.reference_camera_heights)
     if args.resamples < 1000:
@@ -135,14 +147,56 @@ def cmd_compare(args: argparse.Namespace) -> int:
     seeds = lambda g: f" ({len(g)} seeds)" if len(g) > 1 else ""  # noqa: E731
     print(f"env {spec.name} {spec.grid[0]}x{spec.grid[1]} · {label} × {args.runs} runs · "
           f"{first}{seeds(groups[0])} against {second}{seeds(groups[1])}")
-    print(f"{'metric':<9}{first[:14]:>15}{second[:14]:>15}{'difference':>12}{'95 % CI (paired)':>22}  verdict")
-    for r in rows:
-        digits = 1 if r.metric == "length" else 3
-        print(f"{r.metric:<9}{r.a:>15.{digits}f}{r.b:>15.{digits}f}{r.difference:>+12.{digits}f}"
-              f"{f'[{r.low:+.{digits}f}, {r.high:+.{digits}f}]':>22}  {r.verdict}")
+    _print_differences(rows, first, second)
     print(f"length counts every episode, a failure at its steps; CI: {args.resamples:,} bootstrap resamples of "
           f"levels{' and seeds' if max(map(len, groups)) > 1 else ''}; docs/RULES.md §4.5")
+    if args.by_seed:
+        _print_seeds_alone(report, reread_report(report, by_seed=True)[1], first, second)
     return 0
+
+
+def _reread_comparison(args: argparse.Namespace) -> int:
+    """`vsearch compare --report FILE [--by-seed]`: a written comparison from its per-level values, nothing played."""
+    from pathlib import Path
+
+    from .compare import reread_report
+
+    if args.env or args.agents or args.seeds or args.out:
+        raise CliError("--report rereads a written comparison: leave out --env, --agents, --seeds and --out")
+    path = Path(args.report)
+    try:
+        report = json.loads(path.read_text())
+        whole, alone = reread_report(report, by_seed=args.by_seed)
+    except OSError as err:
+        raise CliError(f"cannot read {path}: {err.strerror}") from None
+    except ValueError as err:  # json.JSONDecodeError is one
+        raise CliError(f"{path}: {err}") from None
+    written = report.get("metrics", {})
+    matches = {r.metric: written.get(r.metric, {}).get("ci95") == [r.low, r.high] for r in whole}
+    first, second = report.get("a", {}).get("agent", "a"), report.get("b", {}).get("agent", "b")
+    if args.json:
+        files = report.get("a", {}).get("seeds") or [f"seed {i + 1}" for i in range(len(alone))]
+        print(json.dumps({"report": str(path), "levels": report.get("levels"), "a": first, "b": second,
+                          "metrics": {r.metric: r.as_dict() for r in whole},
+                          "reproduces_written_intervals": all(matches.values()),
+                          "by_seed": [{"file": f, "metrics": {r.metric: r.as_dict() for r in rows}}
+                                      for f, rows in zip(files, alone)]}))
+        return 0
+    seeds = len(report["per_level"]["a"])
+    print(f"{path} · {report.get('levels', '?')} × {report.get('runs', '?')} runs · {first}"
+          f"{f' ({seeds} seeds)' if seeds > 1 else ''} against {second} · recomputed, nothing replayed")
+    _print_differences(whole, first, second)
+    print("the file's intervals: " + ("reproduced exactly" if all(matches.values()) else
+          "differ in " + ", ".join(m for m, ok in matches.items() if not ok) + " (written with another bootstrap?)"))
+    _print_seeds_alone(report, alone, first, second)
+    return 0
+
+
+def _print_seeds_alone(report: dict, alone, first: str, second: str) -> None:
+    files = report.get("a", {}).get("seeds") or [f"seed {i + 1}" for i in range(len(alone))]
+    for f, rows in zip(files, alone):
+        print(f"\n{f} alone against {second} (descriptive; the declared verdict is the whole comparison's)")
+        _print_differences(rows, first, second)
 
 
 BEHAVIOUR_ROWS = (  # (key, label, format) of `search_behaviour`'s figures, in the order printed
@@ -326,8 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_evaluate)
 
     c = sub.add_parser("compare", help="paired per-level difference of two agents on the same levels, with a 95 %% CI and a verdict")
-    add_env_args(c)
-    c.add_argument("--agents", nargs=2, required=True, metavar=("A", "B"),
+    add_env_args(c, required=False)
+    c.add_argument("--agents", nargs=2, default=None, metavar=("A", "B"),
                    help="the agent and the one it is judged against (its bar): a baseline, temporal, spatial, a checkpoint "
                         ".pt or a run directory; several seeds of one agent joined by commas")
     c.add_argument("--seeds", nargs="+", default=None, metavar="DIR",
@@ -335,6 +389,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_protocol_args(c)
     c.add_argument("--resamples", type=int, default=10_000, help="bootstrap resamples")
     c.add_argument("--out", default=None, help="also write the whole comparison, per-level values included, to this JSON file")
+    c.add_argument("--report", default=None, metavar="FILE",
+                   help="instead of playing: reread a comparison written by --out or a ship (its verdict file), "
+                        "recompute its intervals from the per-level values and check them against the file's")
+    c.add_argument("--by-seed", action="store_true",
+                   help="also each of A's training seeds alone against B, from the same per-level values (descriptive)")
     add_json_option(c)
     add_quiet_option(c)
     add_reference_heights_arg(c)

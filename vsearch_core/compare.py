@@ -157,10 +157,29 @@ def compare_agents(spec, groups: Sequence[Sequence[str]], levels: Sequence[int],
     report = {
         "generated_by": generated_by(command),
         "env": spec.name, "grid": list(spec.grid), "levels": levels_label, "level_ids": [str(v) for v in levels],
-        "runs": runs, "deterministic": deterministic, "resamples": resamples,
+        "runs": runs, "deterministic": deterministic, "resamples": resamples, "bootstrap_seed": seed,
         "a": {"agent": labels[0], "seeds": [shown_path(g) for g in groups[0]]},
         "b": {"agent": labels[1], "seeds": [shown_path(g) for g in groups[1]]},
         "metrics": {r.metric: r.as_dict() for r in rows},
         "per_level": {side: [{m: v[m].tolist() for m in v} for v in values[i]] for i, side in enumerate(("a", "b"))},
     }
     return rows, report
+
+
+def reread_report(report: dict, *, by_seed: bool = False) -> tuple[list[PairedDifference], list[list[PairedDifference]]]:
+    """A written comparison (`compare_agents`' report, e.g. a ship's verdict file) recomputed from its
+    per-level values, nothing replayed: the whole comparison with the file's resamples and bootstrap
+    seed, so that it reproduces the file's intervals, and with `by_seed` each of A's seeds alone
+    against B. The per-seed figures are descriptive: the declared verdict of a row is the whole one."""
+    try:
+        per_level, resamples = report["per_level"], int(report["resamples"])
+        a = [{m: np.asarray(v[m], dtype=np.float64) for m in METRICS} for v in per_level["a"]]
+        b = [{m: np.asarray(v[m], dtype=np.float64) for m in METRICS} for v in per_level["b"]]
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"not a comparison report with per-level values (vsearch compare --out): {err!r}") from None
+    if not a or not b:
+        raise ValueError("the report has no per-level values for one side")
+    seed = int(report.get("bootstrap_seed", 0))  # reports written before the key used the run seed, 0
+    whole = compare_values(a, b, resamples=resamples, seed=seed)
+    alone = [compare_values([s], b, resamples=resamples, seed=seed) for s in a] if by_seed else []
+    return whole, alone
