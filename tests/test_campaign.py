@@ -33,6 +33,8 @@ def test_status_plot_and_ship(tmp_path, capsys):
     assert main(["campaign", "status", str(run)]) == 0
     out = capsys.readouterr().out
     assert "gaussian_temporal_s2" in out and "greedy" in out
+    assert 0 <= status.validation["health_saturation"] <= 1  # the trainer logs the memory's health with each score
+    assert "flat" in out and f"{status.validation['health_saturation']:.0%}" in out
 
     # an 11x4 inch figure at 110 dpi: the reference run in grey, the validation scores (sampled orange,
     # argmax green) as marked points

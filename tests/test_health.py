@@ -93,3 +93,21 @@ def test_cli_prints_json_and_refuses_bad_paths_in_one_line(tmp_path):
     for flag, value in [("--steps", 0), ("--episodes", 0), ("--episodes", 1_000_000), ("--steps", 10**9)]:
         out = _cli(path, flag, value)
         assert out.returncode == 2 and "--episodes must be 1..1000 and --steps 1..1000" in out.stderr, out.stderr
+
+
+def test_measuring_during_training_keeps_the_mode_and_a_kept_engine_gives_the_same_numbers():
+    from vsearch_core.engine import SearchEngine
+
+    agent = fresh("spatial").train()
+    engine = SearchEngine(SPEC, len(LEVELS), pool_capacity=len(LEVELS) + 1)
+    first = measure(agent, SPEC, LEVELS, steps=8, engine=engine)
+    assert agent.training, "the trainer's agent must stay in train mode"
+    assert measure(agent, SPEC, LEVELS, steps=8, engine=engine) == first == measure(agent, SPEC, LEVELS, steps=8)
+
+
+def test_campaign_status_shows_the_last_validations_saturation():
+    from vsearch_core.research.cli import _flat_text
+
+    assert _flat_text({}) == "-" and _flat_text({"health_saturation": math.nan}) == "-"
+    assert _flat_text({"health_saturation": 0.41}) == "41%"
+    assert _flat_text({"health_saturation": SATURATED}) == "90%!"

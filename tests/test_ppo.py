@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import subprocess
 import sys
@@ -227,6 +228,10 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tmp_path, agent
     for name in ("progress.csv", "validation.csv"):
         assert _strip(_csv(tmp_path / "straight" / name)) == _strip(_csv(tmp_path / "parts" / name)), name
     assert len(_csv(tmp_path / "parts" / "validation.csv")) == 3
+    # each validation also logs the memory's health (vsearch campaign health's figures), identically on resume
+    health = _csv(tmp_path / "parts" / "validation.csv")[-1]
+    assert 0 <= float(health["health_saturation"]) <= 1 and 0 < float(health["health_live_units"]) <= 1
+    assert 0 < float(health["health_entropy"]) <= math.log(5) + 1e-6 and float(health["health_feature_mean"]) > 0
     assert (tmp_path / "parts" / "best.pt").is_file()
     # pieces.csv: one row per start, at the step it started from, with the arithmetic it ran
     pieces = _csv(tmp_path / "parts" / "pieces.csv")

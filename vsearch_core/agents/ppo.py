@@ -419,9 +419,21 @@ class _Validation:
         return bool(self.levels) and (run.global_step - run.last_validated >= self.every or last)
 
     def score(self, agent: ActorCritic) -> dict[str, float]:
-        if self._engine is None:  # the pool keeps the validation scenes between scores
+        """The validation scores, then the memory's health on the first HEALTH_LEVELS of those levels
+        (`vsearch campaign health`'s figures), so that a run's collapse shows in validation.csv."""
+        from .health import measure
+
+        if self._engine is None:  # the pools keep the validation scenes between scores
             self._engine = SearchEngine(self.spec, len(self.levels), pool_capacity=len(self.levels) + 1)
-        return validate(agent, self.spec, self._engine, self.levels)
+            self._health_levels = validation_levels(HEALTH_LEVELS)
+            self._health_engine = SearchEngine(self.spec, HEALTH_LEVELS, pool_capacity=HEALTH_LEVELS + 1)
+        row = validate(agent, self.spec, self._engine, self.levels)
+        h = measure(agent, self.spec, self._health_levels, engine=self._health_engine)
+        return row | {f"health_{key}": getattr(h, key) for key in HEALTH_FIGURES}
+
+
+HEALTH_LEVELS = 32  # as `vsearch campaign health` measures: 32 levels x 64 sampled steps, seed 0
+HEALTH_FIGURES = ("feature_mean", "live_units", "saturation", "policy_spread", "value_spread", "entropy")
 
 
 def _select(state: State, index: torch.Tensor | slice) -> State:

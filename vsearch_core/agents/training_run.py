@@ -40,6 +40,9 @@ CSV_FIELDS = (
 VALIDATION_FIELDS = (
     "global_step", "iteration", "wall_s", "sampled_spl", "sampled_success", "sampled_length",
     "argmax_spl", "argmax_success", "argmax_length",
+    # the memory's health at the same step (vsearch_core/agents/health.py; empty in rows written before it)
+    "health_feature_mean", "health_live_units", "health_saturation", "health_policy_spread",
+    "health_value_spread", "health_entropy",
 )
 
 

@@ -6,6 +6,7 @@ import argparse
 import ast
 import inspect
 import json
+import math
 import sys
 import time
 import typing
@@ -246,9 +247,10 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
         print(json.dumps([s.as_dict() for s in statuses]))
         return 0
     # exp.: steps of experience, a warm start's chain counted; ref len: the reference run at the
-    # same steps of experience, beside train len; to go: hours to the step budget at the recent rate
+    # same steps of experience, beside train len; to go: hours to the step budget at the recent rate;
+    # flat: the memory's saturation at the last validation (vsearch campaign health), ! where saturated
     print(f"{'run':<28}{'steps':>10}{'exp.':>8}{'hours':>7}{'to go':>7}{'train len':>10}{'ref len':>8}{'val len (succ)':>16}"
-          f"{'argmax len (succ)':>19}{'best SPL':>9}  bar")
+          f"{'argmax len (succ)':>19}{'best SPL':>9}{'flat':>6}  bar")
     for s in statuses:
         v = s.validation
         val = "-" if not v else f"{v['sampled_length']:.1f} ({v['sampled_success']:.2f})"
@@ -258,8 +260,16 @@ def cmd_campaign_status(args: argparse.Namespace) -> int:
         to_go = "-" if s.hours_left is None else f"{s.hours_left:.1f}"
         experience = "?" if s.steps_before is None else f"{(s.steps_before + s.global_step) / 1e6:.2f}M"
         print(f"{s.run_dir.name:<28}{s.global_step:>10,}{experience:>8}{s.wall_hours:>7.2f}{to_go:>7}{s.train_length:>10.1f}{ref:>8}{val:>16}{arg:>19}"
-              f"{best:>9}  {bar_text(s)}")
+              f"{best:>9}{_flat_text(v):>6}  {bar_text(s)}")
     return 0
+
+
+def _flat_text(validation: dict[str, float]) -> str:
+    """The last validation's memory saturation, '!' at SATURATED; '-' for rows written before it was logged."""
+    from ..agents.health import SATURATED
+
+    flat = validation.get("health_saturation", math.nan)
+    return "-" if math.isnan(flat) else f"{flat:.0%}" + ("!" if flat >= SATURATED else "")
 
 
 def _committed_version(path: Path) -> str | None:
