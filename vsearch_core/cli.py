@@ -175,7 +175,7 @@ def _reread_comparison(args: argparse.Namespace) -> int:
     matches = {r.metric: written.get(r.metric, {}).get("ci95") == [r.low, r.high] for r in whole}
     first, second = report.get("a", {}).get("agent", "a"), report.get("b", {}).get("agent", "b")
     if args.json:
-        files = report.get("a", {}).get("seeds") or [f"seed {i + 1}" for i in range(len(alone))]
+        files = _seed_names(report, len(alone))
         print(json.dumps({"report": str(path), "levels": report.get("levels"), "a": first, "b": second,
                           "metrics": {r.metric: r.as_dict() for r in whole},
                           "reproduces_written_intervals": all(matches.values()),
@@ -192,9 +192,12 @@ def _reread_comparison(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seed_names(report: dict, count: int) -> list[str]:
+    return report.get("a", {}).get("seeds") or [f"seed {i + 1}" for i in range(count)]
+
+
 def _print_seeds_alone(report: dict, alone, first: str, second: str) -> None:
-    files = report.get("a", {}).get("seeds") or [f"seed {i + 1}" for i in range(len(alone))]
-    for f, rows in zip(files, alone):
+    for f, rows in zip(_seed_names(report, len(alone)), alone):
         print(f"\n{f} alone against {second} (descriptive; the declared verdict is the whole comparison's)")
         _print_differences(rows, first, second)
 

@@ -33,6 +33,7 @@ from ..engine import SearchEngine
 from ..envs.specs import EnvSpec
 
 SATURATED = 0.9
+HEALTH_LEVELS, HEALTH_STEPS = 32, 64  # the validation levels measured, and the sampled steps played on each
 FLAT_DERIVATIVE = 0.01  # a nonlinearity counts as flat where its derivative is below 1 % of its peak
 
 
@@ -66,7 +67,7 @@ def _lstm_flat_share(lstm: torch.nn.LSTM, x: torch.Tensor, h_prev: torch.Tensor)
     return (flat_sig + flat_tanh) / z.numel()
 
 
-def measure(agent, spec: EnvSpec, levels: Sequence[int], *, steps: int = 64, seed: int = 0,
+def measure(agent, spec: EnvSpec, levels: Sequence[int], *, steps: int = HEALTH_STEPS, seed: int = 0,
             source: str = "", global_step: int | None = None, engine: SearchEngine | None = None) -> Health:
     """Play `steps` sampled steps on each level (an episode that ends restarts its level) and measure.
 

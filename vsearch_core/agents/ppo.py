@@ -421,7 +421,7 @@ class _Validation:
     def score(self, agent: ActorCritic) -> dict[str, float]:
         """The validation scores, then the memory's health on the first HEALTH_LEVELS of those levels
         (`vsearch campaign health`'s figures), so that a run's collapse shows in validation.csv."""
-        from .health import measure
+        from .health import HEALTH_LEVELS, measure
 
         if self._engine is None:  # the pools keep the validation scenes between scores
             self._engine = SearchEngine(self.spec, len(self.levels), pool_capacity=len(self.levels) + 1)
@@ -432,7 +432,6 @@ class _Validation:
         return row | {f"health_{key}": getattr(h, key) for key in HEALTH_FIGURES}
 
 
-HEALTH_LEVELS = 32  # as `vsearch campaign health` measures: 32 levels x 64 sampled steps, seed 0
 HEALTH_FIGURES = ("feature_mean", "live_units", "saturation", "policy_spread", "value_spread", "entropy")
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from ..agents.checkpoint import load_checkpoint
-from ..agents.health import SATURATED, Health, measure
+from ..agents.health import HEALTH_LEVELS, HEALTH_STEPS, SATURATED, Health, measure
 from ..envs.specs import SpecError, make_spec, validation_levels
 
 __all__ = ["RUN_FILES", "SATURATED", "Health", "health_report", "measure", "weight_files"]
@@ -41,7 +41,7 @@ def weight_files(paths: Sequence[str | Path]) -> list[Path]:
     return out
 
 
-def health_report(paths: Sequence[str | Path], *, episodes: int = 32, steps: int = 64, seed: int = 0) -> list[Health]:
+def health_report(paths: Sequence[str | Path], *, episodes: int = HEALTH_LEVELS, steps: int = HEALTH_STEPS, seed: int = 0) -> list[Health]:
     """Each file's health, then an untrained network's for each architecture among them."""
     from ..agents.actor_critic import ActorCritic
     from ..agents.checkpoint import agent_from_checkpoint
